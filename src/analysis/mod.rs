@@ -1,0 +1,3 @@
+//! Analyses: modes (and, built on the solver, sweeps, spectra and Campbell diagrams).
+
+pub mod modes;

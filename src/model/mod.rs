@@ -1,0 +1,480 @@
+//! The physical model: rotors made of shaft elements and bolted joints, rigid disks, bearings,
+//! damping and the integrator settings, validated and in SI units.
+//!
+//! A [`Model`] is built from a scenario file ([`scenario::parse`]) or an embedded preset
+//! ([`presets`]). It holds no matrices: [`crate::solver::assembly`] turns it into the system
+//! `M q̈ + (C + Ω G) q̇ + K q = F`.
+
+pub mod elements;
+pub mod presets;
+pub mod scenario;
+
+use elements::{Coeffs2, Material, RigidDisk, ShaftElement};
+
+/// Degrees of freedom per node: `[x, y, α, β]`.
+pub const DOF_PER_NODE: usize = 4;
+
+/// How a rotor's Rayleigh damping `C = αM + βK` is set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DampingModel {
+    /// No structural damping.
+    None,
+    /// From damping ratios of the rotor's first two distinct natural frequencies (paper eqs. 21–22).
+    Modal {
+        /// Ratio of the first mode.
+        xi1: f64,
+        /// Ratio of the second mode.
+        xi2: f64,
+    },
+    /// Given coefficients.
+    Rayleigh {
+        /// Mass-proportional coefficient, 1/s.
+        alpha: f64,
+        /// Stiffness-proportional coefficient, s.
+        beta: f64,
+    },
+}
+
+/// Rayleigh coefficients from two natural frequencies (Hz) and damping ratios (paper eq. 22):
+/// `α = 4π f1 f2 (ξ1 f2 − ξ2 f1)/(f2² − f1²)`, `β = (ξ2 f2 − ξ1 f1)/(π (f2² − f1²))`.
+pub fn rayleigh_coefficients(f1: f64, f2: f64, xi1: f64, xi2: f64) -> (f64, f64) {
+    let d = f2 * f2 - f1 * f1;
+    let alpha = 4.0 * std::f64::consts::PI * f1 * f2 * (xi1 * f2 - xi2 * f1) / d;
+    let beta = (xi2 * f2 - xi1 * f1) / (std::f64::consts::PI * d);
+    (alpha, beta)
+}
+
+/// The bolted joint between two consecutive nodes of a rotor (paper eqs. 8–16).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoltedJoint {
+    /// Lateral stiffness ks, N/m.
+    pub ks: f64,
+    /// First-stage bending stiffness kθ1, N·m/rad (Φ ≤ Φ0).
+    pub k_theta1: f64,
+    /// Second-stage bending stiffness kθ2, N·m/rad (Φ > Φ0).
+    pub k_theta2: f64,
+    /// Relative angle at which the preload is overcome, rad.
+    pub phi0: f64,
+    /// Lateral damping, N·s/m.
+    pub cs: f64,
+    /// Rotational damping, N·m·s/rad.
+    pub c_theta: f64,
+}
+
+impl BoltedJoint {
+    /// Bending moment magnitude, N·m, at relative angle `phi` (rad): `kθ1 Φ` up to Φ0 and
+    /// `kθ1 Φ0 + kθ2 (Φ − Φ0)` beyond; continuous at Φ0.
+    pub fn moment(&self, phi: f64) -> f64 {
+        if phi <= self.phi0 {
+            self.k_theta1 * phi
+        } else {
+            self.k_theta1 * self.phi0 + self.k_theta2 * (phi - self.phi0)
+        }
+    }
+
+    /// Secant bending stiffness `M(Φ)/Φ`, N·m/rad: kθ1 up to Φ0 and the paper's eq. 16,
+    /// `k̃θ2 = kθ2 − (Φ0/Φ)(kθ2 − kθ1)`, beyond.
+    pub fn secant_stiffness(&self, phi: f64) -> f64 {
+        if phi <= self.phi0 {
+            self.k_theta1
+        } else {
+            self.k_theta2 - self.phi0 / phi * (self.k_theta2 - self.k_theta1)
+        }
+    }
+
+    /// Whether the joint's bending law is linear (kθ1 = kθ2).
+    pub fn is_linear(&self) -> bool {
+        self.k_theta1 == self.k_theta2
+    }
+}
+
+/// One piece of a rotor between consecutive nodes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Segment {
+    /// A Timoshenko shaft element.
+    Beam(ShaftElement),
+    /// A bolted joint; `gap` is its axial length for drawing, m.
+    Joint {
+        /// Axial gap, m.
+        gap: f64,
+        /// The joint.
+        joint: BoltedJoint,
+    },
+}
+
+impl Segment {
+    /// Axial length, m.
+    pub fn length(&self) -> f64 {
+        match self {
+            Segment::Beam(b) => b.length,
+            Segment::Joint { gap, .. } => *gap,
+        }
+    }
+}
+
+/// A rigid disk on a rotor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Disk {
+    /// Name.
+    pub name: String,
+    /// Node, 0-based within the rotor.
+    pub node: usize,
+    /// Mass and inertia.
+    pub body: RigidDisk,
+    /// Mass eccentricity, m.
+    pub eccentricity: f64,
+    /// Unbalance phase at t = 0, rad.
+    pub phase: f64,
+}
+
+/// A rotor: a chain of segments with its disks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rotor {
+    /// Name.
+    pub name: String,
+    /// Speed as a multiple of the reference speed (negative: counter-rotating).
+    pub speed_ratio: f64,
+    /// Default material.
+    pub material: Material,
+    /// Rayleigh damping.
+    pub damping: DampingModel,
+    /// Segments in axial order; segment i joins nodes i and i+1 (0-based).
+    pub segments: Vec<Segment>,
+    /// Axial position of every node, m.
+    pub node_z: Vec<f64>,
+    /// Disks.
+    pub disks: Vec<Disk>,
+    /// Global index of this rotor's first node.
+    pub first_node: usize,
+}
+
+impl Rotor {
+    /// Number of nodes.
+    pub fn n_nodes(&self) -> usize {
+        self.segments.len() + 1
+    }
+
+    /// The bolted joints, with the 0-based index of their first node.
+    pub fn joints(&self) -> impl Iterator<Item = (usize, &BoltedJoint)> {
+        self.segments
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| match s {
+                Segment::Joint { joint, .. } => Some((i, joint)),
+                Segment::Beam(_) => None,
+            })
+    }
+
+    /// Global index of the first DOF.
+    pub fn first_dof(&self) -> usize {
+        self.first_node * DOF_PER_NODE
+    }
+
+    /// Number of DOF.
+    pub fn n_dof(&self) -> usize {
+        self.n_nodes() * DOF_PER_NODE
+    }
+
+    /// Outer diameter drawn at node `i` (m): the largest adjacent beam's.
+    pub fn outer_diameter_at(&self, i: usize) -> f64 {
+        let mut d: f64 = 0.0;
+        for j in [i.wrapping_sub(1), i] {
+            if let Some(Segment::Beam(b)) = self.segments.get(j) {
+                d = d.max(b.outer_diameter);
+            }
+        }
+        d
+    }
+}
+
+/// A node anywhere in the model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GlobalNode {
+    /// Rotor index.
+    pub rotor: usize,
+    /// Node within the rotor, 0-based.
+    pub node: usize,
+    /// Global node index; its DOF start at `4 * index`.
+    pub index: usize,
+}
+
+impl GlobalNode {
+    /// Global index of the node's x DOF.
+    pub fn dof(&self) -> usize {
+        self.index * DOF_PER_NODE
+    }
+}
+
+/// A Hertzian ball bearing with radial clearance (paper eqs. 1–7).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HertzBearing {
+    /// Number of balls Nb.
+    pub n_balls: usize,
+    /// Outer race radius R, m.
+    pub outer_race_radius: f64,
+    /// Inner race radius r, m.
+    pub inner_race_radius: f64,
+    /// Contact stiffness kc, N/m^1.5.
+    pub kc: f64,
+    /// Radial clearance γ0, m.
+    pub clearance: f64,
+    /// Radial displacement about which linear analyses linearise, m.
+    pub linearize_at: f64,
+}
+
+impl HertzBearing {
+    /// Cage speed, rad/s: `ωcage = (ωi r + ωo R)/(R + r)` (paper eq. 3).
+    pub fn cage_speed(&self, omega_inner: f64, omega_outer: f64) -> f64 {
+        let (r_o, r_i) = (self.outer_race_radius, self.inner_race_radius);
+        (omega_inner * r_i + omega_outer * r_o) / (r_o + r_i)
+    }
+
+    /// Ball-pass (varying-compliance) angular frequency `Nb·|ωcage|`, rad/s: the rate at which
+    /// balls pass a fixed direction, which is what modulates the bearing force in the fixed frame.
+    pub fn ball_pass(&self, omega_inner: f64, omega_outer: f64) -> f64 {
+        self.n_balls as f64 * self.cage_speed(omega_inner, omega_outer).abs()
+    }
+
+    /// Restoring force on the inner race (N) and its tangent (N/m, `∂F/∂u`, symmetric) for a
+    /// relative displacement `(x, y)` of the inner race from the outer race (m), with the cage
+    /// (ball 1) at angle `cage` (rad). The force that acts on the inner race is `−f`.
+    ///
+    /// `δi = x cos θi + y sin θi − γ0`, `fi = kc δi^1.5` for `δi > 0` (paper eqs. 4–7).
+    pub fn restoring_force(&self, x: f64, y: f64, cage: f64) -> ([f64; 2], [[f64; 2]; 2]) {
+        let nb = self.n_balls;
+        let step = std::f64::consts::TAU / nb as f64;
+        let (ds, dc) = step.sin_cos();
+        let (mut s, mut c) = cage.sin_cos();
+        let mut f = [0.0; 2];
+        let mut k = [[0.0; 2]; 2];
+        for _ in 0..nb {
+            let delta = x * c + y * s - self.clearance;
+            if delta > 0.0 {
+                let root = delta.sqrt();
+                let fi = self.kc * delta * root;
+                let ki = 1.5 * self.kc * root;
+                f[0] += fi * c;
+                f[1] += fi * s;
+                k[0][0] += ki * c * c;
+                k[0][1] += ki * c * s;
+                k[1][1] += ki * s * s;
+            }
+            // Rotate (c, s) by one ball pitch without calling sin/cos again.
+            let c2 = c * dc - s * ds;
+            s = s * dc + c * ds;
+            c = c2;
+        }
+        k[1][0] = k[0][1];
+        (f, k)
+    }
+
+    /// Linearised radial stiffness, N/m: the tangent at a radial displacement `linearize_at`,
+    /// averaged over the cage angle and over the load direction (a rotating load, as from
+    /// unbalance), so it is isotropic: `k = ½ · mean(kxx + kyy)`.
+    pub fn linearized_stiffness(&self) -> f64 {
+        let n = 256;
+        let e = self.linearize_at;
+        let mut sum = 0.0;
+        for i in 0..n {
+            let cage = std::f64::consts::TAU * i as f64 / (n as f64 * self.n_balls as f64);
+            let (_, k) = self.restoring_force(e, 0.0, cage);
+            sum += 0.5 * (k[0][0] + k[1][1]);
+        }
+        sum / n as f64
+    }
+}
+
+/// Linear or Hertz bearing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BearingKind {
+    /// Linear stiffness, N/m.
+    Linear {
+        /// Stiffness coefficients.
+        stiffness: Coeffs2,
+    },
+    /// Hertzian ball bearing.
+    Hertz(HertzBearing),
+}
+
+/// A bearing between a rotor node and ground, or between nodes of two rotors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bearing {
+    /// Name.
+    pub name: String,
+    /// Node of the inner race.
+    pub inner: GlobalNode,
+    /// Node of the outer race; `None` for ground.
+    pub outer: Option<GlobalNode>,
+    /// Stiffness law.
+    pub kind: BearingKind,
+    /// Viscous damping, N·s/m.
+    pub damping: Coeffs2,
+    /// Bearing mass, kg, added to the inner race node's x and y.
+    pub mass: f64,
+}
+
+impl Bearing {
+    /// Stiffness used by linear analyses, N/m.
+    pub fn linear_stiffness(&self) -> Coeffs2 {
+        match &self.kind {
+            BearingKind::Linear { stiffness } => *stiffness,
+            BearingKind::Hertz(h) => Coeffs2::isotropic(h.linearized_stiffness()),
+        }
+    }
+}
+
+/// Newmark settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IntegratorSettings {
+    /// Time step, s.
+    pub dt: f64,
+    /// Duration, s.
+    pub duration: f64,
+    /// Newmark γ.
+    pub gamma: f64,
+    /// Newmark β.
+    pub beta: f64,
+    /// Newton tolerance.
+    pub newton_tol: f64,
+    /// Newton iteration limit.
+    pub max_iterations: usize,
+}
+
+/// What a run records.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordSettings {
+    /// Nodes whose x, y are recorded (empty: every disk's node).
+    pub nodes: Vec<GlobalNode>,
+    /// Record every n-th step.
+    pub stride: usize,
+}
+
+/// A validated model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model {
+    /// Name.
+    pub name: String,
+    /// Description.
+    pub description: String,
+    /// Default reference speed, rpm.
+    pub rpm: f64,
+    /// Rotors.
+    pub rotors: Vec<Rotor>,
+    /// Bearings.
+    pub bearings: Vec<Bearing>,
+    /// Gravity along −y, m/s², when enabled.
+    pub gravity: Option<f64>,
+    /// Integrator settings.
+    pub integrator: IntegratorSettings,
+    /// Recording settings.
+    pub record: RecordSettings,
+}
+
+/// Smallest number of time steps per period of the fastest excitation (rotor speed or ball pass).
+pub const MIN_STEPS_PER_PERIOD: f64 = 20.0;
+
+impl Model {
+    /// Total number of nodes.
+    pub fn n_nodes(&self) -> usize {
+        self.rotors.iter().map(Rotor::n_nodes).sum()
+    }
+
+    /// Total number of DOF.
+    pub fn n_dof(&self) -> usize {
+        self.n_nodes() * DOF_PER_NODE
+    }
+
+    /// Spin speed of every rotor (rad/s) at a reference speed (rad/s).
+    pub fn rotor_speeds(&self, reference: f64) -> Vec<f64> {
+        self.rotors
+            .iter()
+            .map(|r| r.speed_ratio * reference)
+            .collect()
+    }
+
+    /// Inner and outer race speeds of a bearing, rad/s.
+    pub fn race_speeds(&self, b: &Bearing, reference: f64) -> (f64, f64) {
+        let wi = self.rotors[b.inner.rotor].speed_ratio * reference;
+        let wo = b
+            .outer
+            .map(|o| self.rotors[o.rotor].speed_ratio * reference)
+            .unwrap_or(0.0);
+        (wi, wo)
+    }
+
+    /// The fastest excitation frequency (Hz) at a reference speed in rpm: rotor speeds and the
+    /// ball-pass frequencies of every Hertz bearing.
+    pub fn fastest_excitation_hz(&self, rpm: f64) -> f64 {
+        let w = rpm * std::f64::consts::TAU / 60.0;
+        let mut f: f64 = 0.0;
+        for r in &self.rotors {
+            f = f.max((r.speed_ratio * w).abs() / std::f64::consts::TAU);
+        }
+        for b in &self.bearings {
+            if let BearingKind::Hertz(h) = &b.kind {
+                let (wi, wo) = self.race_speeds(b, w);
+                f = f.max(h.ball_pass(wi, wo) / std::f64::consts::TAU);
+            }
+        }
+        f
+    }
+
+    /// Checks that the time step resolves the fastest excitation at `rpm` with at least
+    /// [`MIN_STEPS_PER_PERIOD`] steps; the message says what is needed.
+    pub fn check_time_step(&self, rpm: f64) -> Result<(), String> {
+        let f = self.fastest_excitation_hz(rpm);
+        let dt = self.integrator.dt;
+        if f > 0.0 && dt * f * MIN_STEPS_PER_PERIOD > 1.0 {
+            return Err(format!(
+                "the time step cannot resolve the fastest excitation, {f:.1} Hz at {rpm} rpm: \
+                 it needs dt ≤ {:.3e} s ({MIN_STEPS_PER_PERIOD} steps per period)",
+                1.0 / (f * MIN_STEPS_PER_PERIOD)
+            ));
+        }
+        Ok(())
+    }
+
+    /// Finds a rotor by name.
+    pub fn rotor_index(&self, name: &str) -> Option<usize> {
+        self.rotors.iter().position(|r| r.name == name)
+    }
+
+    /// Global node of a rotor's 0-based node.
+    pub fn node(&self, rotor: usize, node: usize) -> GlobalNode {
+        GlobalNode {
+            rotor,
+            node,
+            index: self.rotors[rotor].first_node + node,
+        }
+    }
+
+    /// The nodes a run records: those the scenario names, else every disk's node.
+    pub fn recorded_nodes(&self) -> Vec<GlobalNode> {
+        if !self.record.nodes.is_empty() {
+            return self.record.nodes.clone();
+        }
+        let mut v: Vec<GlobalNode> = Vec::new();
+        for (ri, r) in self.rotors.iter().enumerate() {
+            for d in &r.disks {
+                let n = self.node(ri, d.node);
+                if !v.contains(&n) {
+                    v.push(n);
+                }
+            }
+        }
+        v
+    }
+
+    /// A readable label of a node, e.g. `HP:3`.
+    pub fn node_label(&self, n: GlobalNode) -> String {
+        format!("{}:{}", self.rotors[n.rotor].name, n.node + 1)
+    }
+
+    /// The first bolted joint: rotor index, first node (0-based) and the joint.
+    pub fn first_joint(&self) -> Option<(usize, usize, BoltedJoint)> {
+        self.rotors
+            .iter()
+            .enumerate()
+            .find_map(|(ri, r)| r.joints().next().map(|(n, j)| (ri, n, *j)))
+    }
+}

@@ -1,0 +1,3 @@
+//! Numerical solution: assembly of the system matrices.
+
+pub mod assembly;
