@@ -7,6 +7,9 @@ use clap::{Args, Parser, Subcommand};
 use serde::Serialize;
 
 use rotorscope::analysis::modes::{Mode, modes};
+use rotorscope::analysis::output::{Provenance, write_record};
+use rotorscope::analysis::transient::{RunSpec, simulate};
+use rotorscope::solver::newmark::SpeedProfile;
 use rotorscope::model::{Model, presets};
 use rotorscope::solver::assembly::{AssemblyOptions, System};
 use rotorscope::{rad_s_to_rpm, rpm_to_rad_s};
@@ -39,20 +42,71 @@ struct Source {
     set: Vec<String>,
 }
 
+/// A loaded model and where it came from.
+struct Loaded {
+    model: Model,
+    origin: String,
+    text: String,
+    overrides: Vec<String>,
+}
+
 impl Source {
     fn load(&self) -> Result<Model> {
+        Ok(self.load_full()?.model)
+    }
+
+    fn load_full(&self) -> Result<Loaded> {
         if let Some(path) = &self.scenario {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("cannot read scenario file {}", path.display()))?;
             let name = path.display().to_string();
-            Ok(rotorscope::model::scenario::parse_with_overrides(
-                &name, &text, &self.set,
-            )?)
+            let model = rotorscope::model::scenario::parse_with_overrides(&name, &text, &self.set)?;
+            Ok(Loaded {
+                model,
+                origin: name,
+                text,
+                overrides: self.set.clone(),
+            })
         } else {
             let name = self.preset.as_deref().unwrap_or(presets::DEFAULT);
-            Ok(presets::load(name, &self.set)?)
+            let model = presets::load(name, &self.set)?;
+            let p = presets::find(name).context("preset vanished")?;
+            let mut overrides: Vec<String> = p.overrides.iter().map(|s| s.to_string()).collect();
+            overrides.extend(self.set.iter().cloned());
+            Ok(Loaded {
+                model,
+                origin: format!("preset {} ({})", p.name, p.file),
+                text: p.source.to_string(),
+                overrides,
+            })
         }
     }
+}
+
+/// Parses `FROM:TO` (rpm).
+fn parse_run_up(s: &str) -> Result<(f64, f64)> {
+    let (a, b) = s
+        .split_once(':')
+        .with_context(|| format!("--run-up {s}: write FROM:TO in rpm, e.g. --run-up 900:3000"))?;
+    let a: f64 = a.trim().parse().with_context(|| format!("--run-up {s}: '{a}' is not a number"))?;
+    let b: f64 = b.trim().parse().with_context(|| format!("--run-up {s}: '{b}' is not a number"))?;
+    if !(a.is_finite() && b.is_finite() && a >= 0.0 && b >= 0.0) {
+        bail!("--run-up {s}: speeds must be 0 rpm or more");
+    }
+    Ok((a, b))
+}
+
+fn progress_bar(total: u64, label: &str) -> indicatif::ProgressBar {
+    let pb = indicatif::ProgressBar::new(total);
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{msg} [{bar:40}] {percent}% {elapsed_precise} eta {eta}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    pb.set_message(label.to_string());
+    pb
 }
 
 #[derive(Subcommand)]
@@ -69,9 +123,38 @@ enum Command {
         /// How many modes per speed.
         #[arg(long, default_value_t = 10)]
         count: usize,
-        /// Print JSON (see docs/cli.md for the form) instead of a table.
+        /// Print JSON (its form is in the README) instead of a table.
         #[arg(long)]
         json: bool,
+    },
+    /// Integrate the nonlinear system in time and record histories (CSV or JSON).
+    Simulate {
+        #[command(flatten)]
+        source: Source,
+        /// Constant reference (HP) speed, rpm; each rotor turns at its speed_ratio times it.
+        #[arg(long, conflicts_with = "run_up")]
+        rpm: Option<f64>,
+        /// Linear run-up of the reference speed over the duration, FROM:TO in rpm.
+        #[arg(long, value_name = "FROM:TO")]
+        run_up: Option<String>,
+        /// Simulated time, s (default: the scenario's integrator.duration).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Record every n-th step (default: the scenario's record.stride).
+        #[arg(long)]
+        stride: Option<usize>,
+        /// Output file: .csv or .json.
+        #[arg(long, default_value = "run.csv")]
+        out: PathBuf,
+    },
+    /// Measure speed: nonlinear Newmark steps per second on paper-study at 3000 rpm.
+    Bench {
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        /// Seconds of wall time per measurement.
+        #[arg(long, default_value_t = 3.0)]
+        seconds: f64,
     },
 }
 
@@ -102,6 +185,15 @@ fn run() -> Result<()> {
             count,
             json,
         } => cmd_modes(&source, &rpm, count, json),
+        Command::Simulate {
+            source,
+            rpm,
+            run_up,
+            duration,
+            stride,
+            out,
+        } => cmd_simulate(&source, rpm, run_up.as_deref(), duration, stride, &out),
+        Command::Bench { json, seconds } => cmd_bench(json, seconds),
     }
 }
 
@@ -220,4 +312,193 @@ impl ModeOut {
     fn whirl_label(&self) -> &'static str {
         self.whirl.short()
     }
+}
+
+fn cmd_simulate(
+    source: &Source,
+    rpm: Option<f64>,
+    run_up: Option<&str>,
+    duration: Option<f64>,
+    stride: Option<usize>,
+    out: &std::path::Path,
+) -> Result<()> {
+    let loaded = source.load_full()?;
+    let model = &loaded.model;
+    let duration = duration.unwrap_or(model.integrator.duration);
+    if !(duration.is_finite() && duration > 0.0) {
+        bail!("--duration {duration}: give a simulated time in seconds, greater than 0");
+    }
+    let profile = match (rpm, run_up) {
+        (_, Some(r)) => {
+            let (from_rpm, to_rpm) = parse_run_up(r)?;
+            SpeedProfile::RunUp {
+                from_rpm,
+                to_rpm,
+                duration,
+            }
+        }
+        (Some(r), None) => {
+            if !(r.is_finite() && r >= 0.0) {
+                bail!("--rpm {r}: give the reference speed in rpm, 0 or more");
+            }
+            SpeedProfile::Constant { rpm: r }
+        }
+        (None, None) => SpeedProfile::Constant { rpm: model.rpm },
+    };
+    if let Err(m) = model.check_time_step(profile.max_rpm()) {
+        bail!("{}: integrator.dt = {}: {m}", loaded.origin, model.integrator.dt);
+    }
+    if stride == Some(0) {
+        bail!("--stride 0: record every n-th step with n of 1 or more");
+    }
+    let mut spec = RunSpec::constant(model, profile.max_rpm());
+    spec.profile = profile;
+    spec.duration = duration;
+    if let Some(s) = stride {
+        spec.stride = s;
+    }
+    let total = (duration / model.integrator.dt).round() as u64;
+    let pb = progress_bar(total, "simulate");
+    if total < 16_000 {
+        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let started = std::time::Instant::now();
+    let (record, error) = simulate(model, &spec, |s, _| pb.set_position(s));
+    pb.finish_and_clear();
+    let prov = Provenance {
+        rotorscope_version: env!("CARGO_PKG_VERSION").into(),
+        scenario: model.name.clone(),
+        source: loaded.origin.clone(),
+        overrides: loaded.overrides.clone(),
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        settings: vec![
+            ("speed".into(), format!("{profile:?}")),
+            ("dt_s".into(), model.integrator.dt.to_string()),
+            ("duration_s".into(), duration.to_string()),
+            ("stride".into(), spec.stride.to_string()),
+            (
+                "status".into(),
+                match &error {
+                    None => "complete".into(),
+                    Some(e) => format!("stopped: {e}"),
+                },
+            ),
+        ],
+        scenario_text: loaded.text.clone(),
+    };
+    write_record(out, &record, &prov)?;
+    let secs = started.elapsed().as_secs_f64();
+    match error {
+        None => {
+            eprintln!(
+                "wrote {} ({} samples, {} columns); {} steps in {secs:.2} s",
+                out.display(),
+                record.len(),
+                record.columns.len(),
+                total
+            );
+            Ok(())
+        }
+        Some(e) => bail!(
+            "{e}\nthe {} samples recorded before it are in {}",
+            record.len(),
+            out.display()
+        ),
+    }
+}
+
+#[derive(Serialize)]
+struct BenchReport {
+    rotorscope_version: &'static str,
+    machine: String,
+    threads: usize,
+    newmark: NewmarkBench,
+}
+
+#[derive(Serialize)]
+struct NewmarkBench {
+    scenario: String,
+    hp_rpm: f64,
+    dt_s: f64,
+    dof: usize,
+    condensed_dof: usize,
+    steps: u64,
+    seconds: f64,
+    steps_per_second: f64,
+    microseconds_per_step: f64,
+    real_time_factor: f64,
+    mean_newton_iterations: f64,
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    format!("{cpu}, {cores} cores")
+}
+
+fn cmd_bench(json: bool, seconds: f64) -> Result<()> {
+    if !(seconds.is_finite() && seconds > 0.0) {
+        bail!("--seconds {seconds}: give a positive time");
+    }
+    let model = presets::load(presets::DEFAULT, &[])?;
+    let rpm = 3000.0;
+    let mut integ = rotorscope::solver::newmark::Integrator::new(
+        &model,
+        SpeedProfile::Constant { rpm },
+    )?;
+    // Past the start transient, so that every bearing is in contact as in a real run.
+    for _ in 0..4000 {
+        integ.step()?;
+    }
+    let start = std::time::Instant::now();
+    let mut steps = 0u64;
+    let mut iters = 0u64;
+    while start.elapsed().as_secs_f64() < seconds {
+        for _ in 0..1000 {
+            integ.step()?;
+            iters += integ.last_iterations() as u64;
+        }
+        steps += 1000;
+    }
+    let secs = start.elapsed().as_secs_f64();
+    let sps = steps as f64 / secs;
+    let report = BenchReport {
+        rotorscope_version: env!("CARGO_PKG_VERSION"),
+        machine: machine(),
+        threads: 1,
+        newmark: NewmarkBench {
+            scenario: model.name.clone(),
+            hp_rpm: rpm,
+            dt_s: model.integrator.dt,
+            dof: model.n_dof(),
+            condensed_dof: integ.n_condensed(),
+            steps,
+            seconds: secs,
+            steps_per_second: sps,
+            microseconds_per_step: 1e6 / sps,
+            real_time_factor: sps * model.integrator.dt,
+            mean_newton_iterations: iters as f64 / steps as f64,
+        },
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        let n = &report.newmark;
+        println!("machine: {}", report.machine);
+        println!(
+            "newmark ({}, {} rpm, {} DOF, {} condensed, 1 thread): {:.0} steps/s, {:.2} us/step, \
+             {:.1}x real time, {:.2} Newton iterations/step",
+            n.scenario, n.hp_rpm, n.dof, n.condensed_dof, n.steps_per_second,
+            n.microseconds_per_step, n.real_time_factor, n.mean_newton_iterations
+        );
+    }
+    Ok(())
 }

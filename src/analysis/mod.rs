@@ -1,3 +1,5 @@
-//! Analyses: modes (and, built on the solver, sweeps, spectra and Campbell diagrams).
+//! Analyses: modes, time histories and their output files.
 
 pub mod modes;
+pub mod output;
+pub mod transient;

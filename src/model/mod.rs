@@ -241,10 +241,22 @@ impl HertzBearing {
     ///
     /// `δi = x cos θi + y sin θi − γ0`, `fi = kc δi^1.5` for `δi > 0` (paper eqs. 4–7).
     pub fn restoring_force(&self, x: f64, y: f64, cage: f64) -> ([f64; 2], [[f64; 2]; 2]) {
+        let pitch = (std::f64::consts::TAU / self.n_balls as f64).sin_cos();
+        self.restoring_force_sc(x, y, cage.sin_cos(), pitch)
+    }
+
+    /// [`HertzBearing::restoring_force`] with the sine and cosine of the cage angle and of the
+    /// ball pitch `2π/Nb` given, so a time step evaluates them once.
+    pub fn restoring_force_sc(
+        &self,
+        x: f64,
+        y: f64,
+        cage_sc: (f64, f64),
+        pitch_sc: (f64, f64),
+    ) -> ([f64; 2], [[f64; 2]; 2]) {
         let nb = self.n_balls;
-        let step = std::f64::consts::TAU / nb as f64;
-        let (ds, dc) = step.sin_cos();
-        let (mut s, mut c) = cage.sin_cos();
+        let (ds, dc) = pitch_sc;
+        let (mut s, mut c) = cage_sc;
         let mut f = [0.0; 2];
         let mut k = [[0.0; 2]; 2];
         for _ in 0..nb {

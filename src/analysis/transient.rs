@@ -1,0 +1,232 @@
+//! Time histories: runs the Newmark–Newton integrator and records node displacements, bearing
+//! forces, the joints' relative angle and secant stiffness, and the spool speeds.
+
+use crate::model::{BearingKind, GlobalNode, Model, Segment};
+use crate::rad_s_to_rpm;
+use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
+use crate::solver::nonlinear::NlKind;
+
+/// A recorded column: name (with its unit) and values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Column {
+    /// Name, ending in its unit, e.g. `HP:3_x_m`.
+    pub name: String,
+    /// Values, one per recorded sample.
+    pub values: Vec<f64>,
+}
+
+/// A recorded run.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Record {
+    /// Columns; the first is time `t_s`.
+    pub columns: Vec<Column>,
+}
+
+impl Record {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.columns.first().map(|c| c.values.len()).unwrap_or(0)
+    }
+
+    /// Whether nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// A column by name.
+    pub fn column(&self, name: &str) -> Option<&[f64]> {
+        self.columns
+            .iter()
+            .find(|c| c.name == name)
+            .map(|c| c.values.as_slice())
+    }
+}
+
+/// What to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSpec {
+    /// Speed profile.
+    pub profile: SpeedProfile,
+    /// Simulated time, s.
+    pub duration: f64,
+    /// Record every n-th step.
+    pub stride: usize,
+    /// Nodes whose x and y are recorded.
+    pub nodes: Vec<GlobalNode>,
+    /// Samples before this time (s) are not recorded (a settle window).
+    pub record_from: f64,
+}
+
+impl RunSpec {
+    /// The scenario's own settings at a constant reference speed (rpm).
+    pub fn constant(model: &Model, rpm: f64) -> Self {
+        Self {
+            profile: SpeedProfile::Constant { rpm },
+            duration: model.integrator.duration,
+            stride: model.record.stride,
+            nodes: model.recorded_nodes(),
+            record_from: 0.0,
+        }
+    }
+}
+
+/// Probes: what each column reads from the integrator state.
+enum Probe {
+    Time,
+    Speed(f64),
+    Dof(usize),
+    /// Force on the inner race of nonlinear element i, component c.
+    Element(usize, usize),
+    /// A linear ground bearing: −(k u + c u̇) on (x, y), component c.
+    GroundLinear {
+        dof: usize,
+        k: crate::model::elements::Coeffs2,
+        c: crate::model::elements::Coeffs2,
+        comp: usize,
+    },
+    JointPhi(usize, usize),
+    JointSecant(usize, usize, crate::model::BoltedJoint),
+    Iterations,
+}
+
+/// Builds the recording probes and column names.
+fn probes(model: &Model, integ: &Integrator, spec: &RunSpec) -> (Vec<Probe>, Vec<String>) {
+    let mut p = vec![Probe::Time];
+    let mut names = vec!["t_s".to_string()];
+    for r in &model.rotors {
+        p.push(Probe::Speed(r.speed_ratio));
+        names.push(format!("speed_{}_rpm", r.name));
+    }
+    for n in &spec.nodes {
+        let label = model.node_label(*n);
+        for (c, comp) in ["x", "y"].iter().enumerate() {
+            p.push(Probe::Dof(n.dof() + c));
+            names.push(format!("{label}_{comp}_m"));
+        }
+    }
+    for b in &model.bearings {
+        let nl = integ.elements().iter().position(|e| e.name == b.name);
+        for (c, comp) in ["fx", "fy"].iter().enumerate() {
+            names.push(format!("{}_{comp}_N", b.name));
+            match (nl, &b.kind) {
+                (Some(i), _) => p.push(Probe::Element(i, c)),
+                (None, BearingKind::Linear { stiffness }) => p.push(Probe::GroundLinear {
+                    dof: b.inner.dof(),
+                    k: *stiffness,
+                    c: b.damping,
+                    comp: c,
+                }),
+                (None, BearingKind::Hertz(_)) => p.push(Probe::Time),
+            }
+        }
+    }
+    for (ri, r) in model.rotors.iter().enumerate() {
+        for (i, seg) in r.segments.iter().enumerate() {
+            if let Segment::Joint { joint, .. } = seg {
+                let a = model.node(ri, i).dof();
+                let b = model.node(ri, i + 1).dof();
+                let tag = format!("joint_{}:{}-{}", r.name, i + 1, i + 2);
+                p.push(Probe::JointPhi(a, b));
+                names.push(format!("{tag}_phi_rad"));
+                p.push(Probe::JointSecant(a, b, *joint));
+                names.push(format!("{tag}_k_secant_Nm_per_rad"));
+            }
+        }
+    }
+    p.push(Probe::Iterations);
+    names.push("newton_iterations".into());
+    (p, names)
+}
+
+fn joint_phi(q: &nalgebra::DVector<f64>, a: usize, b: usize) -> f64 {
+    let da = q[a + 2] - q[b + 2];
+    let db = q[a + 3] - q[b + 3];
+    (da * da + db * db).sqrt()
+}
+
+fn read(p: &Probe, integ: &Integrator) -> f64 {
+    let q = integ.q();
+    match p {
+        Probe::Time => integ.time(),
+        Probe::Speed(r) => rad_s_to_rpm(r * integ.profile().omega(integ.time())),
+        Probe::Dof(d) => q[*d],
+        Probe::Element(i, c) => {
+            let e = &integ.elements()[*i];
+            match e.kind {
+                NlKind::Hertz { .. } | NlKind::Linear { .. } => -integ.element_states()[*i].f[*c],
+                NlKind::Joint { .. } => integ.element_states()[*i].f[*c],
+            }
+        }
+        Probe::GroundLinear { dof, k, c, comp } => {
+            let v = integ.v();
+            let (x, y, vx, vy) = (q[*dof], q[dof + 1], v[*dof], v[dof + 1]);
+            if *comp == 0 {
+                -(k.xx * x + k.xy * y + c.xx * vx + c.xy * vy)
+            } else {
+                -(k.yx * x + k.yy * y + c.yx * vx + c.yy * vy)
+            }
+        }
+        Probe::JointPhi(a, b) => joint_phi(q, *a, *b),
+        Probe::JointSecant(a, b, j) => j.secant_stiffness(joint_phi(q, *a, *b)),
+        Probe::Iterations => integ.last_iterations() as f64,
+    }
+}
+
+/// Runs `spec` on `model`. `progress(step, total)` is called every few thousand steps. On
+/// failure the record holds everything up to the failing step, and the error says when and where.
+pub fn simulate(
+    model: &Model,
+    spec: &RunSpec,
+    mut progress: impl FnMut(u64, u64),
+) -> (Record, Option<SolverError>) {
+    let mut integ = match Integrator::new(model, spec.profile) {
+        Ok(i) => i,
+        Err(e) => return (Record::default(), Some(e)),
+    };
+    run_with(&mut integ, model, spec, &mut progress)
+}
+
+/// Runs an existing integrator for `spec.duration` more seconds, recording as `spec` says.
+pub fn run_with(
+    integ: &mut Integrator,
+    model: &Model,
+    spec: &RunSpec,
+    progress: &mut dyn FnMut(u64, u64),
+) -> (Record, Option<SolverError>) {
+    let (probes, names) = probes(model, integ, spec);
+    let total = (spec.duration / integ.dt()).round() as u64;
+    let stride = spec.stride.max(1) as u64;
+    let capacity = (total / stride + 1) as usize;
+    let mut cols: Vec<Vec<f64>> = names.iter().map(|_| Vec::with_capacity(capacity)).collect();
+    let t0 = integ.time();
+    let mut error = None;
+    let record = |integ: &Integrator, cols: &mut Vec<Vec<f64>>| {
+        if integ.time() - t0 >= spec.record_from - 1e-12 {
+            for (c, p) in cols.iter_mut().zip(&probes) {
+                c.push(read(p, integ));
+            }
+        }
+    };
+    if integ.steps() == 0 {
+        record(integ, &mut cols);
+    }
+    for s in 1..=total {
+        if let Err(e) = integ.step() {
+            error = Some(e);
+            break;
+        }
+        if s % stride == 0 {
+            record(integ, &mut cols);
+        }
+        if s % 4096 == 0 {
+            progress(s, total);
+        }
+    }
+    progress(total, total);
+    let columns = names
+        .into_iter()
+        .zip(cols)
+        .map(|(name, values)| Column { name, values })
+        .collect();
+    (Record { columns }, error)
+}

@@ -1,0 +1,974 @@
+//! Newmark time integration of `M q̈ + (C + Σ ω_r G_r) q̇ + K q + f_nl(q, q̇, t) = F(t)` with
+//! Newton iterations on the nonlinear forces, condensed onto the few DOF they touch.
+//!
+//! Per step, with the effective matrix `K̂ = K + a0 M + a1 C_eff` factored once:
+//! 1. `q_lin = K̂⁻¹ R̂` for the linear predictor right-hand side `R̂`;
+//! 2. every nonlinear element acts on a 2-vector relative coordinate `d_e = P_e q` (bearing
+//!    displacement, joint rotation): 10 coordinates on 14 of the 80 DOF for the paper. With
+//!    `W = K̂⁻¹Pᵀ` and `T = P W` precomputed, `q = q_lin − W φ(d)` and Newton solves the small
+//!    system `d − d_lin + T φ(d) = 0` with the exact tangent `I + T ∂φ/∂d`: the exact Newton
+//!    step of the full system, without refactoring `K̂`;
+//! 3. `q`, `q̇`, `q̈` follow from Newmark's formulas.
+//!
+//! `K̂` is block-diagonal by rotor (everything between rotors is in the condensed set), and its
+//! blocks are inverted once. In a run-up the gyroscopic term follows the speed: the difference
+//! `(ω − ω_f) G q̇_{n+1}` from the speed `ω_f` at which `K̂` was factored is iterated to
+//! convergence inside the step, and `K̂` is refactored when ω has moved by more than 2%.
+//! Every buffer is sized in [`Integrator::new`]; [`Integrator::step`] does not allocate.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::kernels::{affine_rowmajor, gemv_colmajor, small_lu_solve};
+use nalgebra_sparse::CsrMatrix;
+
+use crate::model::{BearingKind, DOF_PER_NODE, IntegratorSettings, Model};
+use crate::solver::assembly::{AssemblyError, AssemblyOptions, System};
+use crate::solver::nonlinear::{NlElement, NlEval, NlKind};
+
+/// How the reference speed varies in time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SpeedProfile {
+    /// Constant reference speed, rpm.
+    Constant {
+        /// rpm.
+        rpm: f64,
+    },
+    /// Linear run-up (or run-down) from `from_rpm` to `to_rpm` over `duration` s, then constant.
+    RunUp {
+        /// Start speed, rpm.
+        from_rpm: f64,
+        /// End speed, rpm.
+        to_rpm: f64,
+        /// Ramp duration, s.
+        duration: f64,
+    },
+}
+
+impl SpeedProfile {
+    /// Reference speed at time t, rad/s.
+    pub fn omega(&self, t: f64) -> f64 {
+        let k = std::f64::consts::TAU / 60.0;
+        match *self {
+            SpeedProfile::Constant { rpm } => rpm * k,
+            SpeedProfile::RunUp {
+                from_rpm,
+                to_rpm,
+                duration,
+            } => {
+                let s = (t / duration).clamp(0.0, 1.0);
+                (from_rpm + (to_rpm - from_rpm) * s) * k
+            }
+        }
+    }
+
+    /// Angular acceleration at time t, rad/s².
+    pub fn alpha(&self, t: f64) -> f64 {
+        match *self {
+            SpeedProfile::Constant { .. } => 0.0,
+            SpeedProfile::RunUp {
+                from_rpm,
+                to_rpm,
+                duration,
+            } => {
+                if (0.0..duration).contains(&t) {
+                    (to_rpm - from_rpm) * std::f64::consts::TAU / 60.0 / duration
+                } else {
+                    0.0
+                }
+            }
+        }
+    }
+
+    /// Rotation angle `∫₀ᵗ ω dt` of the reference rotor, rad.
+    pub fn theta(&self, t: f64) -> f64 {
+        match *self {
+            SpeedProfile::Constant { .. } => self.omega(0.0) * t,
+            SpeedProfile::RunUp { duration, .. } => {
+                let w0 = self.omega(0.0);
+                let tr = t.min(duration);
+                let ramp = w0 * tr + 0.5 * self.alpha(0.0) * tr * tr;
+                ramp + self.omega(duration) * (t - tr).max(0.0)
+            }
+        }
+    }
+
+    /// The largest speed it reaches, rpm.
+    pub fn max_rpm(&self) -> f64 {
+        match *self {
+            SpeedProfile::Constant { rpm } => rpm,
+            SpeedProfile::RunUp {
+                from_rpm, to_rpm, ..
+            } => from_rpm.max(to_rpm),
+        }
+    }
+}
+
+/// A run that could not go on.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolverError {
+    /// Assembly failed.
+    #[error(transparent)]
+    Assembly(#[from] AssemblyError),
+    /// Newton did not converge.
+    #[error(
+        "Newton did not converge at t = {time:.6} s (step {step}) after {iterations} iterations: \
+         residual {residual:.3e} m, largest at {element}"
+    )]
+    Newton {
+        /// Time, s.
+        time: f64,
+        /// Step number.
+        step: u64,
+        /// Iterations used.
+        iterations: usize,
+        /// Residual norm (condensed displacement), m.
+        residual: f64,
+        /// The element with the largest residual.
+        element: String,
+    },
+    /// The state became NaN or infinite, or grew past any physical size.
+    #[error(
+        "the solution diverged at t = {time:.6} s (step {step}): {what} at {location} \
+         (is the time step small enough, and the model supported?)"
+    )]
+    Diverged {
+        /// Time, s.
+        time: f64,
+        /// Step.
+        step: u64,
+        /// What went wrong.
+        what: String,
+        /// Where (DOF or element).
+        location: String,
+    },
+    /// A matrix that must be invertible was not.
+    #[error("the effective stiffness matrix of rotor {rotor} is singular")]
+    Singular {
+        /// Rotor name.
+        rotor: String,
+    },
+}
+
+/// Unbalance of one disk.
+#[derive(Debug, Clone, Copy)]
+struct Unbalance {
+    dof: usize,
+    ratio: f64,
+    me: f64,
+    cos_phase: f64,
+    sin_phase: f64,
+}
+
+/// One rotor's diagonal block of `K̂`, inverted, and its one-step propagator.
+#[derive(Debug, Clone)]
+struct Block {
+    offset: usize,
+    len: usize,
+    inv: DMatrix<f64>,
+    /// `[K̂⁻¹M | K̂⁻¹C_eff | K̂⁻¹ columns at the forced DOF | K̂⁻¹ gravity]` on this block, so
+    /// that `q_lin = prop · [z1; z2; F at forced DOF; 1]` is one dense product.
+    prop: DMatrix<f64>,
+    /// Global DOF with time-varying forcing (unbalance) in this block.
+    forced: Vec<usize>,
+    /// Right-hand side buffer of `prop`.
+    rhs: Vec<f64>,
+}
+
+/// Displacements larger than this (m) are taken as divergence.
+pub const DIVERGENCE_LIMIT: f64 = 0.1;
+
+/// Length added to the Newton convergence scale, m: a residual below `tol` times this counts as
+/// converged even when every coordinate is near zero.
+const NEWTON_LENGTH_FLOOR: f64 = 1e-9;
+
+/// Most passes of the run-up gyroscopic correction within one step.
+const GYRO_PASSES: usize = 20;
+
+/// Relative speed change after which `K̂` is refactored in a run-up.
+const REFACTOR_SPEED_CHANGE: f64 = 0.02;
+
+/// The Newmark–Newton integrator. Create it with [`Integrator::new`], advance with
+/// [`Integrator::step`], read with the accessors.
+pub struct Integrator {
+    n: usize,
+    dt: f64,
+    settings: IntegratorSettings,
+    c: [f64; 8],
+    profile: SpeedProfile,
+    m: CsrMatrix<f64>,
+    k: CsrMatrix<f64>,
+    c_struct: CsrMatrix<f64>,
+    /// `Σ_r ratio_r G_r`: gyroscopic matrix per unit reference speed.
+    g_ref: CsrMatrix<f64>,
+    c_eff: CsrMatrix<f64>,
+    omega_factored: f64,
+    blocks: Vec<Block>,
+    rotor_dofs: Vec<(usize, usize)>,
+    rotor_names: Vec<String>,
+    unbalance: Vec<Unbalance>,
+    gravity: DVector<f64>,
+    elements: Vec<NlElement>,
+    /// `K̂⁻¹Pᵀ`, n × 2·elements.
+    w: DMatrix<f64>,
+    /// `P K̂⁻¹ Pᵀ`, row-major, (2·elements)².
+    t_mat: Vec<f64>,
+    // State.
+    q: DVector<f64>,
+    v: DVector<f64>,
+    a: DVector<f64>,
+    t: f64,
+    step: u64,
+    evals: Vec<NlEval>,
+    /// Stacked element forces φ (2 per element).
+    phi: DVector<f64>,
+    iterations: usize,
+    // Work.
+    r: DVector<f64>,
+    z1: DVector<f64>,
+    z2: DVector<f64>,
+    qlin: DVector<f64>,
+    q_new: DVector<f64>,
+    gyro: DVector<f64>,
+    tmp: DVector<f64>,
+    d: Vec<f64>,
+    dlin: Vec<f64>,
+    vrel: Vec<f64>,
+    rho: Vec<f64>,
+    delta: Vec<f64>,
+    jac: Vec<f64>,
+    jac_a: Vec<f64>,
+    delta_a: Vec<f64>,
+    active: Vec<usize>,
+    cage: Vec<(f64, f64)>,
+    /// The last three converged relative coordinates, newest first.
+    history: [Vec<f64>; 3],
+    history_len: usize,
+}
+
+fn spmv_add(m: &CsrMatrix<f64>, x: &DVector<f64>, y: &mut DVector<f64>, alpha: f64) {
+    let (offs, cols, vals) = (m.row_offsets(), m.col_indices(), m.values());
+    for (yi, w) in y.iter_mut().zip(offs.windows(2)) {
+        let mut s = 0.0;
+        for (&c, &v) in cols[w[0]..w[1]].iter().zip(&vals[w[0]..w[1]]) {
+            s += v * x[c];
+        }
+        *yi += alpha * s;
+    }
+}
+
+impl Integrator {
+    /// Prepares a run of `model` under `profile`, starting at rest (q = q̇ = 0) at t = 0.
+    pub fn new(model: &Model, profile: SpeedProfile) -> Result<Self, SolverError> {
+        let sys = System::assemble(model, AssemblyOptions::TRANSIENT)?;
+        let n = sys.n_dof;
+        let st = model.integrator;
+        let (dt, gamma, beta) = (st.dt, st.gamma, st.beta);
+        let c = [
+            1.0 / (beta * dt * dt),
+            gamma / (beta * dt),
+            1.0 / (beta * dt),
+            1.0 / (2.0 * beta) - 1.0,
+            gamma / beta - 1.0,
+            dt * (gamma / (2.0 * beta) - 1.0),
+            dt * (1.0 - gamma),
+            gamma * dt,
+        ];
+        let mut g_ref = CsrMatrix::zeros(n, n);
+        for (g, r) in sys.g.iter().zip(&model.rotors) {
+            g_ref = &g_ref + &(g * r.speed_ratio);
+        }
+
+        let mut elements = Vec::new();
+        for b in &model.bearings {
+            let pair = |d: usize| [d, d + 1];
+            let kind = match (&b.kind, b.outer) {
+                (BearingKind::Hertz(h), _) => {
+                    let ri = model.rotors[b.inner.rotor].speed_ratio;
+                    let ro = b
+                        .outer
+                        .map(|o| model.rotors[o.rotor].speed_ratio)
+                        .unwrap_or(0.0);
+                    NlKind::Hertz {
+                        bearing: *h,
+                        cage_ratio: h.cage_speed(ri, ro),
+                        pitch_sc: (std::f64::consts::TAU / h.n_balls as f64).sin_cos(),
+                        // Damping of a Hertz bearing to ground is in C already.
+                        c: if b.outer.is_some() {
+                            b.damping
+                        } else {
+                            Default::default()
+                        },
+                    }
+                }
+                (BearingKind::Linear { stiffness }, Some(_)) => NlKind::Linear {
+                    k: *stiffness,
+                    c: b.damping,
+                },
+                (BearingKind::Linear { .. }, None) => continue,
+            };
+            elements.push(NlElement {
+                name: b.name.clone(),
+                kind,
+                a: pair(b.inner.dof()),
+                b: b.outer.map(|o| pair(o.dof())),
+            });
+        }
+        for (ri, r) in model.rotors.iter().enumerate() {
+            for (node, j) in r.joints() {
+                if j.is_linear() {
+                    continue;
+                }
+                let a = model.node(ri, node).dof();
+                let b = model.node(ri, node + 1).dof();
+                elements.push(NlElement {
+                    name: format!("bolted joint {}:{}-{}", r.name, node + 1, node + 2),
+                    kind: NlKind::Joint { joint: *j },
+                    a: [a + 2, a + 3],
+                    b: Some([b + 2, b + 3]),
+                });
+            }
+        }
+        let nr = 2 * elements.len();
+
+        let mut unbalance = Vec::new();
+        for r in &model.rotors {
+            for d in &r.disks {
+                if d.eccentricity > 0.0 {
+                    unbalance.push(Unbalance {
+                        dof: (r.first_node + d.node) * DOF_PER_NODE,
+                        ratio: r.speed_ratio,
+                        me: d.body.mass * d.eccentricity,
+                        cos_phase: d.phase.cos(),
+                        sin_phase: d.phase.sin(),
+                    });
+                }
+            }
+        }
+        let mut gravity = DVector::zeros(n);
+        if let Some(g) = model.gravity {
+            let mut accel = DVector::zeros(n);
+            for i in (1..n).step_by(DOF_PER_NODE) {
+                accel[i] = -g;
+            }
+            spmv_add(&sys.m, &accel, &mut gravity, 1.0);
+        }
+
+        let mut me = Self {
+            n,
+            dt,
+            settings: st,
+            c,
+            profile,
+            m: sys.m.clone(),
+            k: sys.k.clone(),
+            c_struct: sys.c.clone(),
+            g_ref,
+            c_eff: sys.c.clone(),
+            omega_factored: f64::NAN,
+            blocks: Vec::new(),
+            rotor_dofs: sys.rotor_dofs.clone(),
+            rotor_names: model.rotors.iter().map(|r| r.name.clone()).collect(),
+            unbalance,
+            gravity,
+            evals: vec![NlEval::default(); elements.len()],
+            cage: vec![(0.0, 1.0); elements.len()],
+            elements,
+            w: DMatrix::zeros(n, nr),
+            t_mat: vec![0.0; nr * nr],
+            q: DVector::zeros(n),
+            v: DVector::zeros(n),
+            a: DVector::zeros(n),
+            t: 0.0,
+            step: 0,
+            phi: DVector::zeros(nr),
+            iterations: 0,
+            r: DVector::zeros(n),
+            z1: DVector::zeros(n),
+            z2: DVector::zeros(n),
+            qlin: DVector::zeros(n),
+            q_new: DVector::zeros(n),
+            gyro: DVector::zeros(n),
+            tmp: DVector::zeros(n),
+            d: vec![0.0; nr],
+            dlin: vec![0.0; nr],
+            vrel: vec![0.0; nr],
+            rho: vec![0.0; nr],
+            delta: vec![0.0; nr],
+            jac: vec![0.0; nr * nr],
+            jac_a: vec![0.0; nr * nr],
+            delta_a: vec![0.0; nr],
+            active: Vec::with_capacity(nr),
+            history: [vec![0.0; nr], vec![0.0; nr], vec![0.0; nr]],
+            history_len: 0,
+        };
+        me.factor(profile.omega(0.0))?;
+        me.initial_acceleration()?;
+        Ok(me)
+    }
+
+    /// `P x` for the relative coordinates: `out[2e+r] = x[a_r] − x[b_r]`.
+    fn relative_into(elements: &[NlElement], x: &DVector<f64>, out: &mut [f64]) {
+        for (e, o) in elements.iter().zip(out.chunks_exact_mut(2)) {
+            for r in 0..2 {
+                o[r] = x[e.a[r]] - e.b.map(|b| x[b[r]]).unwrap_or(0.0);
+            }
+        }
+    }
+
+    /// Builds and inverts `K̂` at reference speed `omega` (rad/s), and `W`, `T`.
+    fn factor(&mut self, omega: f64) -> Result<(), SolverError> {
+        self.c_eff = &self.c_struct + &(&self.g_ref * omega);
+        let (a0, a1) = (self.c[0], self.c[1]);
+        let khat = DMatrix::from(&self.k)
+            + DMatrix::from(&self.m) * a0
+            + DMatrix::from(&self.c_eff) * a1;
+        self.blocks.clear();
+        let m_dense = DMatrix::from(&self.m);
+        let c_dense = DMatrix::from(&self.c_eff);
+        for (ri, &(off, len)) in self.rotor_dofs.iter().enumerate() {
+            let blk = khat.view((off, off), (len, len)).clone_owned();
+            let inv = blk.try_inverse().ok_or_else(|| SolverError::Singular {
+                rotor: self.rotor_names[ri].clone(),
+            })?;
+            let mut forced: Vec<usize> = self
+                .unbalance
+                .iter()
+                .flat_map(|u| [u.dof, u.dof + 1])
+                .filter(|d| (off..off + len).contains(d))
+                .collect();
+            forced.sort_unstable();
+            forced.dedup();
+            let pm = &inv * m_dense.view((off, off), (len, len));
+            let pc = &inv * c_dense.view((off, off), (len, len));
+            let grav = &inv * self.gravity.rows(off, len);
+            let width = 2 * len + forced.len() + 1;
+            let prop = DMatrix::<f64>::from_fn(len, width, |i, j| {
+                if j < len {
+                    pm[(i, j)]
+                } else if j < 2 * len {
+                    pc[(i, j - len)]
+                } else if j < 2 * len + forced.len() {
+                    inv[(i, forced[j - 2 * len] - off)]
+                } else {
+                    grav[i]
+                }
+            });
+            self.blocks.push(Block {
+                offset: off,
+                len,
+                inv,
+                prop,
+                forced,
+                rhs: vec![0.0; width],
+            });
+        }
+        let nr = 2 * self.elements.len();
+        let mut e = DVector::zeros(self.n);
+        let mut col = DVector::zeros(self.n);
+        let mut rel = vec![0.0; nr];
+        for (k, el) in self.elements.iter().enumerate() {
+            for r in 0..2 {
+                e.fill(0.0);
+                e[el.a[r]] = 1.0;
+                if let Some(b) = el.b {
+                    e[b[r]] = -1.0;
+                }
+                Self::apply_blocks(&self.blocks, &e, &mut col);
+                let j = 2 * k + r;
+                for (i, &x) in col.iter().enumerate() {
+                    self.w[(i, j)] = x;
+                }
+                Self::relative_into(&self.elements, &col, &mut rel);
+                for (i, &x) in rel.iter().enumerate() {
+                    self.t_mat[i * nr + j] = x;
+                }
+            }
+        }
+        self.omega_factored = omega;
+        Ok(())
+    }
+
+    fn apply_blocks(blocks: &[Block], x: &DVector<f64>, y: &mut DVector<f64>) {
+        for b in blocks {
+            let len = b.len;
+            let xs = x.rows(b.offset, len);
+            let mut ys = y.rows_mut(b.offset, len);
+            ys.gemv(1.0, &b.inv, &xs, 0.0);
+        }
+    }
+
+    fn initial_acceleration(&mut self) -> Result<(), SolverError> {
+        // M a0 = F(0) − K q − C q̇ − f_nl(q) at rest: only F(0) remains.
+        let mut f = DVector::zeros(self.n);
+        add_forcing(&self.profile, &self.unbalance, &self.gravity, 0.0, &mut f);
+        self.a = self.mass_solve(&f)?;
+        Ok(())
+    }
+
+    fn mass_solve(&self, f: &DVector<f64>) -> Result<DVector<f64>, SolverError> {
+        let chol = DMatrix::from(&self.m)
+            .cholesky()
+            .ok_or(SolverError::Singular {
+                rotor: "(mass matrix)".into(),
+            })?;
+        Ok(chol.solve(f))
+    }
+
+    /// Advances one step of `dt`.
+    pub fn step(&mut self) -> Result<(), SolverError> {
+        let t1 = self.t + self.dt;
+        let omega1 = self.profile.omega(t1);
+        if (omega1 - self.omega_factored).abs()
+            > REFACTOR_SPEED_CHANGE * self.omega_factored.abs().max(1.0)
+        {
+            self.factor(omega1)?;
+        }
+        let [a0, a1, a2, a3, a4, a5, a6, a7] = self.c;
+        // z1 = a0 q + a2 v + a3 a;  z2 = a1 q + a4 v + a5 a;  v_{n+1} = a1 q_{n+1} − z2.
+        newmark_predict(
+            [a0, a1, a2, a3, a4, a5],
+            self.q.as_slice(),
+            self.v.as_slice(),
+            self.a.as_slice(),
+            self.z1.as_mut_slice(),
+            self.z2.as_mut_slice(),
+        );
+        // q_lin = K̂⁻¹(F + M z1 + C_eff z2), one dense product per rotor block.
+        self.r.fill(0.0);
+        add_unbalance(&self.profile, &self.unbalance, t1, &mut self.r);
+        for b in &mut self.blocks {
+            let len = b.len;
+            b.rhs[..len].copy_from_slice(&self.z1.as_slice()[b.offset..b.offset + len]);
+            b.rhs[len..2 * len].copy_from_slice(&self.z2.as_slice()[b.offset..b.offset + len]);
+            for (x, &d) in b.rhs[2 * len..].iter_mut().zip(&b.forced) {
+                *x = self.r[d];
+            }
+            if let Some(g) = b.rhs.last_mut() {
+                *g = 1.0;
+            }
+            gemv_colmajor(
+                b.prop.as_slice(),
+                len,
+                &b.rhs,
+                &mut self.qlin.as_mut_slice()[b.offset..b.offset + len],
+                1.0,
+                false,
+            );
+        }
+        let theta1 = self.profile.theta(t1);
+        let dw = omega1 - self.omega_factored;
+        if dw == 0.0 {
+            self.solve_nonlinear(t1, theta1)?;
+        } else {
+            // Gyroscopic speed correction −Δω G_ref v_{n+1}, iterated to convergence: each pass
+            // adds K̂⁻¹ of its change to q_lin (a contraction of order Δω·Δt).
+            // Start from the Taylor predictor, whose Newmark velocity is close to v_{n+1}.
+            let (dt, half_dt2) = (self.dt, 0.5 * self.dt * self.dt);
+            for i in 0..self.n {
+                self.q_new[i] = self.q[i] + dt * self.v[i] + half_dt2 * self.a[i];
+            }
+            self.gyro.fill(0.0);
+            for pass in 0..GYRO_PASSES {
+                for i in 0..self.n {
+                    self.tmp[i] = a1 * self.q_new[i] - self.z2[i];
+                }
+                self.r.fill(0.0);
+                spmv_add(&self.g_ref, &self.tmp, &mut self.r, -dw);
+                for i in 0..self.n {
+                    let d = self.r[i] - self.gyro[i];
+                    self.gyro[i] = self.r[i];
+                    self.r[i] = d;
+                }
+                Self::apply_blocks(&self.blocks, &self.r, &mut self.tmp);
+                self.qlin += &self.tmp;
+                self.solve_nonlinear(t1, theta1)?;
+                let change = self.tmp.amax();
+                if change <= self.settings.newton_tol * (self.q_new.amax() + NEWTON_LENGTH_FLOOR)
+                    || pass + 1 == GYRO_PASSES
+                {
+                    break;
+                }
+            }
+        }
+        // Newmark update.
+        newmark_correct(
+            [a0, a2, a3, a6, a7],
+            self.q_new.as_slice(),
+            self.q.as_mut_slice(),
+            self.v.as_mut_slice(),
+            self.a.as_mut_slice(),
+        );
+        self.t = t1;
+        self.step += 1;
+        self.check_finite()?;
+        Ok(())
+    }
+
+    /// Newton on the elements' relative coordinates; writes `q_new = q_lin − W φ(d)`.
+    fn solve_nonlinear(&mut self, t1: f64, theta1: f64) -> Result<(), SolverError> {
+        let nr = self.d.len();
+        if nr == 0 {
+            self.q_new.copy_from(&self.qlin);
+            self.iterations = 0;
+            return Ok(());
+        }
+        let a1 = self.c[1];
+        Self::relative_into(&self.elements, &self.qlin, &mut self.dlin);
+        // Relative velocity: ḋ = a1 d − P z2.
+        Self::relative_into(&self.elements, &self.z2, &mut self.vrel);
+        for v in &mut self.vrel {
+            *v = -*v;
+        }
+        for (e, sc) in self.elements.iter().zip(self.cage.iter_mut()) {
+            *sc = e.cage_sc(theta1);
+        }
+        // Initial guess: cubic extrapolation of the last three converged coordinates, which
+        // leaves an error of order (ωΔt)³ so that one Newton correction usually converges;
+        // before there is a history, the linear predictor corrected by the last forces.
+        if self.history_len >= 3 {
+            let [h0, h1, h2] = &self.history;
+            for i in 0..nr {
+                self.d[i] = 3.0 * h0[i] - 3.0 * h1[i] + h2[i];
+            }
+        } else {
+            affine_rowmajor(&self.t_mat, self.phi.as_slice(), &self.dlin, -1.0, &mut self.d);
+        }
+        let tol = self.settings.newton_tol;
+        let mut converged = false;
+        let mut it = 0;
+        loop {
+            self.evaluate(a1);
+            // ρ(d) = d − d_lin + T φ(d)
+            affine_rowmajor(&self.t_mat, self.phi.as_slice(), &self.d, 1.0, &mut self.rho);
+            for (r, dl) in self.rho.iter_mut().zip(&self.dlin) {
+                *r -= dl;
+            }
+            // Converged when the residual is below tol relative to the coordinates (with a floor
+            // of 1 nm), after at least one Newton correction.
+            let scale = amax(&self.d) + NEWTON_LENGTH_FLOOR;
+            if it > 0 && amax(&self.rho) <= tol * scale {
+                converged = true;
+                break;
+            }
+            if it == self.settings.max_iterations {
+                break;
+            }
+            it += 1;
+            self.jacobian();
+            if !self.newton_correction() {
+                break;
+            }
+        }
+        self.iterations = it;
+        if converged {
+            self.history.rotate_right(1);
+            self.history[0].copy_from_slice(&self.d);
+            self.history_len = (self.history_len + 1).min(3);
+        } else {
+            let (worst, residual) = self.worst_element();
+            return Err(SolverError::Newton {
+                time: t1,
+                step: self.step + 1,
+                iterations: it,
+                residual,
+                element: worst,
+            });
+        }
+        self.q_new.copy_from(&self.qlin);
+        gemv_colmajor(
+            self.w.as_slice(),
+            self.n,
+            self.phi.as_slice(),
+            self.q_new.as_mut_slice(),
+            -1.0,
+            true,
+        );
+        Ok(())
+    }
+
+    /// Solves `J δ = −ρ` and applies `d += δ`. Columns of elements with zero tangent (a bearing
+    /// out of contact, a joint below Φ0) are unit columns of `J`, so only the active
+    /// coordinates enter the LU: `J_AA δ_A = −ρ_A`, then `δ_I = −ρ_I − J_IA δ_A`.
+    fn newton_correction(&mut self) -> bool {
+        let nr = self.d.len();
+        self.active.clear();
+        for (e, ev) in self.evals.iter().enumerate() {
+            if ev.k.iter().flatten().any(|&x| x != 0.0) {
+                self.active.extend([2 * e, 2 * e + 1]);
+            }
+        }
+        let na = self.active.len();
+        for (ia, &i) in self.active.iter().enumerate() {
+            self.delta_a[ia] = -self.rho[i];
+            for (ja, &j) in self.active.iter().enumerate() {
+                self.jac_a[ia * na + ja] = self.jac[i * nr + j];
+            }
+        }
+        if !small_lu_solve(&mut self.jac_a[..na * na], &mut self.delta_a[..na]) {
+            return false;
+        }
+        self.delta.fill(f64::NAN);
+        for (ia, &i) in self.active.iter().enumerate() {
+            self.delta[i] = self.delta_a[ia];
+        }
+        for i in 0..nr {
+            if self.delta[i].is_nan() {
+                let mut s = -self.rho[i];
+                for (ia, &j) in self.active.iter().enumerate() {
+                    s -= self.jac[i * nr + j] * self.delta_a[ia];
+                }
+                self.delta[i] = s;
+            }
+        }
+        for (d, dl) in self.d.iter_mut().zip(&self.delta) {
+            *d += dl;
+        }
+        true
+    }
+
+    /// `J = I + T ∂φ/∂d` (row-major), from the elements' 2×2 tangents.
+    fn jacobian(&mut self) {
+        let nr = self.d.len();
+        let ne = self.evals.len();
+        let (jac, t) = (&mut self.jac[..nr * nr], &self.t_mat[..nr * nr]);
+        for i in 0..nr {
+            for e in 0..ne {
+                let k = &self.evals[e].k;
+                let (t0, t1) = (t[i * nr + 2 * e], t[i * nr + 2 * e + 1]);
+                jac[i * nr + 2 * e] = t0 * k[0][0] + t1 * k[1][0];
+                jac[i * nr + 2 * e + 1] = t0 * k[0][1] + t1 * k[1][1];
+            }
+            jac[i * nr + i] += 1.0;
+        }
+    }
+
+    /// Evaluates every element at the current `d`; fills `phi` and `evals`.
+    fn evaluate(&mut self, a1: f64) {
+        for (k, ((e, out), sc)) in self
+            .elements
+            .iter()
+            .zip(self.evals.iter_mut())
+            .zip(&self.cage)
+            .enumerate()
+        {
+            let d = [self.d[2 * k], self.d[2 * k + 1]];
+            let dd = [
+                a1 * d[0] + self.vrel[2 * k],
+                a1 * d[1] + self.vrel[2 * k + 1],
+            ];
+            let ev = e.eval(d, dd, *sc, a1);
+            self.phi[2 * k] = ev.f[0];
+            self.phi[2 * k + 1] = ev.f[1];
+            *out = ev;
+        }
+    }
+
+    fn worst_element(&self) -> (String, f64) {
+        let mut worst = (String::from("(none)"), 0.0);
+        for (e, r) in self.elements.iter().zip(self.rho.chunks_exact(2)) {
+            let r = r[0].abs().max(r[1].abs());
+            if r >= worst.1 {
+                worst = (e.name.clone(), r);
+            }
+        }
+        worst
+    }
+
+    fn check_finite(&self) -> Result<(), SolverError> {
+        let q = self.q.as_slice();
+        // The common case in one pass without branches: NaN fails `<=`.
+        if q.iter().fold(0.0_f64, |m, x| m.max(x.abs())) <= DIVERGENCE_LIMIT
+            && q.iter().all(|x| x.is_finite())
+        {
+            return Ok(());
+        }
+        for (i, &x) in q.iter().enumerate() {
+            if !x.is_finite() || x.abs() > DIVERGENCE_LIMIT {
+                let what = if x.is_finite() {
+                    format!("displacement {x:.3e} beyond {DIVERGENCE_LIMIT} m")
+                } else {
+                    format!("displacement {x}")
+                };
+                return Err(SolverError::Diverged {
+                    time: self.t,
+                    step: self.step,
+                    what,
+                    location: self.dof_label(i),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Label of a global DOF, e.g. `HP:3 x`.
+    fn dof_label(&self, dof: usize) -> String {
+        let comp = ["x", "y", "alpha", "beta"][dof % DOF_PER_NODE];
+        for (&(off, len), name) in self.rotor_dofs.iter().zip(&self.rotor_names) {
+            if (off..off + len).contains(&dof) {
+                return format!("{name}:{} {comp}", (dof - off) / DOF_PER_NODE + 1);
+            }
+        }
+        format!("DOF {dof}")
+    }
+
+    /// Time, s.
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.step
+    }
+
+    /// Time step, s.
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// The speed profile.
+    pub fn profile(&self) -> &SpeedProfile {
+        &self.profile
+    }
+
+    /// Displacements, m and rad.
+    pub fn q(&self) -> &DVector<f64> {
+        &self.q
+    }
+
+    /// Velocities, m/s and rad/s.
+    pub fn v(&self) -> &DVector<f64> {
+        &self.v
+    }
+
+    /// Accelerations, m/s² and rad/s².
+    pub fn a(&self) -> &DVector<f64> {
+        &self.a
+    }
+
+    /// The nonlinear elements.
+    pub fn elements(&self) -> &[NlElement] {
+        &self.elements
+    }
+
+    /// Their last evaluation (forces on the relative coordinate; the force on the inner race
+    /// is minus this), in the order of [`Integrator::elements`].
+    pub fn element_states(&self) -> &[NlEval] {
+        &self.evals
+    }
+
+    /// Newton iterations of the last step.
+    pub fn last_iterations(&self) -> usize {
+        self.iterations
+    }
+
+    /// Number of DOF the nonlinear elements touch.
+    pub fn n_condensed(&self) -> usize {
+        let mut dofs: Vec<usize> = self
+            .elements
+            .iter()
+            .flat_map(|e| e.a.into_iter().chain(e.b.into_iter().flatten()))
+            .collect();
+        dofs.sort_unstable();
+        dofs.dedup();
+        dofs.len()
+    }
+
+    /// Sets the state (m, m/s) at the current time, e.g. to start from a previous run's end;
+    /// the acceleration is recomputed from the equations of motion.
+    pub fn set_state(&mut self, q: &DVector<f64>, v: &DVector<f64>) -> Result<(), SolverError> {
+        self.q.copy_from(q);
+        self.v.copy_from(v);
+        let mut f = DVector::zeros(self.n);
+        add_forcing(&self.profile, &self.unbalance, &self.gravity, self.t, &mut f);
+        spmv_add(&self.k, &self.q, &mut f, -1.0);
+        let c_now = &self.c_struct + &(&self.g_ref * self.profile.omega(self.t));
+        spmv_add(&c_now, &self.v, &mut f, -1.0);
+        let theta = self.profile.theta(self.t);
+        for (e, sc) in self.elements.iter().zip(self.cage.iter_mut()) {
+            *sc = e.cage_sc(theta);
+        }
+        Self::relative_into(&self.elements, &self.q, &mut self.d);
+        Self::relative_into(&self.elements, &self.v, &mut self.vrel);
+        // With a1 = 0 the element rate is the velocity itself.
+        self.evaluate(0.0);
+        for (k, e) in self.elements.iter().enumerate() {
+            for r in 0..2 {
+                f[e.a[r]] -= self.phi[2 * k + r];
+                if let Some(b) = e.b {
+                    f[b[r]] += self.phi[2 * k + r];
+                }
+            }
+        }
+        self.a = self.mass_solve(&f)?;
+        self.history_len = 0;
+        Ok(())
+    }
+
+    /// The undamped energy `½ q̇ᵀMq̇ + ½ qᵀKq` (J), without the nonlinear elements' energy.
+    pub fn linear_energy(&self) -> f64 {
+        let mut mv = DVector::zeros(self.n);
+        spmv_add(&self.m, &self.v, &mut mv, 1.0);
+        let mut kq = DVector::zeros(self.n);
+        spmv_add(&self.k, &self.q, &mut kq, 1.0);
+        0.5 * self.v.dot(&mv) + 0.5 * self.q.dot(&kq)
+    }
+}
+
+/// `z1 = a0 q + a2 v + a3 a`, `z2 = a1 q + a4 v + a5 a`.
+fn newmark_predict(c: [f64; 6], q: &[f64], v: &[f64], a: &[f64], z1: &mut [f64], z2: &mut [f64]) {
+    let [a0, a1, a2, a3, a4, a5] = c;
+    let n = q.len();
+    let (v, a, z1, z2) = (&v[..n], &a[..n], &mut z1[..n], &mut z2[..n]);
+    for i in 0..n {
+        z1[i] = a0 * q[i] + a2 * v[i] + a3 * a[i];
+        z2[i] = a1 * q[i] + a4 * v[i] + a5 * a[i];
+    }
+}
+
+/// Newmark's update of acceleration, velocity and displacement from the new displacement.
+fn newmark_correct(c: [f64; 5], q_new: &[f64], q: &mut [f64], v: &mut [f64], a: &mut [f64]) {
+    let [a0, a2, a3, a6, a7] = c;
+    let n = q_new.len();
+    let (q, v, a) = (&mut q[..n], &mut v[..n], &mut a[..n]);
+    for i in 0..n {
+        let acc = a0 * (q_new[i] - q[i]) - a2 * v[i] - a3 * a[i];
+        v[i] += a6 * a[i] + a7 * acc;
+        a[i] = acc;
+        q[i] = q_new[i];
+    }
+}
+
+fn amax(a: &[f64]) -> f64 {
+    a.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+/// Adds unbalance and gravity at time t to `f`.
+fn add_forcing(
+    profile: &SpeedProfile,
+    unbalance: &[Unbalance],
+    gravity: &DVector<f64>,
+    t: f64,
+    f: &mut DVector<f64>,
+) {
+    add_unbalance(profile, unbalance, t, f);
+    *f += gravity;
+}
+
+/// Adds the unbalance forces (centrifugal and, in a run-up, tangential) at time t to `f`.
+fn add_unbalance(profile: &SpeedProfile, unbalance: &[Unbalance], t: f64, f: &mut DVector<f64>) {
+    let w = profile.omega(t);
+    let al = profile.alpha(t);
+    let th = profile.theta(t);
+    for u in unbalance {
+        let (wr, ar) = (u.ratio * w, u.ratio * al);
+        let (s0, c0) = (u.ratio * th).sin_cos();
+        // cos(θ+φ), sin(θ+φ)
+        let c = c0 * u.cos_phase - s0 * u.sin_phase;
+        let s = s0 * u.cos_phase + c0 * u.sin_phase;
+        let cent = u.me * wr * wr;
+        let tang = u.me * ar;
+        f[u.dof] += cent * c - tang * s;
+        f[u.dof + 1] += cent * s + tang * c;
+    }
+}
