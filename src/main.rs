@@ -9,9 +9,9 @@ use serde::Serialize;
 use rotorscope::analysis::modes::{Mode, modes};
 use rotorscope::analysis::output::{Provenance, write_record};
 use rotorscope::analysis::transient::{RunSpec, simulate};
-use rotorscope::solver::newmark::SpeedProfile;
 use rotorscope::model::{Model, presets};
 use rotorscope::solver::assembly::{AssemblyOptions, System};
+use rotorscope::solver::newmark::SpeedProfile;
 use rotorscope::{rad_s_to_rpm, rpm_to_rad_s};
 
 #[derive(Parser)]
@@ -88,8 +88,14 @@ fn parse_run_up(s: &str) -> Result<(f64, f64)> {
     let (a, b) = s
         .split_once(':')
         .with_context(|| format!("--run-up {s}: write FROM:TO in rpm, e.g. --run-up 900:3000"))?;
-    let a: f64 = a.trim().parse().with_context(|| format!("--run-up {s}: '{a}' is not a number"))?;
-    let b: f64 = b.trim().parse().with_context(|| format!("--run-up {s}: '{b}' is not a number"))?;
+    let a: f64 = a
+        .trim()
+        .parse()
+        .with_context(|| format!("--run-up {s}: '{a}' is not a number"))?;
+    let b: f64 = b
+        .trim()
+        .parse()
+        .with_context(|| format!("--run-up {s}: '{b}' is not a number"))?;
     if !(a.is_finite() && b.is_finite() && a >= 0.0 && b >= 0.0) {
         bail!("--run-up {s}: speeds must be 0 rpm or more");
     }
@@ -346,7 +352,11 @@ fn cmd_simulate(
         (None, None) => SpeedProfile::Constant { rpm: model.rpm },
     };
     if let Err(m) = model.check_time_step(profile.max_rpm()) {
-        bail!("{}: integrator.dt = {}: {m}", loaded.origin, model.integrator.dt);
+        bail!(
+            "{}: integrator.dt = {}: {m}",
+            loaded.origin,
+            model.integrator.dt
+        );
     }
     if stride == Some(0) {
         bail!("--stride 0: record every n-th step with n of 1 or more");
@@ -426,6 +436,8 @@ struct NewmarkBench {
     seconds: f64,
     steps_per_second: f64,
     microseconds_per_step: f64,
+    best_microseconds_per_step: f64,
+    worst_microseconds_per_step: f64,
     real_time_factor: f64,
     mean_newton_iterations: f64,
 }
@@ -440,7 +452,9 @@ fn machine() -> String {
                 .map(|s| s.trim().to_string())
         })
         .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
     format!("{cpu}, {cores} cores")
 }
 
@@ -450,26 +464,31 @@ fn cmd_bench(json: bool, seconds: f64) -> Result<()> {
     }
     let model = presets::load(presets::DEFAULT, &[])?;
     let rpm = 3000.0;
-    let mut integ = rotorscope::solver::newmark::Integrator::new(
-        &model,
-        SpeedProfile::Constant { rpm },
-    )?;
+    let mut integ =
+        rotorscope::solver::newmark::Integrator::new(&model, SpeedProfile::Constant { rpm })?;
     // Past the start transient, so that every bearing is in contact as in a real run.
     for _ in 0..4000 {
         integ.step()?;
     }
+    // Windows of 2000 steps; the median window is reported (robust to other load on the
+    // machine), with the best and worst windows beside it.
     let start = std::time::Instant::now();
     let mut steps = 0u64;
     let mut iters = 0u64;
+    let mut windows = Vec::new();
     while start.elapsed().as_secs_f64() < seconds {
-        for _ in 0..1000 {
+        let w = std::time::Instant::now();
+        for _ in 0..2000 {
             integ.step()?;
             iters += integ.last_iterations() as u64;
         }
-        steps += 1000;
+        windows.push(w.elapsed().as_secs_f64() / 2000.0);
+        steps += 2000;
     }
     let secs = start.elapsed().as_secs_f64();
-    let sps = steps as f64 / secs;
+    windows.sort_by(f64::total_cmp);
+    let median = windows[windows.len() / 2];
+    let sps = 1.0 / median;
     let report = BenchReport {
         rotorscope_version: env!("CARGO_PKG_VERSION"),
         machine: machine(),
@@ -483,7 +502,9 @@ fn cmd_bench(json: bool, seconds: f64) -> Result<()> {
             steps,
             seconds: secs,
             steps_per_second: sps,
-            microseconds_per_step: 1e6 / sps,
+            microseconds_per_step: 1e6 * median,
+            best_microseconds_per_step: 1e6 * windows[0],
+            worst_microseconds_per_step: 1e6 * windows[windows.len() - 1],
             real_time_factor: sps * model.integrator.dt,
             mean_newton_iterations: iters as f64 / steps as f64,
         },
@@ -494,10 +515,19 @@ fn cmd_bench(json: bool, seconds: f64) -> Result<()> {
         let n = &report.newmark;
         println!("machine: {}", report.machine);
         println!(
-            "newmark ({}, {} rpm, {} DOF, {} condensed, 1 thread): {:.0} steps/s, {:.2} us/step, \
-             {:.1}x real time, {:.2} Newton iterations/step",
-            n.scenario, n.hp_rpm, n.dof, n.condensed_dof, n.steps_per_second,
-            n.microseconds_per_step, n.real_time_factor, n.mean_newton_iterations
+            "newmark ({}, {} rpm, {} DOF, {} condensed, 1 thread): {:.0} steps/s (median of \
+             2000-step windows), {:.2} us/step (best {:.2}, worst {:.2}), {:.1}x real time, \
+             {:.2} Newton iterations/step",
+            n.scenario,
+            n.hp_rpm,
+            n.dof,
+            n.condensed_dof,
+            n.steps_per_second,
+            n.microseconds_per_step,
+            n.best_microseconds_per_step,
+            n.worst_microseconds_per_step,
+            n.real_time_factor,
+            n.mean_newton_iterations
         );
     }
     Ok(())

@@ -2,4 +2,5 @@
 
 pub mod modes;
 pub mod output;
+pub mod spectrum;
 pub mod transient;

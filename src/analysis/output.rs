@@ -90,7 +90,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
 pub fn record_csv(record: &Record, prov: &Provenance) -> String {
     let mut s = String::new();
     s.push_str(&format!("# rotorscope {}\n", prov.rotorscope_version));
-    s.push_str(&format!("# scenario: {} ({})\n", prov.scenario, prov.source));
+    s.push_str(&format!(
+        "# scenario: {} ({})\n",
+        prov.scenario, prov.source
+    ));
     if !prov.overrides.is_empty() {
         s.push_str(&format!("# overrides: {}\n", prov.overrides.join("; ")));
     }

@@ -490,3 +490,76 @@ impl Model {
             .find_map(|(ri, r)| r.joints().next().map(|(n, j)| (ri, n, *j)))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bearing() -> HertzBearing {
+        HertzBearing {
+            n_balls: 8,
+            outer_race_radius: 0.0639,
+            inner_race_radius: 0.0401,
+            kc: 13.34e9,
+            clearance: 1e-6,
+            linearize_at: 3e-6,
+        }
+    }
+
+    #[test]
+    fn hertz_force_under_a_static_displacement_matches_a_hand_calculation() {
+        // x = 5 µm, cage at 0: balls at 0°, ±45°, ±90°, ... Loaded: 0° (δ = 4 µm) and ±45°
+        // (δ = 5 cos 45° − 1 = 2.5355 µm); 90° and beyond are unloaded.
+        let b = bearing();
+        let (f, k) = b.restoring_force(5e-6, 0.0, 0.0);
+        let d0: f64 = 4e-6;
+        let d45: f64 = 5e-6 * std::f64::consts::FRAC_1_SQRT_2 - 1e-6;
+        let c45 = std::f64::consts::FRAC_1_SQRT_2;
+        let fx = b.kc * d0.powf(1.5) + 2.0 * b.kc * d45.powf(1.5) * c45;
+        assert!((f[0] - fx).abs() < 1e-9 * fx, "{} vs {fx}", f[0]);
+        assert!(f[1].abs() < 1e-9 * fx);
+        let kxx = 1.5 * b.kc * (d0.sqrt() + 2.0 * d45.sqrt() * c45 * c45);
+        assert!((k[0][0] - kxx).abs() < 1e-9 * kxx);
+    }
+
+    #[test]
+    fn hertz_force_is_zero_inside_the_clearance() {
+        let b = bearing();
+        for a in 0..16 {
+            let ang = a as f64 * 0.4;
+            let (f, k) = b.restoring_force(0.99e-6 * ang.cos(), 0.99e-6 * ang.sin(), 0.3 * ang);
+            assert_eq!(f, [0.0, 0.0]);
+            assert_eq!(k, [[0.0; 2]; 2]);
+        }
+    }
+
+    #[test]
+    fn hertz_force_is_periodic_in_the_ball_pitch_and_matches_its_tangent() {
+        let b = bearing();
+        let pitch = std::f64::consts::TAU / 8.0;
+        for cage in [0.0, 0.1, 0.33] {
+            let (f1, _) = b.restoring_force(3e-6, -2e-6, cage);
+            let (f2, _) = b.restoring_force(3e-6, -2e-6, cage + pitch);
+            assert!((f1[0] - f2[0]).abs() < 1e-9 * f1[0].abs());
+            assert!((f1[1] - f2[1]).abs() < 1e-9 * f1[1].abs());
+            // Varies within a pitch (the varying-compliance excitation).
+            let (f3, _) = b.restoring_force(3e-6, -2e-6, cage + pitch / 2.0);
+            assert!((f1[0] - f3[0]).abs() > 1e-3 * f1[0].abs());
+        }
+        let (f, k) = b.restoring_force(3e-6, 1e-6, 0.2);
+        let h = 1e-12;
+        let (fx, _) = b.restoring_force(3e-6 + h, 1e-6, 0.2);
+        let (fy, _) = b.restoring_force(3e-6, 1e-6 + h, 0.2);
+        assert!(((fx[0] - f[0]) / h - k[0][0]).abs() < 1e-3 * k[0][0]);
+        assert!(((fy[0] - f[0]) / h - k[0][1]).abs() < 1e-3 * k[0][0]);
+    }
+
+    #[test]
+    fn cage_speed_mixes_both_races() {
+        let b = bearing();
+        let (r, big_r) = (b.inner_race_radius, b.outer_race_radius);
+        assert!((b.cage_speed(100.0, 0.0) - 100.0 * r / (r + big_r)).abs() < 1e-12);
+        assert!((b.cage_speed(100.0, 100.0) - 100.0).abs() < 1e-12);
+        assert!((b.ball_pass(100.0, 0.0) - 8.0 * 100.0 * r / (r + big_r)).abs() < 1e-9);
+    }
+}

@@ -1116,6 +1116,10 @@ fn set_path(
         table.insert(first, toml_edit::Item::Value(value));
         return Ok(());
     }
+    if table.get(first).is_none() {
+        // A missing table, e.g. `[gravity]` in a file that never wrote it.
+        table.insert(first, toml_edit::Item::Table(toml_edit::Table::new()));
+    }
     let item = table
         .get_mut(first)
         .ok_or_else(|| format!("there is no '{first}' here to change"))?;

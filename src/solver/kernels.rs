@@ -6,8 +6,15 @@ use multiversion::multiversion;
 /// `y = alpha·y_in + A x` for a column-major `rows × cols` matrix `a` (`y_in` is `y` when
 /// `accumulate`), written as four columns at a time so that `y` is loaded and stored once per
 /// four columns.
-#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-pub fn gemv_colmajor(a: &[f64], rows: usize, x: &[f64], y: &mut [f64], scale: f64, accumulate: bool) {
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub fn gemv_colmajor(
+    a: &[f64],
+    rows: usize,
+    x: &[f64],
+    y: &mut [f64],
+    scale: f64,
+    accumulate: bool,
+) {
     debug_assert_eq!(a.len(), rows * x.len());
     debug_assert_eq!(y.len(), rows);
     if !accumulate {
@@ -44,35 +51,36 @@ pub fn gemv_colmajor(a: &[f64], rows: usize, x: &[f64], y: &mut [f64], scale: f6
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn small_lu_solves_a_system_that_needs_pivoting() {
-        let mut a = vec![0.0, 2.0, 1.0, 1.0, 1.0, 0.0, 3.0, 0.0, 1.0];
-        let x = [1.0, -2.0, 0.5];
-        let a0 = a.clone();
-        let mut b: Vec<f64> = (0..3).map(|i| (0..3).map(|j| a0[i * 3 + j] * x[j]).sum()).collect();
-        assert!(small_lu_solve(&mut a, &mut b));
-        for i in 0..3 {
-            assert!((b[i] - x[i]).abs() < 1e-12);
-        }
-        let mut singular = vec![1.0, 2.0, 2.0, 4.0];
-        assert!(!small_lu_solve(&mut singular, &mut [1.0, 1.0]));
+/// `z1 = a0 q + a2 v + a3 a`, `z2 = a1 q + a4 v + a5 a`.
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub fn newmark_predict(
+    c: [f64; 6],
+    q: &[f64],
+    v: &[f64],
+    a: &[f64],
+    z1: &mut [f64],
+    z2: &mut [f64],
+) {
+    let [a0, a1, a2, a3, a4, a5] = c;
+    let n = q.len();
+    let (v, a, z1, z2) = (&v[..n], &a[..n], &mut z1[..n], &mut z2[..n]);
+    for i in 0..n {
+        z1[i] = a0 * q[i] + a2 * v[i] + a3 * a[i];
+        z2[i] = a1 * q[i] + a4 * v[i] + a5 * a[i];
     }
+}
 
-    #[test]
-    fn gemv_matches_a_plain_product() {
-        let (rows, cols) = (7, 11);
-        let a: Vec<f64> = (0..rows * cols).map(|i| (i as f64 * 0.37).sin()).collect();
-        let x: Vec<f64> = (0..cols).map(|i| (i as f64 * 1.3).cos()).collect();
-        let mut y = vec![1.0; rows];
-        gemv_colmajor(&a, rows, &x, &mut y, -2.0, true);
-        for (i, yi) in y.iter().enumerate() {
-            let want = 1.0 - 2.0 * (0..cols).map(|j| a[j * rows + i] * x[j]).sum::<f64>();
-            assert!((yi - want).abs() < 1e-12);
-        }
+/// Newmark's update of acceleration, velocity and displacement from the new displacement.
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub fn newmark_correct(c: [f64; 5], q_new: &[f64], q: &mut [f64], v: &mut [f64], a: &mut [f64]) {
+    let [a0, a2, a3, a6, a7] = c;
+    let n = q_new.len();
+    let (q, v, a) = (&mut q[..n], &mut v[..n], &mut a[..n]);
+    for i in 0..n {
+        let acc = a0 * (q_new[i] - q[i]) - a2 * v[i] - a3 * a[i];
+        v[i] += a6 * a[i] + a7 * acc;
+        a[i] = acc;
+        q[i] = q_new[i];
     }
 }
 
@@ -140,4 +148,38 @@ pub fn small_lu_solve(a: &mut [f64], b: &mut [f64]) -> bool {
         head[k] = s / row[0];
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_lu_solves_a_system_that_needs_pivoting() {
+        let mut a = vec![0.0, 2.0, 1.0, 1.0, 1.0, 0.0, 3.0, 0.0, 1.0];
+        let x = [1.0, -2.0, 0.5];
+        let a0 = a.clone();
+        let mut b: Vec<f64> = (0..3)
+            .map(|i| (0..3).map(|j| a0[i * 3 + j] * x[j]).sum())
+            .collect();
+        assert!(small_lu_solve(&mut a, &mut b));
+        for i in 0..3 {
+            assert!((b[i] - x[i]).abs() < 1e-12);
+        }
+        let mut singular = vec![1.0, 2.0, 2.0, 4.0];
+        assert!(!small_lu_solve(&mut singular, &mut [1.0, 1.0]));
+    }
+
+    #[test]
+    fn gemv_matches_a_plain_product() {
+        let (rows, cols) = (7, 11);
+        let a: Vec<f64> = (0..rows * cols).map(|i| (i as f64 * 0.37).sin()).collect();
+        let x: Vec<f64> = (0..cols).map(|i| (i as f64 * 1.3).cos()).collect();
+        let mut y = vec![1.0; rows];
+        gemv_colmajor(&a, rows, &x, &mut y, -2.0, true);
+        for (i, yi) in y.iter().enumerate() {
+            let want = 1.0 - 2.0 * (0..cols).map(|j| a[j * rows + i] * x[j]).sum::<f64>();
+            assert!((yi - want).abs() < 1e-12);
+        }
+    }
 }

@@ -18,7 +18,9 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::kernels::{affine_rowmajor, gemv_colmajor, small_lu_solve};
+use super::kernels::{
+    affine_rowmajor, gemv_colmajor, newmark_correct, newmark_predict, small_lu_solve,
+};
 use nalgebra_sparse::CsrMatrix;
 
 use crate::model::{BearingKind, DOF_PER_NODE, IntegratorSettings, Model};
@@ -419,9 +421,8 @@ impl Integrator {
     fn factor(&mut self, omega: f64) -> Result<(), SolverError> {
         self.c_eff = &self.c_struct + &(&self.g_ref * omega);
         let (a0, a1) = (self.c[0], self.c[1]);
-        let khat = DMatrix::from(&self.k)
-            + DMatrix::from(&self.m) * a0
-            + DMatrix::from(&self.c_eff) * a1;
+        let khat =
+            DMatrix::from(&self.k) + DMatrix::from(&self.m) * a0 + DMatrix::from(&self.c_eff) * a1;
         self.blocks.clear();
         let m_dense = DMatrix::from(&self.m);
         let c_dense = DMatrix::from(&self.c_eff);
@@ -534,7 +535,11 @@ impl Integrator {
             self.z2.as_mut_slice(),
         );
         // q_lin = K̂⁻¹(F + M z1 + C_eff z2), one dense product per rotor block.
-        self.r.fill(0.0);
+        for b in &self.blocks {
+            for &d in &b.forced {
+                self.r[d] = 0.0;
+            }
+        }
         add_unbalance(&self.profile, &self.unbalance, t1, &mut self.r);
         for b in &mut self.blocks {
             let len = b.len;
@@ -631,7 +636,13 @@ impl Integrator {
                 self.d[i] = 3.0 * h0[i] - 3.0 * h1[i] + h2[i];
             }
         } else {
-            affine_rowmajor(&self.t_mat, self.phi.as_slice(), &self.dlin, -1.0, &mut self.d);
+            affine_rowmajor(
+                &self.t_mat,
+                self.phi.as_slice(),
+                &self.dlin,
+                -1.0,
+                &mut self.d,
+            );
         }
         let tol = self.settings.newton_tol;
         let mut converged = false;
@@ -639,7 +650,13 @@ impl Integrator {
         loop {
             self.evaluate(a1);
             // ρ(d) = d − d_lin + T φ(d)
-            affine_rowmajor(&self.t_mat, self.phi.as_slice(), &self.d, 1.0, &mut self.rho);
+            affine_rowmajor(
+                &self.t_mat,
+                self.phi.as_slice(),
+                &self.d,
+                1.0,
+                &mut self.rho,
+            );
             for (r, dl) in self.rho.iter_mut().zip(&self.dlin) {
                 *r -= dl;
             }
@@ -776,10 +793,8 @@ impl Integrator {
 
     fn check_finite(&self) -> Result<(), SolverError> {
         let q = self.q.as_slice();
-        // The common case in one pass without branches: NaN fails `<=`.
-        if q.iter().fold(0.0_f64, |m, x| m.max(x.abs())) <= DIVERGENCE_LIMIT
-            && q.iter().all(|x| x.is_finite())
-        {
+        // The common case in one pass: NaN fails `<=` too.
+        if q.iter().all(|x| x.abs() <= DIVERGENCE_LIMIT) {
             return Ok(());
         }
         for (i, &x) in q.iter().enumerate() {
@@ -880,7 +895,13 @@ impl Integrator {
         self.q.copy_from(q);
         self.v.copy_from(v);
         let mut f = DVector::zeros(self.n);
-        add_forcing(&self.profile, &self.unbalance, &self.gravity, self.t, &mut f);
+        add_forcing(
+            &self.profile,
+            &self.unbalance,
+            &self.gravity,
+            self.t,
+            &mut f,
+        );
         spmv_add(&self.k, &self.q, &mut f, -1.0);
         let c_now = &self.c_struct + &(&self.g_ref * self.profile.omega(self.t));
         spmv_add(&c_now, &self.v, &mut f, -1.0);
@@ -915,30 +936,6 @@ impl Integrator {
     }
 }
 
-/// `z1 = a0 q + a2 v + a3 a`, `z2 = a1 q + a4 v + a5 a`.
-fn newmark_predict(c: [f64; 6], q: &[f64], v: &[f64], a: &[f64], z1: &mut [f64], z2: &mut [f64]) {
-    let [a0, a1, a2, a3, a4, a5] = c;
-    let n = q.len();
-    let (v, a, z1, z2) = (&v[..n], &a[..n], &mut z1[..n], &mut z2[..n]);
-    for i in 0..n {
-        z1[i] = a0 * q[i] + a2 * v[i] + a3 * a[i];
-        z2[i] = a1 * q[i] + a4 * v[i] + a5 * a[i];
-    }
-}
-
-/// Newmark's update of acceleration, velocity and displacement from the new displacement.
-fn newmark_correct(c: [f64; 5], q_new: &[f64], q: &mut [f64], v: &mut [f64], a: &mut [f64]) {
-    let [a0, a2, a3, a6, a7] = c;
-    let n = q_new.len();
-    let (q, v, a) = (&mut q[..n], &mut v[..n], &mut a[..n]);
-    for i in 0..n {
-        let acc = a0 * (q_new[i] - q[i]) - a2 * v[i] - a3 * a[i];
-        v[i] += a6 * a[i] + a7 * acc;
-        a[i] = acc;
-        q[i] = q_new[i];
-    }
-}
-
 fn amax(a: &[f64]) -> f64 {
     a.iter().fold(0.0, |m, x| m.max(x.abs()))
 }
@@ -960,9 +957,15 @@ fn add_unbalance(profile: &SpeedProfile, unbalance: &[Unbalance], t: f64, f: &mu
     let w = profile.omega(t);
     let al = profile.alpha(t);
     let th = profile.theta(t);
+    // Disks are grouped by rotor: each rotor's angle costs one sin_cos.
+    let mut last = (f64::NAN, 0.0, 1.0);
     for u in unbalance {
         let (wr, ar) = (u.ratio * w, u.ratio * al);
-        let (s0, c0) = (u.ratio * th).sin_cos();
+        if u.ratio != last.0 {
+            let (s, c) = (u.ratio * th).sin_cos();
+            last = (u.ratio, s, c);
+        }
+        let (s0, c0) = (last.1, last.2);
         // cos(θ+φ), sin(θ+φ)
         let c = c0 * u.cos_phase - s0 * u.sin_phase;
         let s = s0 * u.cos_phase + c0 * u.sin_phase;

@@ -93,7 +93,10 @@ impl NlElement {
     pub fn eval(&self, d: [f64; 2], dd: [f64; 2], cage_sc: (f64, f64), a1: f64) -> NlEval {
         match &self.kind {
             NlKind::Hertz {
-                bearing, c, pitch_sc, ..
+                bearing,
+                c,
+                pitch_sc,
+                ..
             } => {
                 let (f, k) = bearing.restoring_force_sc(d[0], d[1], cage_sc, *pitch_sc);
                 NlEval {
@@ -205,7 +208,11 @@ mod tests {
                 let (fp, fm) = (joint_excess(&j, dp).f, joint_excess(&j, dm).f);
                 for r in 0..2 {
                     let fd = (fp[r] - fm[r]) / (2.0 * h);
-                    assert!((fd - e.k[r][c]).abs() < 1e-4 * j.k_theta1, "{fd} vs {}", e.k[r][c]);
+                    assert!(
+                        (fd - e.k[r][c]).abs() < 1e-4 * j.k_theta1,
+                        "{fd} vs {}",
+                        e.k[r][c]
+                    );
                 }
             }
         }
