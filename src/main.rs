@@ -120,6 +120,7 @@ enum Command {
     /// List the embedded presets.
     Presets,
     /// Damped natural frequencies, damping, whirl and mode location at given speeds.
+    #[command(allow_negative_numbers = true)]
     Modes {
         #[command(flatten)]
         source: Source,
@@ -134,6 +135,7 @@ enum Command {
         json: bool,
     },
     /// Integrate the nonlinear system in time and record histories (CSV or JSON).
+    #[command(allow_negative_numbers = true)]
     Simulate {
         #[command(flatten)]
         source: Source,
@@ -328,6 +330,16 @@ fn cmd_simulate(
     stride: Option<usize>,
     out: &std::path::Path,
 ) -> Result<()> {
+    let ext = out
+        .extension()
+        .map(|e| e.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    if ext != "csv" && ext != "json" {
+        bail!(
+            "--out {}: unknown output format '{ext}'; use .csv or .json",
+            out.display()
+        );
+    }
     let loaded = source.load_full()?;
     let model = &loaded.model;
     let duration = duration.unwrap_or(model.integrator.duration);
@@ -369,7 +381,8 @@ fn cmd_simulate(
     }
     let total = (duration / model.integrator.dt).round() as u64;
     let pb = progress_bar(total, "simulate");
-    if total < 16_000 {
+    // Only runs that take more than about a second of wall time show a bar.
+    if total < 250_000 {
         pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     let started = std::time::Instant::now();

@@ -1,0 +1,141 @@
+//! The command line as a user meets it: outputs, clear errors, partial results on failure.
+
+use std::process::Command;
+
+fn rotorscope(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+        .args(args)
+        .output()
+        .expect("run rotorscope")
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("rotorscope-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn presets_and_modes_json() {
+    let out = rotorscope(&["presets"]);
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("paper-study"));
+    let out = rotorscope(&[
+        "modes",
+        "--preset",
+        "friswell-5-9-1",
+        "--rpm",
+        "0,4000",
+        "--json",
+    ]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let w = v["speeds"][1]["modes"][0]["omega_d_rad_s"]
+        .as_f64()
+        .unwrap();
+    assert!((w - 85.39).abs() < 0.1, "{w}");
+    assert_eq!(v["speeds"][1]["modes"][0]["whirl"], "backward");
+}
+
+#[test]
+fn simulate_writes_csv_and_json_with_provenance() {
+    let csv = tmp("run.csv");
+    let out = rotorscope(&[
+        "simulate",
+        "--rpm",
+        "1530",
+        "--duration",
+        "0.05",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.starts_with("# rotorscope "));
+    assert!(text.contains("# scenario: paper-study"));
+    let header = text.lines().find(|l| !l.starts_with('#')).unwrap();
+    assert!(header.starts_with("t_s,speed_LP_rpm,speed_HP_rpm,"));
+    assert!(header.contains("joint_HP:3-4_k_secant_Nm_per_rad"));
+    let rows = text.lines().filter(|l| !l.starts_with('#')).count() - 1;
+    assert_eq!(rows, 801, "0.05 s at 6.25e-5 s plus t = 0");
+    let json = tmp("run.json");
+    let out = rotorscope(&[
+        "simulate",
+        "--run-up",
+        "900:1200",
+        "--duration",
+        "0.02",
+        "--out",
+        json.to_str().unwrap(),
+    ]);
+    assert!(out.status.success());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["scenario"], "paper-study");
+    let hp = v["data"]["speed_HP_rpm"].as_array().unwrap();
+    assert!((hp.last().unwrap().as_f64().unwrap() - 1200.0).abs() < 1e-6);
+}
+
+#[test]
+fn bad_input_gets_clear_errors() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["simulate", "--rpm", "-5"], "--rpm -5"),
+        (&["simulate", "--run-up", "900-1200"], "FROM:TO"),
+        (&["simulate", "--duration", "0"], "--duration"),
+        (
+            &["simulate", "--rpm", "100000", "--duration", "0.01"],
+            "cannot resolve",
+        ),
+        (&["modes", "--preset", "nope"], "no such preset"),
+        (
+            &["modes", "--set", "rotor.LP.disk.disk 1.mass=-1"],
+            "disk[disk 1].mass",
+        ),
+        (
+            &["simulate", "--duration", "0.01", "--out", "x.txt"],
+            "use .csv or .json",
+        ),
+        (
+            &["modes", "/no/such/file.toml"],
+            "cannot read scenario file",
+        ),
+    ];
+    for (args, want) in cases {
+        let out = rotorscope(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} must fail");
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn a_failing_run_keeps_what_it_recorded() {
+    let csv = tmp("fail.csv");
+    let out = rotorscope(&[
+        "simulate",
+        "--rpm",
+        "3000",
+        "--duration",
+        "0.05",
+        "--set",
+        "integrator.newton_tol=1e-15",
+        "--set",
+        "integrator.max_iterations=1",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("Newton did not converge at t = ") && err.contains("recorded before it"),
+        "{err}"
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.contains("# status: stopped: Newton did not converge"));
+    assert!(text.lines().filter(|l| !l.starts_with('#')).count() >= 2);
+}
