@@ -155,6 +155,87 @@ enum Command {
         #[arg(long, default_value = "run.csv")]
         out: PathBuf,
     },
+    /// Amplitude–frequency sweep over reference speeds: curve, cascade, joint stiffness, peaks.
+    #[command(allow_negative_numbers = true)]
+    Sweep {
+        #[command(flatten)]
+        source: Source,
+        /// First reference (HP) speed, rpm.
+        #[arg(long, default_value_t = 900.0)]
+        from: f64,
+        /// Last reference speed, rpm.
+        #[arg(long, default_value_t = 6000.0)]
+        to: f64,
+        /// Speed step, rpm.
+        #[arg(long, default_value_t = 10.0)]
+        step: f64,
+        /// Settle time at each speed before recording, s.
+        #[arg(long, default_value_t = 0.4)]
+        settle: f64,
+        /// Settle time at the first speed of each worker (from rest), s.
+        #[arg(long, default_value_t = 3.0)]
+        first_settle: f64,
+        /// Record window at each speed, s (1 s gives 1 Hz resolution).
+        #[arg(long, default_value_t = 1.0)]
+        record: f64,
+        /// Start every speed from rest instead of the previous speed's state.
+        #[arg(long)]
+        no_continuation: bool,
+        /// Output node as ROTOR:NODE (default: the bolted joint's first node).
+        #[arg(long)]
+        node: Option<String>,
+        /// Highest cascade frequency, Hz.
+        #[arg(long, default_value_t = 500.0)]
+        fmax: f64,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Output folder.
+        #[arg(long, default_value = "sweep")]
+        out: PathBuf,
+    },
+    /// Campbell diagram and critical speeds.
+    Campbell {
+        #[command(flatten)]
+        source: Source,
+        /// Highest reference speed, rpm.
+        #[arg(long, default_value_t = 6000.0)]
+        to: f64,
+        /// Speed step, rpm.
+        #[arg(long, default_value_t = 50.0)]
+        step: f64,
+        /// Modes to track.
+        #[arg(long, default_value_t = 8)]
+        count: usize,
+        /// Output folder.
+        #[arg(long, default_value = "campbell")]
+        out: PathBuf,
+    },
+    /// Draw the figures of a `simulate` CSV: orbits, time histories, spectra, joint stiffness.
+    Plot {
+        /// A CSV written by `rotorscope simulate`.
+        input: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "plots")]
+        out: PathBuf,
+        /// Only the last S seconds (default: the last half of the run).
+        #[arg(long)]
+        last: Option<f64>,
+    },
+    /// Overlay the amplitude–frequency curves of several `sweep` folders in one figure.
+    Compare {
+        /// Sweep output folders (each with a sweep.csv).
+        dirs: Vec<PathBuf>,
+        /// Output figure, without extension (PNG and SVG are written).
+        #[arg(long, default_value = "compare")]
+        out: PathBuf,
+        /// Lowest speed shown, rpm.
+        #[arg(long)]
+        from: Option<f64>,
+        /// Highest speed shown, rpm.
+        #[arg(long)]
+        to: Option<f64>,
+    },
     /// Measure speed: nonlinear Newmark steps per second on paper-study at 3000 rpm.
     Bench {
         /// Print JSON.
@@ -163,6 +244,10 @@ enum Command {
         /// Seconds of wall time per measurement.
         #[arg(long, default_value_t = 3.0)]
         seconds: f64,
+        /// Also time the paper's full sweep (900–6000 rpm, 10 rpm steps, default windows) on
+        /// all cores (about half a minute).
+        #[arg(long)]
+        sweep: bool,
     },
 }
 
@@ -201,7 +286,53 @@ fn run() -> Result<()> {
             stride,
             out,
         } => cmd_simulate(&source, rpm, run_up.as_deref(), duration, stride, &out),
-        Command::Bench { json, seconds } => cmd_bench(json, seconds),
+        Command::Bench {
+            json,
+            seconds,
+            sweep,
+        } => cmd_bench(json, seconds, sweep),
+        Command::Sweep {
+            source,
+            from,
+            to,
+            step,
+            settle,
+            first_settle,
+            record,
+            no_continuation,
+            node,
+            fmax,
+            threads,
+            out,
+        } => {
+            let args = SweepArgs {
+                from,
+                to,
+                step,
+                settle,
+                first_settle,
+                record,
+                continuation: !no_continuation,
+                node,
+                fmax,
+                threads,
+            };
+            cmd_sweep(&source, &args, &out)
+        }
+        Command::Campbell {
+            source,
+            to,
+            step,
+            count,
+            out,
+        } => cmd_campbell(&source, to, step, count, &out),
+        Command::Plot { input, out, last } => cmd_plot(&input, &out, last),
+        Command::Compare {
+            dirs,
+            out,
+            from,
+            to,
+        } => cmd_compare(&dirs, &out, from, to),
     }
 }
 
@@ -436,6 +567,86 @@ struct BenchReport {
     machine: String,
     threads: usize,
     newmark: NewmarkBench,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sweep: Option<SweepBench>,
+}
+
+#[derive(Serialize)]
+struct SweepBench {
+    scenario: String,
+    speeds: usize,
+    from_rpm: f64,
+    to_rpm: f64,
+    step_rpm: f64,
+    settle_s: f64,
+    first_settle_s: f64,
+    record_s: f64,
+    threads: usize,
+    seconds: f64,
+    seconds_per_speed_per_thread: f64,
+    peak_rss_mib: f64,
+}
+
+fn peak_rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|v| v.parse::<f64>().ok())
+        })
+        .map(|kb| kb / 1024.0)
+        .unwrap_or(f64::NAN)
+}
+
+fn bench_sweep(model: &Model) -> Result<SweepBench> {
+    use rotorscope::analysis::sweep::{SweepSpec, run_sweep};
+    let speeds: Vec<f64> = (0..511).map(|i| 900.0 + 10.0 * i as f64).collect();
+    let threads = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let (ri, n, _) = model.first_joint().context("paper-study has a joint")?;
+    let spec = SweepSpec {
+        speeds_rpm: speeds.clone(),
+        settle_s: 0.4,
+        first_settle_s: 3.0,
+        record_s: 1.0,
+        continuation: true,
+        output: model.node(ri, n),
+        fmax_hz: 500.0,
+        threads,
+    };
+    let count = std::sync::atomic::AtomicUsize::new(0);
+    let start = std::time::Instant::now();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    pool.install(|| {
+        run_sweep(
+            model,
+            &spec,
+            &std::sync::atomic::AtomicBool::new(false),
+            &|_| {
+                count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            },
+        )
+    });
+    let secs = start.elapsed().as_secs_f64();
+    Ok(SweepBench {
+        scenario: model.name.clone(),
+        speeds: count.into_inner(),
+        from_rpm: 900.0,
+        to_rpm: 6000.0,
+        step_rpm: 10.0,
+        settle_s: 0.4,
+        first_settle_s: 3.0,
+        record_s: 1.0,
+        threads,
+        seconds: secs,
+        seconds_per_speed_per_thread: secs * threads as f64 / speeds.len() as f64,
+        peak_rss_mib: peak_rss_mib(),
+    })
 }
 
 #[derive(Serialize)]
@@ -471,7 +682,7 @@ fn machine() -> String {
     format!("{cpu}, {cores} cores")
 }
 
-fn cmd_bench(json: bool, seconds: f64) -> Result<()> {
+fn cmd_bench(json: bool, seconds: f64, sweep: bool) -> Result<()> {
     if !(seconds.is_finite() && seconds > 0.0) {
         bail!("--seconds {seconds}: give a positive time");
     }
@@ -502,10 +713,16 @@ fn cmd_bench(json: bool, seconds: f64) -> Result<()> {
     windows.sort_by(f64::total_cmp);
     let median = windows[windows.len() / 2];
     let sps = 1.0 / median;
+    let sweep = if sweep {
+        Some(bench_sweep(&model)?)
+    } else {
+        None
+    };
     let report = BenchReport {
         rotorscope_version: env!("CARGO_PKG_VERSION"),
         machine: machine(),
         threads: 1,
+        sweep,
         newmark: NewmarkBench {
             scenario: model.name.clone(),
             hp_rpm: rpm,
@@ -542,6 +759,25 @@ fn cmd_bench(json: bool, seconds: f64) -> Result<()> {
             n.real_time_factor,
             n.mean_newton_iterations
         );
+        if let Some(s) = &report.sweep {
+            println!(
+                "sweep ({}, {} speeds {}-{} rpm, settle {} s, record {} s, {} threads): {:.1} s, \
+                 {:.3} s per speed per thread, peak memory {:.0} MiB",
+                s.scenario,
+                s.speeds,
+                s.from_rpm,
+                s.to_rpm,
+                s.settle_s,
+                s.record_s,
+                s.threads,
+                s.seconds,
+                s.seconds_per_speed_per_thread,
+                s.peak_rss_mib
+            );
+        }
     }
     Ok(())
 }
+
+mod analyses;
+use analyses::{SweepArgs, cmd_campbell, cmd_compare, cmd_plot, cmd_sweep};

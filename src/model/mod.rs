@@ -382,8 +382,10 @@ pub struct Model {
     pub record: RecordSettings,
 }
 
-/// Smallest number of time steps per period of the fastest excitation (rotor speed or ball pass).
-pub const MIN_STEPS_PER_PERIOD: f64 = 20.0;
+/// Smallest number of time steps per period of the fastest excitation (rotor speed or ball
+/// pass). Average-acceleration Newmark lengthens periods by about (ωΔt)²/12: 3.3% at 10 steps.
+/// The paper runs 6.25e-5 s up to 6000 rpm, where bearing 3 passes balls at 980 Hz (16 steps).
+pub const MIN_STEPS_PER_PERIOD: f64 = 10.0;
 
 impl Model {
     /// Total number of nodes.

@@ -35,6 +35,14 @@ pub enum SpeedProfile {
         /// rpm.
         rpm: f64,
     },
+    /// Constant speed, rpm, with the reference rotor at angle `theta0` (rad) at t = 0: a run
+    /// that continues another one keeps the unbalance and cage phases.
+    ConstantFrom {
+        /// rpm.
+        rpm: f64,
+        /// Angle at t = 0, rad.
+        theta0: f64,
+    },
     /// Linear run-up (or run-down) from `from_rpm` to `to_rpm` over `duration` s, then constant.
     RunUp {
         /// Start speed, rpm.
@@ -51,7 +59,7 @@ impl SpeedProfile {
     pub fn omega(&self, t: f64) -> f64 {
         let k = std::f64::consts::TAU / 60.0;
         match *self {
-            SpeedProfile::Constant { rpm } => rpm * k,
+            SpeedProfile::Constant { rpm } | SpeedProfile::ConstantFrom { rpm, .. } => rpm * k,
             SpeedProfile::RunUp {
                 from_rpm,
                 to_rpm,
@@ -66,7 +74,7 @@ impl SpeedProfile {
     /// Angular acceleration at time t, rad/s².
     pub fn alpha(&self, t: f64) -> f64 {
         match *self {
-            SpeedProfile::Constant { .. } => 0.0,
+            SpeedProfile::Constant { .. } | SpeedProfile::ConstantFrom { .. } => 0.0,
             SpeedProfile::RunUp {
                 from_rpm,
                 to_rpm,
@@ -85,6 +93,7 @@ impl SpeedProfile {
     pub fn theta(&self, t: f64) -> f64 {
         match *self {
             SpeedProfile::Constant { .. } => self.omega(0.0) * t,
+            SpeedProfile::ConstantFrom { theta0, .. } => theta0 + self.omega(0.0) * t,
             SpeedProfile::RunUp { duration, .. } => {
                 let w0 = self.omega(0.0);
                 let tr = t.min(duration);
@@ -97,7 +106,7 @@ impl SpeedProfile {
     /// The largest speed it reaches, rpm.
     pub fn max_rpm(&self) -> f64 {
         match *self {
-            SpeedProfile::Constant { rpm } => rpm,
+            SpeedProfile::Constant { rpm } | SpeedProfile::ConstantFrom { rpm, .. } => rpm,
             SpeedProfile::RunUp {
                 from_rpm, to_rpm, ..
             } => from_rpm.max(to_rpm),
@@ -178,6 +187,9 @@ struct Block {
 
 /// Displacements larger than this (m) are taken as divergence.
 pub const DIVERGENCE_LIMIT: f64 = 0.1;
+
+/// Rotations larger than this (rad) are taken as divergence: far outside small-angle theory.
+pub const ROTATION_LIMIT: f64 = 0.5;
 
 /// Length added to the Newton convergence scale, m: a residual below `tol` times this counts as
 /// converged even when every coordinate is near zero.
@@ -798,9 +810,18 @@ impl Integrator {
             return Ok(());
         }
         for (i, &x) in q.iter().enumerate() {
-            if !x.is_finite() || x.abs() > DIVERGENCE_LIMIT {
+            let rotation = i % DOF_PER_NODE >= 2;
+            let (limit, unit) = if rotation {
+                (ROTATION_LIMIT, "rad")
+            } else {
+                (DIVERGENCE_LIMIT, "m")
+            };
+            if !x.is_finite() || x.abs() > limit {
                 let what = if x.is_finite() {
-                    format!("displacement {x:.3e} beyond {DIVERGENCE_LIMIT} m")
+                    format!(
+                        "{} {x:.3e} beyond {limit} {unit}",
+                        if rotation { "rotation" } else { "displacement" }
+                    )
                 } else {
                     format!("displacement {x}")
                 };

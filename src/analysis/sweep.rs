@@ -1,0 +1,280 @@
+//! Speed sweeps: at each reference speed, integrate past the transient (a settle window,
+//! starting from the previous speed's state when continuation is on), then record a window and
+//! reduce it to the amplitude–frequency curve, the cascade spectrum and the joint's secant
+//! stiffness range. Only those reductions are kept, never the histories, so memory stays flat
+//! with the number of speeds.
+//!
+//! The speed list is split into one contiguous chunk per worker thread (rayon); within a chunk
+//! each speed continues from the last one's state with the unbalance and cage phases carried
+//! on, as on a test rig that steps its speed.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use rayon::prelude::*;
+
+use super::spectrum::amplitude_spectrum;
+use crate::model::{DOF_PER_NODE, GlobalNode, Model};
+use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
+
+/// What a sweep does.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepSpec {
+    /// Reference speeds, rpm.
+    pub speeds_rpm: Vec<f64>,
+    /// Settle time at each speed, s (before recording).
+    pub settle_s: f64,
+    /// Settle time at the first speed of each chunk (from rest), s.
+    pub first_settle_s: f64,
+    /// Record window, s (its inverse is the spectral resolution).
+    pub record_s: f64,
+    /// Start each speed from the previous speed's state.
+    pub continuation: bool,
+    /// Node whose x displacement is the output (default: the bolted joint's first node).
+    pub output: GlobalNode,
+    /// Highest cascade frequency kept, Hz.
+    pub fmax_hz: f64,
+    /// Worker threads (chunks).
+    pub threads: usize,
+}
+
+/// The reduction of one speed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpeedPoint {
+    /// Reference speed, rpm.
+    pub rpm: f64,
+    /// Half peak-to-peak of the output x over the record window, m.
+    pub half_pp: f64,
+    /// Amplitude of the output x at 1× of each rotor's speed, m.
+    pub one_x: Vec<f64>,
+    /// Smallest and largest secant bending stiffness of the first joint, N·m/rad (NaN if none).
+    pub k_joint_min: f64,
+    /// Largest secant stiffness, N·m/rad.
+    pub k_joint_max: f64,
+    /// Largest joint relative angle Φ, rad.
+    pub phi_max: f64,
+    /// Amplitude spectrum of the output x up to `fmax_hz` (Hann, amplitude-corrected), m.
+    pub spectrum: Vec<f64>,
+    /// Bin width of `spectrum`, Hz.
+    pub df_hz: f64,
+    /// Set if the solver failed at this speed.
+    pub error: Option<String>,
+}
+
+/// Amplitude of a sinusoid at `f` Hz in `x` (sampled every `dt`), from a Hann-windowed DFT at
+/// exactly that frequency.
+pub fn tone_amplitude(x: &[f64], dt: f64, f: f64) -> f64 {
+    let n = x.len();
+    if n < 2 {
+        return 0.0;
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let (mut re, mut im, mut gain) = (0.0, 0.0, 0.0);
+    let w0 = std::f64::consts::TAU * f * dt;
+    for (i, &xi) in x.iter().enumerate() {
+        let w = 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos();
+        let (s, c) = (w0 * i as f64).sin_cos();
+        re += w * (xi - mean) * c;
+        im -= w * (xi - mean) * s;
+        gain += w;
+    }
+    2.0 * (re * re + im * im).sqrt() / gain
+}
+
+/// Runs one chunk of speeds in order; `emit` receives each point as it is done. Stops early
+/// when `cancel` is set.
+fn run_chunk(
+    model: &Model,
+    spec: &SweepSpec,
+    speeds: &[f64],
+    cancel: &AtomicBool,
+    emit: &(dyn Fn(SpeedPoint) + Sync),
+) {
+    let dt = model.integrator.dt;
+    let n_rec = (spec.record_s / dt).round() as usize;
+    let mut xbuf = vec![0.0; n_rec];
+    let joint = model.first_joint().map(|(ri, n, j)| {
+        (
+            model.node(ri, n).dof() + 2,
+            model.node(ri, n + 1).dof() + 2,
+            j,
+        )
+    });
+    let out_dof = spec.output.index * DOF_PER_NODE;
+    let mut state: Option<(nalgebra::DVector<f64>, nalgebra::DVector<f64>, f64)> = None;
+    for &rpm in speeds {
+        if cancel.load(Ordering::Relaxed) {
+            return;
+        }
+        let theta0 = state.as_ref().map(|s| s.2).unwrap_or(0.0);
+        let profile = SpeedProfile::ConstantFrom { rpm, theta0 };
+        let settle = if state.is_some() && spec.continuation {
+            spec.settle_s
+        } else {
+            spec.first_settle_s
+        };
+        let result = (|| -> Result<SpeedPoint, SolverError> {
+            let mut integ = Integrator::new(model, profile)?;
+            if let (true, Some((q, v, _))) = (spec.continuation, &state) {
+                integ.set_state(q, v)?;
+            }
+            for _ in 0..(settle / dt).round() as usize {
+                integ.step()?;
+            }
+            let (mut kmin, mut kmax, mut phimax) = (f64::INFINITY, f64::NEG_INFINITY, 0.0_f64);
+            for x in xbuf.iter_mut() {
+                integ.step()?;
+                let q = integ.q();
+                *x = q[out_dof];
+                if let Some((a, b, j)) = &joint {
+                    let (da, db) = (q[*a] - q[*b], q[a + 1] - q[b + 1]);
+                    let phi = (da * da + db * db).sqrt();
+                    let k = j.secant_stiffness(phi);
+                    kmin = kmin.min(k);
+                    kmax = kmax.max(k);
+                    phimax = phimax.max(phi);
+                }
+            }
+            let (lo, hi) = xbuf
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+                    (l.min(x), h.max(x))
+                });
+            let w = rpm / 60.0;
+            let one_x = model
+                .rotors
+                .iter()
+                .map(|r| tone_amplitude(&xbuf, dt, (r.speed_ratio * w).abs()))
+                .collect();
+            let s = amplitude_spectrum(&xbuf, dt);
+            let df = s.resolution();
+            let keep = ((spec.fmax_hz / df.max(1e-12)).floor() as usize + 1).min(s.amplitude.len());
+            state = Some((
+                integ.q().clone(),
+                integ.v().clone(),
+                integ.profile().theta(integ.time()),
+            ));
+            Ok(SpeedPoint {
+                rpm,
+                half_pp: 0.5 * (hi - lo),
+                one_x,
+                k_joint_min: if joint.is_some() { kmin } else { f64::NAN },
+                k_joint_max: if joint.is_some() { kmax } else { f64::NAN },
+                phi_max: phimax,
+                spectrum: s.amplitude[..keep].to_vec(),
+                df_hz: df,
+                error: None,
+            })
+        })();
+        match result {
+            Ok(p) => emit(p),
+            Err(e) => {
+                state = None;
+                emit(SpeedPoint {
+                    rpm,
+                    half_pp: f64::NAN,
+                    one_x: vec![f64::NAN; model.rotors.len()],
+                    k_joint_min: f64::NAN,
+                    k_joint_max: f64::NAN,
+                    phi_max: f64::NAN,
+                    spectrum: Vec::new(),
+                    df_hz: 0.0,
+                    error: Some(e.to_string()),
+                });
+            }
+        }
+    }
+}
+
+/// Runs the sweep on `spec.threads` workers. `emit` is called from the workers as each speed
+/// finishes (in any order across chunks). Returns when all chunks are done or cancelled.
+pub fn run_sweep(
+    model: &Model,
+    spec: &SweepSpec,
+    cancel: &AtomicBool,
+    emit: &(dyn Fn(SpeedPoint) + Sync),
+) {
+    let threads = spec.threads.max(1).min(spec.speeds_rpm.len().max(1));
+    let per = spec.speeds_rpm.len().div_ceil(threads);
+    let chunks: Vec<&[f64]> = spec.speeds_rpm.chunks(per.max(1)).collect();
+    chunks
+        .par_iter()
+        .for_each(|c| run_chunk(model, spec, c, cancel, emit));
+}
+
+/// A resonance peak of the amplitude–frequency curve.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Peak {
+    /// Reference speed of the peak, rpm (parabolic interpolation between points).
+    pub rpm: f64,
+    /// Half peak-to-peak amplitude there, m.
+    pub amplitude_m: f64,
+    /// How much the peak stands above the lowest point within ±`window` rpm (ratio).
+    pub prominence: f64,
+}
+
+/// Local maxima of `amp(rpm)` that are the largest within ±`window` rpm and stand at least
+/// `min_ratio` above the lowest value there, in speed order.
+pub fn find_peaks(rpm: &[f64], amp: &[f64], window: f64, min_ratio: f64) -> Vec<Peak> {
+    let mut out = Vec::new();
+    for i in 0..rpm.len() {
+        if !amp[i].is_finite() {
+            continue;
+        }
+        let (mut is_max, mut lo) = (true, f64::INFINITY);
+        for j in 0..rpm.len() {
+            if (rpm[j] - rpm[i]).abs() <= window && amp[j].is_finite() {
+                if amp[j] > amp[i] {
+                    is_max = false;
+                }
+                lo = lo.min(amp[j]);
+            }
+        }
+        if !is_max || i == 0 || i + 1 == rpm.len() || amp[i] < min_ratio * lo {
+            continue;
+        }
+        // Parabola through the three points around the maximum.
+        let (x0, x1, x2) = (rpm[i - 1], rpm[i], rpm[i + 1]);
+        let (y0, y1, y2) = (amp[i - 1], amp[i], amp[i + 1]);
+        let denom = (x0 - x1) * (x0 - x2) * (x1 - x2);
+        let a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / denom;
+        let b = (x2 * x2 * (y0 - y1) + x1 * x1 * (y2 - y0) + x0 * x0 * (y1 - y2)) / denom;
+        let xv = if a < 0.0 { -b / (2.0 * a) } else { x1 };
+        let xv = xv.clamp(x0, x2);
+        out.push(Peak {
+            rpm: xv,
+            amplitude_m: amp[i],
+            prominence: amp[i] / lo,
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tone_amplitude_reads_an_off_bin_sinusoid() {
+        let dt = 1e-3;
+        let x: Vec<f64> = (0..1000)
+            .map(|i| 0.7 * (std::f64::consts::TAU * 30.37 * i as f64 * dt + 0.4).cos())
+            .collect();
+        assert!((tone_amplitude(&x, dt, 30.37) - 0.7).abs() < 1e-3);
+    }
+
+    #[test]
+    fn peaks_are_found_with_subgrid_speed() {
+        let rpm: Vec<f64> = (0..200).map(|i| 1000.0 + 10.0 * i as f64).collect();
+        let amp: Vec<f64> = rpm
+            .iter()
+            .map(|r| {
+                1.0 / (1.0 + ((r - 1533.0) / 20.0).powi(2))
+                    + 0.5 / (1.0 + ((r - 2200.0) / 30.0).powi(2))
+                    + 0.01
+            })
+            .collect();
+        let p = find_peaks(&rpm, &amp, 100.0, 2.0);
+        assert_eq!(p.len(), 2, "{p:?}");
+        assert!((p[0].rpm - 1533.0).abs() < 2.0 && (p[1].rpm - 2200.0).abs() < 2.0);
+    }
+}
