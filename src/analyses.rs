@@ -55,6 +55,90 @@ fn parse_node(model: &Model, s: &str) -> Result<rotorscope::model::GlobalNode> {
     Ok(model.node(ri, n - 1))
 }
 
+/// The node given with --node, else the bolted joint's first node, else the first disk's.
+fn output_node(model: &Model, node: Option<&str>) -> Result<rotorscope::model::GlobalNode> {
+    Ok(match node {
+        Some(s) => parse_node(model, s)?,
+        None => match model.first_joint() {
+            Some((ri, n, _)) => model.node(ri, n),
+            None => *model
+                .recorded_nodes()
+                .first()
+                .context("the model has no joint and no disk to take as output; give --node")?,
+        },
+    })
+}
+
+pub fn cmd_runup(
+    source: &Source,
+    (from, to, duration, window): (f64, f64, f64, f64),
+    node: Option<&str>,
+    out: &Path,
+) -> Result<()> {
+    for (name, v) in [("--from", from), ("--to", to)] {
+        if !(v.is_finite() && v >= 0.0) {
+            bail!("{name} {v}: give a speed in rpm, 0 or more");
+        }
+    }
+    if !(duration.is_finite() && duration > 0.0 && window.is_finite() && window > 0.0) {
+        bail!("--duration and --window must be positive times in seconds");
+    }
+    if window * 4.0 > duration {
+        bail!("--window {window} s: give at least four windows in --duration {duration} s");
+    }
+    let loaded = source.load_full()?;
+    let model = &loaded.model;
+    if let Err(m) = model.check_time_step(from.max(to)) {
+        bail!(
+            "{}: integrator.dt = {}: {m}",
+            loaded.origin,
+            model.integrator.dt
+        );
+    }
+    let output = output_node(model, node)?;
+    let spec = rotorscope::analysis::runup::RunupSpec {
+        from_rpm: from,
+        to_rpm: to,
+        duration,
+        output,
+        window_s: window,
+        fmax_hz: 500.0,
+    };
+    let total = (duration / model.integrator.dt).round() as u64;
+    let pb = progress_bar(total, "run-up");
+    let (pts, err) = rotorscope::analysis::runup::run_up(model, &spec, |s, _| pb.set_position(s));
+    pb.finish_and_clear();
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let meta = PointsMeta {
+        kind: "run-up",
+        x_label: "reference (HP) speed during the run-up, rpm",
+        settings: vec![
+            ("from_rpm".into(), from.into()),
+            ("to_rpm".into(), to.into()),
+            ("duration_s".into(), duration.into()),
+            ("window_s".into(), window.into()),
+            ("rate_rpm_per_s".into(), ((to - from) / duration).into()),
+        ],
+        complete: err.is_none(),
+    };
+    let peaks = write_points(out, "runup", &loaded, output, &pts, &meta)?;
+    for p in &peaks {
+        println!(
+            "resonance crossed at {:.0} rpm (HP): {:.2} µm half p-p",
+            p.rpm,
+            p.amplitude_m * 1e6
+        );
+    }
+    println!(
+        "wrote {}/runup.csv, runup.json, cascade.csv, amplitude, cascade, stiffness (.png, .svg)",
+        out.display()
+    );
+    if let Some(e) = err {
+        bail!("{e}\nthe {} windows before it are written", pts.len());
+    }
+    Ok(())
+}
+
 #[derive(Serialize)]
 struct SweepJson<'a> {
     rotorscope_version: &'static str,
@@ -63,10 +147,8 @@ struct SweepJson<'a> {
     overrides: &'a [String],
     output_node: String,
     amplitude_measure: &'static str,
-    settle_s: f64,
-    first_settle_s: f64,
-    record_s: f64,
-    continuation: bool,
+    kind: &'static str,
+    settings: serde_json::Map<String, serde_json::Value>,
     spectral_resolution_hz: f64,
     complete: bool,
     peaks: Vec<Peak>,
@@ -112,16 +194,7 @@ pub fn cmd_sweep(source: &Source, a: &SweepArgs, out: &Path) -> Result<()> {
             model.integrator.dt
         );
     }
-    let output = match &a.node {
-        Some(s) => parse_node(model, s)?,
-        None => match model.first_joint() {
-            Some((ri, n, _)) => model.node(ri, n),
-            None => *model
-                .recorded_nodes()
-                .first()
-                .context("the model has no joint and no disk to take as output; give --node")?,
-        },
-    };
+    let output = output_node(model, a.node.as_deref())?;
     let n = ((a.to - a.from) / a.step).round() as usize + 1;
     let speeds: Vec<f64> = (0..n).map(|i| a.from + a.step * i as f64).collect();
     let threads = a.threads.unwrap_or_else(|| {
@@ -166,179 +239,18 @@ pub fn cmd_sweep(source: &Source, a: &SweepArgs, out: &Path) -> Result<()> {
     let mut pts = points.into_inner().unwrap_or_default();
     pts.sort_by(|a, b| a.rpm.total_cmp(&b.rpm));
     let complete = pts.len() == n;
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let label = model.node_label(output);
-    let rpm: Vec<f64> = pts.iter().map(|p| p.rpm).collect();
-    let amp: Vec<f64> = pts.iter().map(|p| p.half_pp).collect();
-    let peaks = find_peaks(&rpm, &amp, 150.0, 1.5);
-    // sweep.csv
-    let mut csv = format!(
-        "# rotorscope {}\n# scenario: {} ({})\n# output node: {label} x\n# amplitude: half peak-to-peak over the record window; 1x: Hann-windowed DFT at each rotor's speed\n# settle {} s (first {} s), record {} s, continuation {}\n",
-        env!("CARGO_PKG_VERSION"),
-        model.name,
-        loaded.origin,
-        a.settle,
-        a.first_settle,
-        a.record,
-        a.continuation
-    );
-    if !loaded.overrides.is_empty() {
-        csv.push_str(&format!("# overrides: {}\n", loaded.overrides.join("; ")));
-    }
-    let mut header = vec!["reference_rpm".to_string()];
-    header.extend(model.rotors.iter().map(|r| format!("{}_rpm", r.name)));
-    header.push(format!("{label}_x_half_pp_m"));
-    header.extend(
-        model
-            .rotors
-            .iter()
-            .map(|r| format!("{label}_x_1x_{}_m", r.name)),
-    );
-    header.extend([
-        "joint_k_secant_min_Nm_per_rad".into(),
-        "joint_k_secant_max_Nm_per_rad".into(),
-        "joint_phi_max_rad".into(),
-    ]);
-    csv.push_str(&header.join(","));
-    csv.push('\n');
-    let mut rows = Vec::new();
-    for p in &pts {
-        let rr: Vec<f64> = model.rotors.iter().map(|r| r.speed_ratio * p.rpm).collect();
-        let mut line = vec![format!("{}", p.rpm)];
-        line.extend(rr.iter().map(|x| format!("{x}")));
-        line.push(format!("{:e}", p.half_pp));
-        line.extend(p.one_x.iter().map(|x| format!("{x:e}")));
-        line.extend(
-            [p.k_joint_min, p.k_joint_max, p.phi_max]
-                .iter()
-                .map(|x| format!("{x:e}")),
-        );
-        csv.push_str(&line.join(","));
-        csv.push('\n');
-        rows.push(SweepRow {
-            reference_rpm: p.rpm,
-            rotor_rpm: rr,
-            half_pp_m: p.half_pp,
-            one_x_m: p.one_x.clone(),
-            joint_k_secant_min_nm_per_rad: p.k_joint_min,
-            joint_k_secant_max_nm_per_rad: p.k_joint_max,
-            joint_phi_max_rad: p.phi_max,
-            error: p.error.clone(),
-        });
-    }
-    write_atomic(&out.join("sweep.csv"), csv.as_bytes())?;
-    let df = pts
-        .iter()
-        .map(|p| p.df_hz)
-        .find(|d| *d > 0.0)
-        .unwrap_or(0.0);
-    let js = SweepJson {
-        rotorscope_version: env!("CARGO_PKG_VERSION"),
-        scenario: &model.name,
-        source: &loaded.origin,
-        overrides: &loaded.overrides,
-        output_node: format!("{label} x"),
-        amplitude_measure: "half peak-to-peak of x over the record window, m",
-        settle_s: a.settle,
-        first_settle_s: a.first_settle,
-        record_s: a.record,
-        continuation: a.continuation,
-        spectral_resolution_hz: df,
+    let meta = PointsMeta {
+        kind: "sweep",
+        x_label: "reference (HP) speed, rpm",
+        settings: vec![
+            ("settle_s".into(), a.settle.into()),
+            ("first_settle_s".into(), a.first_settle.into()),
+            ("record_s".into(), a.record.into()),
+            ("continuation".into(), a.continuation.into()),
+        ],
         complete,
-        peaks: peaks.clone(),
-        rows,
     };
-    write_atomic(
-        &out.join("sweep.json"),
-        serde_json::to_string_pretty(&js)?.as_bytes(),
-    )?;
-    // cascade.csv (long form)
-    let mut cas = String::from(
-        "# amplitude spectrum of the output x: Hann window, amplitude-corrected\nreference_rpm,freq_hz,amplitude_m\n",
-    );
-    for p in &pts {
-        for (k, v) in p.spectrum.iter().enumerate() {
-            cas.push_str(&format!("{},{},{:e}\n", p.rpm, k as f64 * p.df_hz, v));
-        }
-    }
-    write_atomic(&out.join("cascade.csv"), cas.as_bytes())?;
-    // Figures.
-    let mut chart = Chart::new(
-        &format!("{}: amplitude-frequency curve at {label} (x)", model.name),
-        "reference (HP) speed, rpm",
-        "half peak-to-peak amplitude, µm",
-    );
-    chart.series.push(Series::line(
-        "half p-p",
-        pts.iter().map(|p| (p.rpm, p.half_pp * 1e6)).collect(),
-        0,
-    ));
-    for (ri, r) in model.rotors.iter().enumerate() {
-        chart.series.push(Series {
-            name: format!("1x {}", r.name),
-            points: pts.iter().map(|p| (p.rpm, p.one_x[ri] * 1e6)).collect(),
-            mark: Mark::Dashed,
-            color: ri as i32 + 1,
-        });
-    }
-    chart.series.push(Series {
-        name: "peaks".into(),
-        points: peaks.iter().map(|p| (p.rpm, p.amplitude_m * 1e6)).collect(),
-        mark: Mark::Dots,
-        color: 3,
-    });
-    line_chart(&out.join("amplitude"), &chart)?;
-    let ny = pts.iter().map(|p| p.spectrum.len()).max().unwrap_or(0);
-    if ny > 1 && pts.len() > 1 {
-        let mut overlay = Vec::new();
-        for (ri, r) in model.rotors.iter().enumerate() {
-            for k in [1.0, 2.0] {
-                overlay.push(Series {
-                    name: format!("{k}x {}", r.name),
-                    points: vec![
-                        (rpm[0], k * r.speed_ratio * rpm[0] / 60.0),
-                        (
-                            rpm[rpm.len() - 1],
-                            k * r.speed_ratio * rpm[rpm.len() - 1] / 60.0,
-                        ),
-                    ],
-                    mark: Mark::Dashed,
-                    color: ri as i32 + 1,
-                });
-            }
-        }
-        let map = ColorMap {
-            title: format!("{}: cascade of {label} x", model.name),
-            x_label: "reference (HP) speed, rpm".into(),
-            y_label: "frequency, Hz".into(),
-            z_label: "amplitude, dB re max".into(),
-            x: rpm.clone(),
-            y: (0..ny).map(|k| k as f64 * df).collect(),
-            z: pts.iter().map(|p| p.spectrum.clone()).collect(),
-            range_db: 80.0,
-            overlay,
-        };
-        color_map(&out.join("cascade"), &map, (1000, 620))?;
-    }
-    let mut kc = Chart::new(
-        &format!(
-            "{}: bolted-joint secant bending stiffness range",
-            model.name
-        ),
-        "reference (HP) speed, rpm",
-        "secant bending stiffness, N·m/rad",
-    );
-    kc.series.push(Series::line(
-        "max",
-        pts.iter().map(|p| (p.rpm, p.k_joint_max)).collect(),
-        0,
-    ));
-    kc.series.push(Series::line(
-        "min",
-        pts.iter().map(|p| (p.rpm, p.k_joint_min)).collect(),
-        1,
-    ));
-    line_chart(&out.join("stiffness"), &kc)?;
+    let peaks = write_points(out, "sweep", &loaded, output, &pts, &meta)?;
     println!(
         "{} speeds in {secs:.1} s ({:.3} s per speed per thread, {threads} threads){}",
         pts.len(),
@@ -727,4 +639,199 @@ pub fn cmd_compare(
         println!("wrote {}", w.display());
     }
     Ok(())
+}
+
+/// What a speed-point file says about how it was made.
+struct PointsMeta {
+    kind: &'static str,
+    x_label: &'static str,
+    settings: Vec<(String, serde_json::Value)>,
+    complete: bool,
+}
+
+/// Writes `STEM.csv`, `STEM.json`, `cascade.csv` and the figures `amplitude`, `cascade`,
+/// `stiffness` for speed points of a sweep or run-up; returns the peaks found.
+fn write_points(
+    out: &Path,
+    stem: &str,
+    loaded: &super::Loaded,
+    output: rotorscope::model::GlobalNode,
+    pts: &[SpeedPoint],
+    meta: &PointsMeta,
+) -> Result<Vec<Peak>> {
+    let model = &loaded.model;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let label = model.node_label(output);
+    let rpm: Vec<f64> = pts.iter().map(|p| p.rpm).collect();
+    let amp: Vec<f64> = pts.iter().map(|p| p.half_pp).collect();
+    let peaks = find_peaks(&rpm, &amp, 150.0, 1.5);
+    // sweep.csv
+    let mut csv = format!(
+        "# rotorscope {}\n# {}: {} ({})\n# output node: {label} x\n# amplitude: half peak-to-peak over each window; 1x: Hann-windowed DFT at each rotor's speed\n# settings: {}\n",
+        env!("CARGO_PKG_VERSION"),
+        meta.kind,
+        model.name,
+        loaded.origin,
+        meta.settings
+            .iter()
+            .map(|(k, v)| format!("{k} = {v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if !loaded.overrides.is_empty() {
+        csv.push_str(&format!("# overrides: {}\n", loaded.overrides.join("; ")));
+    }
+    let mut header = vec!["reference_rpm".to_string()];
+    header.extend(model.rotors.iter().map(|r| format!("{}_rpm", r.name)));
+    header.push(format!("{label}_x_half_pp_m"));
+    header.extend(
+        model
+            .rotors
+            .iter()
+            .map(|r| format!("{label}_x_1x_{}_m", r.name)),
+    );
+    header.extend([
+        "joint_k_secant_min_Nm_per_rad".into(),
+        "joint_k_secant_max_Nm_per_rad".into(),
+        "joint_phi_max_rad".into(),
+    ]);
+    csv.push_str(&header.join(","));
+    csv.push('\n');
+    let mut rows = Vec::new();
+    for p in pts {
+        let rr: Vec<f64> = model.rotors.iter().map(|r| r.speed_ratio * p.rpm).collect();
+        let mut line = vec![format!("{}", p.rpm)];
+        line.extend(rr.iter().map(|x| format!("{x}")));
+        line.push(format!("{:e}", p.half_pp));
+        line.extend(p.one_x.iter().map(|x| format!("{x:e}")));
+        line.extend(
+            [p.k_joint_min, p.k_joint_max, p.phi_max]
+                .iter()
+                .map(|x| format!("{x:e}")),
+        );
+        csv.push_str(&line.join(","));
+        csv.push('\n');
+        rows.push(SweepRow {
+            reference_rpm: p.rpm,
+            rotor_rpm: rr,
+            half_pp_m: p.half_pp,
+            one_x_m: p.one_x.clone(),
+            joint_k_secant_min_nm_per_rad: p.k_joint_min,
+            joint_k_secant_max_nm_per_rad: p.k_joint_max,
+            joint_phi_max_rad: p.phi_max,
+            error: p.error.clone(),
+        });
+    }
+    write_atomic(&out.join(format!("{stem}.csv")), csv.as_bytes())?;
+    let df = pts
+        .iter()
+        .map(|p| p.df_hz)
+        .find(|d| *d > 0.0)
+        .unwrap_or(0.0);
+    let js = SweepJson {
+        rotorscope_version: env!("CARGO_PKG_VERSION"),
+        scenario: &model.name,
+        source: &loaded.origin,
+        overrides: &loaded.overrides,
+        output_node: format!("{label} x"),
+        amplitude_measure: "half peak-to-peak of x over each window, m",
+        kind: meta.kind,
+        settings: meta.settings.iter().cloned().collect(),
+        spectral_resolution_hz: df,
+        complete: meta.complete,
+        peaks: peaks.clone(),
+        rows,
+    };
+    write_atomic(
+        &out.join(format!("{stem}.json")),
+        serde_json::to_string_pretty(&js)?.as_bytes(),
+    )?;
+    // cascade.csv (long form)
+    let mut cas = String::from(
+        "# amplitude spectrum of the output x: Hann window, amplitude-corrected\nreference_rpm,freq_hz,amplitude_m\n",
+    );
+    for p in pts {
+        for (k, v) in p.spectrum.iter().enumerate() {
+            cas.push_str(&format!("{},{},{:e}\n", p.rpm, k as f64 * p.df_hz, v));
+        }
+    }
+    write_atomic(&out.join("cascade.csv"), cas.as_bytes())?;
+    // Figures.
+    let mut chart = Chart::new(
+        &format!("{}: amplitude-frequency curve at {label} (x)", model.name),
+        meta.x_label,
+        "half peak-to-peak amplitude, µm",
+    );
+    chart.series.push(Series::line(
+        "half p-p",
+        pts.iter().map(|p| (p.rpm, p.half_pp * 1e6)).collect(),
+        0,
+    ));
+    for (ri, r) in model.rotors.iter().enumerate() {
+        chart.series.push(Series {
+            name: format!("1x {}", r.name),
+            points: pts.iter().map(|p| (p.rpm, p.one_x[ri] * 1e6)).collect(),
+            mark: Mark::Dashed,
+            color: ri as i32 + 1,
+        });
+    }
+    chart.series.push(Series {
+        name: "peaks".into(),
+        points: peaks.iter().map(|p| (p.rpm, p.amplitude_m * 1e6)).collect(),
+        mark: Mark::Dots,
+        color: 3,
+    });
+    line_chart(&out.join("amplitude"), &chart)?;
+    let ny = pts.iter().map(|p| p.spectrum.len()).max().unwrap_or(0);
+    if ny > 1 && pts.len() > 1 {
+        let mut overlay = Vec::new();
+        for (ri, r) in model.rotors.iter().enumerate() {
+            for k in [1.0, 2.0] {
+                overlay.push(Series {
+                    name: format!("{k}x {}", r.name),
+                    points: vec![
+                        (rpm[0], k * r.speed_ratio * rpm[0] / 60.0),
+                        (
+                            rpm[rpm.len() - 1],
+                            k * r.speed_ratio * rpm[rpm.len() - 1] / 60.0,
+                        ),
+                    ],
+                    mark: Mark::Dashed,
+                    color: ri as i32 + 1,
+                });
+            }
+        }
+        let map = ColorMap {
+            title: format!("{}: cascade of {label} x", model.name),
+            x_label: "reference (HP) speed, rpm".into(),
+            y_label: "frequency, Hz".into(),
+            z_label: "amplitude, dB re max".into(),
+            x: rpm.clone(),
+            y: (0..ny).map(|k| k as f64 * df).collect(),
+            z: pts.iter().map(|p| p.spectrum.clone()).collect(),
+            range_db: 80.0,
+            overlay,
+        };
+        color_map(&out.join("cascade"), &map, (1000, 620))?;
+    }
+    let mut kc = Chart::new(
+        &format!(
+            "{}: bolted-joint secant bending stiffness range",
+            model.name
+        ),
+        meta.x_label,
+        "secant bending stiffness, N·m/rad",
+    );
+    kc.series.push(Series::line(
+        "max",
+        pts.iter().map(|p| (p.rpm, p.k_joint_max)).collect(),
+        0,
+    ));
+    kc.series.push(Series::line(
+        "min",
+        pts.iter().map(|p| (p.rpm, p.k_joint_min)).collect(),
+        1,
+    ));
+    line_chart(&out.join("stiffness"), &kc)?;
+    Ok(peaks)
 }

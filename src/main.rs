@@ -194,6 +194,30 @@ enum Command {
         #[arg(long, default_value = "sweep")]
         out: PathBuf,
     },
+    /// Run-up: both spools accelerate linearly; amplitude, 1x and spectra against speed.
+    #[command(allow_negative_numbers = true)]
+    Runup {
+        #[command(flatten)]
+        source: Source,
+        /// Start reference (HP) speed, rpm.
+        #[arg(long, default_value_t = 900.0)]
+        from: f64,
+        /// End reference speed, rpm.
+        #[arg(long, default_value_t = 3000.0)]
+        to: f64,
+        /// Duration of the ramp, s.
+        #[arg(long, default_value_t = 20.0)]
+        duration: f64,
+        /// Analysis window, s.
+        #[arg(long, default_value_t = 0.25)]
+        window: f64,
+        /// Output node as ROTOR:NODE (default: the bolted joint's first node).
+        #[arg(long)]
+        node: Option<String>,
+        /// Output folder.
+        #[arg(long, default_value = "runup")]
+        out: PathBuf,
+    },
     /// Campbell diagram and critical speeds.
     Campbell {
         #[command(flatten)]
@@ -326,6 +350,15 @@ fn run() -> Result<()> {
             count,
             out,
         } => cmd_campbell(&source, to, step, count, &out),
+        Command::Runup {
+            source,
+            from,
+            to,
+            duration,
+            window,
+            node,
+            out,
+        } => cmd_runup(&source, (from, to, duration, window), node.as_deref(), &out),
         Command::Plot { input, out, last } => cmd_plot(&input, &out, last),
         Command::Compare {
             dirs,
@@ -780,4 +813,4 @@ fn cmd_bench(json: bool, seconds: f64, sweep: bool) -> Result<()> {
 }
 
 mod analyses;
-use analyses::{SweepArgs, cmd_campbell, cmd_compare, cmd_plot, cmd_sweep};
+use analyses::{SweepArgs, cmd_campbell, cmd_compare, cmd_plot, cmd_runup, cmd_sweep};

@@ -150,31 +150,112 @@ fn non_white_fraction(path: &std::path::Path) -> f64 {
 fn sweep_campbell_and_plot_write_their_files() {
     let dir = tmp("sweep");
     let out = rotorscope(&[
-        "sweep", "--from", "1500", "--to", "1560", "--step", "20", "--settle", "0.05",
-        "--first-settle", "0.1", "--record", "0.1", "--out", dir.to_str().unwrap(),
+        "sweep",
+        "--from",
+        "1500",
+        "--to",
+        "1560",
+        "--step",
+        "20",
+        "--settle",
+        "0.05",
+        "--first-settle",
+        "0.1",
+        "--record",
+        "0.1",
+        "--out",
+        dir.to_str().unwrap(),
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("sweep.json")).unwrap()).unwrap();
     assert_eq!(v["rows"].as_array().unwrap().len(), 4);
     assert_eq!(v["complete"], true);
-    for f in ["sweep.csv", "cascade.csv", "amplitude.svg", "cascade.svg", "stiffness.png"] {
+    for f in [
+        "sweep.csv",
+        "cascade.csv",
+        "amplitude.svg",
+        "cascade.svg",
+        "stiffness.png",
+    ] {
         assert!(dir.join(f).exists(), "{f}");
     }
     assert!(non_white_fraction(&dir.join("amplitude.png")) > 0.01);
     let camp = tmp("campbell");
-    let out = rotorscope(&["campbell", "--to", "3000", "--step", "100", "--out", camp.to_str().unwrap()]);
+    let out = rotorscope(&[
+        "campbell",
+        "--to",
+        "3000",
+        "--step",
+        "100",
+        "--out",
+        camp.to_str().unwrap(),
+    ]);
     assert!(out.status.success());
     assert!(String::from_utf8_lossy(&out.stdout).contains("excited by 1x LP"));
     assert!(non_white_fraction(&camp.join("campbell.png")) > 0.01);
     let csv = tmp("p.csv");
-    assert!(rotorscope(&["simulate", "--duration", "0.1", "--out", csv.to_str().unwrap()]).status.success());
+    assert!(
+        rotorscope(&[
+            "simulate",
+            "--duration",
+            "0.1",
+            "--out",
+            csv.to_str().unwrap()
+        ])
+        .status
+        .success()
+    );
     let plots = tmp("plots");
-    let out = rotorscope(&["plot", csv.to_str().unwrap(), "--out", plots.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = rotorscope(&[
+        "plot",
+        csv.to_str().unwrap(),
+        "--out",
+        plots.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     for f in ["orbit", "time", "spectrum", "full_spectrum", "stiffness"] {
-        assert!(non_white_fraction(&plots.join(format!("{f}.png"))) > 0.01, "{f}");
+        assert!(
+            non_white_fraction(&plots.join(format!("{f}.png"))) > 0.01,
+            "{f}"
+        );
     }
+    let ru = tmp("runup");
+    let out = rotorscope(&[
+        "runup",
+        "--from",
+        "1400",
+        "--to",
+        "1600",
+        "--duration",
+        "0.4",
+        "--window",
+        "0.05",
+        "--out",
+        ru.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ru.join("runup.json")).unwrap()).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 8, "0.4 s in 0.05 s windows");
+    let first = rows[0]["reference_rpm"].as_f64().unwrap();
+    assert!(
+        (first - 1412.5).abs() < 0.5,
+        "window centred at 0.025 s: {first}"
+    );
     let bad = rotorscope(&["sweep", "--from", "2000", "--to", "1000"]);
     assert!(String::from_utf8_lossy(&bad.stderr).contains("below --from"));
 }

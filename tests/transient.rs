@@ -412,7 +412,11 @@ fn newton_failure_says_when_and_where_and_keeps_the_record() {
     else {
         panic!("expected a Newton failure, got {err:?}");
     };
-    assert!(time > 0.0 && step >= 1 && residual > 0.0 && element.starts_with("b"));
+    assert!(
+        time > 0.0 && step >= 1 && residual >= 0.0,
+        "{time} {step} {residual}"
+    );
+    assert!(model.bearings.iter().any(|b| b.name == element) || element.starts_with("bolted"));
     assert_eq!(
         rec.len() as u64,
         step,

@@ -98,12 +98,12 @@ pub fn affine_rowmajor(t: &[f64], x: &[f64], base: &[f64], sign: f64, out: &mut 
     }
 }
 
-/// Solves `a x = b` in place (`b` becomes `x`) by LU with partial pivoting of the row-major
-/// `n × n` matrix `a`, which is overwritten. For the small Newton system (ten unknowns for the
-/// paper), where a general library LU costs more than the rest of the time step. Returns false
-/// if `a` is singular. Plain scalar code: at this size vector loops only add overhead.
-pub fn small_lu_solve(a: &mut [f64], b: &mut [f64]) -> bool {
-    let n = b.len();
+/// Factors the row-major `n × n` matrix `a` in place by LU with partial pivoting (`pivots[k]` is
+/// the row swapped with row k). For the small Newton system (ten unknowns for the paper), where
+/// a general library LU costs more than the rest of the time step. Returns false if `a` is
+/// singular. Plain scalar code: at this size vector loops only add overhead.
+pub fn small_lu_factor(a: &mut [f64], pivots: &mut [usize]) -> bool {
+    let n = pivots.len();
     let a = &mut a[..n * n];
     for k in 0..n {
         let mut piv = k;
@@ -118,25 +118,42 @@ pub fn small_lu_solve(a: &mut [f64], b: &mut [f64]) -> bool {
         if best == 0.0 || !best.is_finite() {
             return false;
         }
+        pivots[k] = piv;
         if piv != k {
             let (lo, hi) = a.split_at_mut(piv * n);
             lo[k * n..(k + 1) * n].swap_with_slice(&mut hi[..n]);
-            b.swap(piv, k);
         }
         let (top, rest) = a.split_at_mut((k + 1) * n);
         let pivot = &top[k * n + k..(k + 1) * n];
-        let (d, bk) = (pivot[0], b[k]);
-        let (_, b_rest) = b.split_at_mut(k + 1);
-        for (row, bi) in rest.chunks_exact_mut(n).zip(b_rest.iter_mut()) {
+        let d = pivot[0];
+        for row in rest.chunks_exact_mut(n) {
             let row = &mut row[k..];
             let l = row[0] / d;
+            row[0] = l;
             if l != 0.0 {
-                for (x, &p) in row.iter_mut().zip(pivot) {
+                for (x, &p) in row[1..].iter_mut().zip(&pivot[1..]) {
                     *x -= l * p;
                 }
-                *bi -= l * bk;
             }
         }
+    }
+    true
+}
+
+/// Solves `a x = b` in place with the factors and pivots of [`small_lu_factor`].
+pub fn small_lu_resolve(a: &[f64], pivots: &[usize], b: &mut [f64]) {
+    let n = pivots.len();
+    let a = &a[..n * n];
+    for (k, &p) in pivots.iter().enumerate() {
+        b.swap(k, p);
+    }
+    for i in 1..n {
+        let row = &a[i * n..i * n + i];
+        let mut s = b[i];
+        for (&l, &x) in row.iter().zip(&b[..i]) {
+            s -= l * x;
+        }
+        b[i] = s;
     }
     for k in (0..n).rev() {
         let row = &a[k * n + k..(k + 1) * n];
@@ -147,6 +164,15 @@ pub fn small_lu_solve(a: &mut [f64], b: &mut [f64]) -> bool {
         }
         head[k] = s / row[0];
     }
+}
+
+/// Solves `a x = b` in place (`b` becomes `x`), overwriting `a` with its LU factors.
+pub fn small_lu_solve(a: &mut [f64], b: &mut [f64]) -> bool {
+    let mut pivots = vec![0; b.len()];
+    if !small_lu_factor(a, &mut pivots) {
+        return false;
+    }
+    small_lu_resolve(a, &pivots, b);
     true
 }
 

@@ -19,7 +19,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::kernels::{
-    affine_rowmajor, gemv_colmajor, newmark_correct, newmark_predict, small_lu_solve,
+    affine_rowmajor, gemv_colmajor, newmark_correct, newmark_predict, small_lu_factor,
+    small_lu_resolve,
 };
 use nalgebra_sparse::CsrMatrix;
 
@@ -123,7 +124,7 @@ pub enum SolverError {
     /// Newton did not converge.
     #[error(
         "Newton did not converge at t = {time:.6} s (step {step}) after {iterations} iterations: \
-         residual {residual:.3e} m, largest at {element}"
+         residual {residual:.3e} m, last increment {increment:.3e} m, largest at {element}"
     )]
     Newton {
         /// Time, s.
@@ -132,8 +133,10 @@ pub enum SolverError {
         step: u64,
         /// Iterations used.
         iterations: usize,
-        /// Residual norm (condensed displacement), m.
+        /// Largest residual of the relative coordinates, m (rad for a joint).
         residual: f64,
+        /// Largest last Newton increment, m (rad for a joint).
+        increment: f64,
         /// The element with the largest residual.
         element: String,
     },
@@ -251,6 +254,7 @@ pub struct Integrator {
     delta: Vec<f64>,
     jac: Vec<f64>,
     jac_a: Vec<f64>,
+    pivots: Vec<usize>,
     delta_a: Vec<f64>,
     active: Vec<usize>,
     cage: Vec<(f64, f64)>,
@@ -410,6 +414,7 @@ impl Integrator {
             delta: vec![0.0; nr],
             jac: vec![0.0; nr * nr],
             jac_a: vec![0.0; nr * nr],
+            pivots: vec![0; nr],
             delta_a: vec![0.0; nr],
             active: Vec::with_capacity(nr),
             history: [vec![0.0; nr], vec![0.0; nr], vec![0.0; nr]],
@@ -672,12 +677,17 @@ impl Integrator {
             for (r, dl) in self.rho.iter_mut().zip(&self.dlin) {
                 *r -= dl;
             }
-            // Converged when the residual is below tol relative to the coordinates (with a floor
-            // of 1 nm), after at least one Newton correction.
+            // Converged after at least one Newton correction when the residual is below tol
+            // relative to the coordinates (with a floor of 1 nm) and so is the increment the
+            // next iteration would make, −J⁻¹ρ from the factors already at hand (no new
+            // factorisation): both the residual and the increment are tested.
             let scale = amax(&self.d) + NEWTON_LENGTH_FLOOR;
             if it > 0 && amax(&self.rho) <= tol * scale {
-                converged = true;
-                break;
+                self.solve_with_factors();
+                if amax(&self.delta) <= tol * scale {
+                    converged = true;
+                    break;
+                }
             }
             if it == self.settings.max_iterations {
                 break;
@@ -694,12 +704,13 @@ impl Integrator {
             self.history[0].copy_from_slice(&self.d);
             self.history_len = (self.history_len + 1).min(3);
         } else {
-            let (worst, residual) = self.worst_element();
+            let (worst, _) = self.worst_element();
             return Err(SolverError::Newton {
                 time: t1,
                 step: self.step + 1,
                 iterations: it,
-                residual,
+                residual: amax(&self.rho),
+                increment: amax(&self.delta),
                 element: worst,
             });
         }
@@ -728,14 +739,33 @@ impl Integrator {
         }
         let na = self.active.len();
         for (ia, &i) in self.active.iter().enumerate() {
-            self.delta_a[ia] = -self.rho[i];
             for (ja, &j) in self.active.iter().enumerate() {
                 self.jac_a[ia * na + ja] = self.jac[i * nr + j];
             }
         }
-        if !small_lu_solve(&mut self.jac_a[..na * na], &mut self.delta_a[..na]) {
+        if !small_lu_factor(&mut self.jac_a[..na * na], &mut self.pivots[..na]) {
             return false;
         }
+        self.solve_with_factors();
+        for (d, dl) in self.d.iter_mut().zip(&self.delta) {
+            *d += dl;
+        }
+        true
+    }
+
+    /// `delta = −J⁻¹ ρ` with the LU factors of the last Jacobian (active block, then the unit
+    /// columns of the inactive coordinates).
+    fn solve_with_factors(&mut self) {
+        let nr = self.d.len();
+        let na = self.active.len();
+        for (ia, &i) in self.active.iter().enumerate() {
+            self.delta_a[ia] = -self.rho[i];
+        }
+        small_lu_resolve(
+            &self.jac_a[..na * na],
+            &self.pivots[..na],
+            &mut self.delta_a[..na],
+        );
         self.delta.fill(f64::NAN);
         for (ia, &i) in self.active.iter().enumerate() {
             self.delta[i] = self.delta_a[ia];
@@ -749,10 +779,6 @@ impl Integrator {
                 self.delta[i] = s;
             }
         }
-        for (d, dl) in self.d.iter_mut().zip(&self.delta) {
-            *d += dl;
-        }
-        true
     }
 
     /// `J = I + T ∂φ/∂d` (row-major), from the elements' 2×2 tangents.
@@ -792,15 +818,21 @@ impl Integrator {
         }
     }
 
+    /// The element with the largest residual, or, if every residual is zero, the largest
+    /// last increment.
     fn worst_element(&self) -> (String, f64) {
-        let mut worst = (String::from("(none)"), 0.0);
-        for (e, r) in self.elements.iter().zip(self.rho.chunks_exact(2)) {
-            let r = r[0].abs().max(r[1].abs());
-            if r >= worst.1 {
-                worst = (e.name.clone(), r);
+        let pick = |v: &[f64]| {
+            let mut worst = (String::from("(none)"), 0.0);
+            for (e, r) in self.elements.iter().zip(v.chunks_exact(2)) {
+                let r = r[0].abs().max(r[1].abs());
+                if r > worst.1 {
+                    worst = (e.name.clone(), r);
+                }
             }
-        }
-        worst
+            worst
+        };
+        let w = pick(&self.rho);
+        if w.1 > 0.0 { w } else { pick(&self.delta) }
     }
 
     fn check_finite(&self) -> Result<(), SolverError> {

@@ -1,0 +1,109 @@
+//! Run-up (or run-down) analysis: both spools accelerate linearly, and the response of an
+//! output node is reduced window by window to its amplitude, 1× components and spectrum
+//! against the speed reached, so that a resonance crossing shows as it happens. Only the
+//! reductions are kept.
+
+use super::spectrum::amplitude_spectrum;
+use super::sweep::{SpeedPoint, tone_amplitude};
+use crate::model::{DOF_PER_NODE, GlobalNode, Model};
+use crate::rad_s_to_rpm;
+use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
+
+/// What a run-up does.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunupSpec {
+    /// Start speed (reference), rpm.
+    pub from_rpm: f64,
+    /// End speed, rpm.
+    pub to_rpm: f64,
+    /// Duration of the ramp, s.
+    pub duration: f64,
+    /// Node whose x is reduced.
+    pub output: GlobalNode,
+    /// Window length, s.
+    pub window_s: f64,
+    /// Highest spectrum frequency kept, Hz.
+    pub fmax_hz: f64,
+}
+
+/// Runs the run-up; `progress(step, total)` as in `simulate`. Each window becomes one
+/// [`SpeedPoint`] at the window's mean reference speed. On failure the windows done so far are
+/// returned with the error.
+pub fn run_up(
+    model: &Model,
+    spec: &RunupSpec,
+    mut progress: impl FnMut(u64, u64),
+) -> (Vec<SpeedPoint>, Option<SolverError>) {
+    let profile = SpeedProfile::RunUp {
+        from_rpm: spec.from_rpm,
+        to_rpm: spec.to_rpm,
+        duration: spec.duration,
+    };
+    let mut integ = match Integrator::new(model, profile) {
+        Ok(i) => i,
+        Err(e) => return (Vec::new(), Some(e)),
+    };
+    let dt = model.integrator.dt;
+    let n_win = ((spec.window_s / dt).round() as usize).max(16);
+    let total = (spec.duration / dt).round() as u64;
+    let dof = spec.output.index * DOF_PER_NODE;
+    let joint = model.first_joint().map(|(ri, n, j)| {
+        (
+            model.node(ri, n).dof() + 2,
+            model.node(ri, n + 1).dof() + 2,
+            j,
+        )
+    });
+    let mut buf = Vec::with_capacity(n_win);
+    let mut out = Vec::with_capacity((total as usize) / n_win + 1);
+    let (mut kmin, mut kmax, mut phimax) = (f64::INFINITY, f64::NEG_INFINITY, 0.0_f64);
+    for s in 1..=total {
+        if let Err(e) = integ.step() {
+            return (out, Some(e));
+        }
+        let q = integ.q();
+        buf.push(q[dof]);
+        if let Some((a, b, j)) = &joint {
+            let (da, db) = (q[*a] - q[*b], q[a + 1] - q[b + 1]);
+            let phi = (da * da + db * db).sqrt();
+            let k = j.secant_stiffness(phi);
+            kmin = kmin.min(k);
+            kmax = kmax.max(k);
+            phimax = phimax.max(phi);
+        }
+        if buf.len() == n_win {
+            let t_mid = integ.time() - 0.5 * n_win as f64 * dt;
+            let rpm = rad_s_to_rpm(profile.omega(t_mid));
+            let (lo, hi) = buf
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
+                    (l.min(x), h.max(x))
+                });
+            let sp = amplitude_spectrum(&buf, dt);
+            let keep =
+                ((spec.fmax_hz / sp.resolution()).floor() as usize + 1).min(sp.amplitude.len());
+            out.push(SpeedPoint {
+                rpm,
+                half_pp: 0.5 * (hi - lo),
+                one_x: model
+                    .rotors
+                    .iter()
+                    .map(|r| tone_amplitude(&buf, dt, (r.speed_ratio * rpm / 60.0).abs()))
+                    .collect(),
+                k_joint_min: if joint.is_some() { kmin } else { f64::NAN },
+                k_joint_max: if joint.is_some() { kmax } else { f64::NAN },
+                phi_max: phimax,
+                spectrum: sp.amplitude[..keep].to_vec(),
+                df_hz: sp.resolution(),
+                error: None,
+            });
+            buf.clear();
+            (kmin, kmax, phimax) = (f64::INFINITY, f64::NEG_INFINITY, 0.0);
+        }
+        if s % 8192 == 0 {
+            progress(s, total);
+        }
+    }
+    progress(total, total);
+    (out, None)
+}
