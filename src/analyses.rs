@@ -747,8 +747,12 @@ fn write_points(
         serde_json::to_string_pretty(&js)?.as_bytes(),
     )?;
     // cascade.csv (long form)
-    let mut cas = String::from(
-        "# amplitude spectrum of the output x: Hann window, amplitude-corrected\nreference_rpm,freq_hz,amplitude_m\n",
+    let mut cas = format!(
+        "# rotorscope {}\n# {}: {} ({})\n# amplitude spectrum of {label} x: Hann window, amplitude-corrected\nreference_rpm,freq_hz,amplitude_m\n",
+        env!("CARGO_PKG_VERSION"),
+        meta.kind,
+        model.name,
+        loaded.origin
     );
     for p in pts {
         for (k, v) in p.spectrum.iter().enumerate() {

@@ -133,6 +133,9 @@ enum Command {
         /// Print JSON (its form is in the README) instead of a table.
         #[arg(long)]
         json: bool,
+        /// With --json, include each mode's shape (complex x, y, α, β at every node).
+        #[arg(long, requires = "json")]
+        shapes: bool,
     },
     /// Integrate the nonlinear system in time and record histories (CSV or JSON).
     #[command(allow_negative_numbers = true)]
@@ -301,7 +304,8 @@ fn run() -> Result<()> {
             rpm,
             count,
             json,
-        } => cmd_modes(&source, &rpm, count, json),
+            shapes,
+        } => cmd_modes(&source, &rpm, count, json, shapes),
         Command::Simulate {
             source,
             rpm,
@@ -396,9 +400,42 @@ struct ModeOut {
     forward_share: f64,
     rotor_share: Vec<f64>,
     dominant_rotor: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    shape: Option<Vec<NodeShape>>,
 }
 
-fn mode_out(model: &Model, i: usize, m: &Mode) -> ModeOut {
+/// One node of a mode shape: complex amplitudes `[re, im]`, normalised to a largest
+/// translation of 1 (x, y in m per m, α, β in rad per m).
+#[derive(Serialize)]
+struct NodeShape {
+    node: String,
+    z_m: f64,
+    x: [f64; 2],
+    y: [f64; 2],
+    alpha: [f64; 2],
+    beta: [f64; 2],
+}
+
+fn node_shapes(model: &Model, m: &Mode) -> Vec<NodeShape> {
+    let mut out = Vec::new();
+    for (ri, r) in model.rotors.iter().enumerate() {
+        for node in 0..r.n_nodes() {
+            let o = (r.first_node + node) * 4;
+            let c = |k: usize| [m.shape[o + k].re, m.shape[o + k].im];
+            out.push(NodeShape {
+                node: model.node_label(model.node(ri, node)),
+                z_m: r.node_z[node],
+                x: c(0),
+                y: c(1),
+                alpha: c(2),
+                beta: c(3),
+            });
+        }
+    }
+    out
+}
+
+fn mode_out(model: &Model, i: usize, m: &Mode, shapes: bool) -> ModeOut {
     ModeOut {
         index: i + 1,
         freq_hz: m.freq_hz,
@@ -410,10 +447,11 @@ fn mode_out(model: &Model, i: usize, m: &Mode) -> ModeOut {
         forward_share: m.forward_share,
         rotor_share: m.rotor_share.clone(),
         dominant_rotor: model.rotors[m.dominant_rotor].name.clone(),
+        shape: shapes.then(|| node_shapes(model, m)),
     }
 }
 
-fn cmd_modes(source: &Source, rpms: &[f64], count: usize, json: bool) -> Result<()> {
+fn cmd_modes(source: &Source, rpms: &[f64], count: usize, json: bool, shapes: bool) -> Result<()> {
     for &r in rpms {
         if !r.is_finite() || r < 0.0 {
             bail!(
@@ -441,7 +479,7 @@ fn cmd_modes(source: &Source, rpms: &[f64], count: usize, json: bool) -> Result<
             modes: ms
                 .iter()
                 .enumerate()
-                .map(|(i, m)| mode_out(&model, i, m))
+                .map(|(i, m)| mode_out(&model, i, m, shapes))
                 .collect(),
         });
     }

@@ -35,6 +35,10 @@ fn presets_and_modes_json() {
         .unwrap();
     assert!((w - 85.39).abs() < 0.1, "{w}");
     assert_eq!(v["speeds"][1]["modes"][0]["whirl"], "backward");
+    let out = rotorscope(&["modes", "--preset", "friswell-5-9-1", "--json", "--shapes"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let shape = v["speeds"][0]["modes"][0]["shape"].as_array().unwrap();
+    assert_eq!(shape.len(), 7, "one entry per node");
 }
 
 #[test]

@@ -180,3 +180,15 @@ fn every_preset_loads_and_unknown_presets_are_named() {
         .unwrap();
     assert_eq!(d1.node, 3, "P2 is LP node 4 (0-based 3)");
 }
+
+#[test]
+fn record_dof_must_be_named() {
+    let msg = err(&format!("{BASE}\n[record]\ndof = [\"x\", \"z\"]\n"));
+    has_all(&msg, &["record.dof", "\"z\"", "allowed"]);
+    let ok = parse(
+        "case.toml",
+        &format!("{BASE}\n[record]\ndof = [\"beta\"]\n"),
+    )
+    .unwrap();
+    assert_eq!(ok.record.dofs, vec![3]);
+}

@@ -497,3 +497,15 @@ fn a_run_up_passes_the_speed_range_and_refactors_consistently() {
         assert!((s - (900.0 + 1500.0 * t / 0.5)).abs() < 1e-6);
     }
 }
+
+#[test]
+fn recorded_dof_are_the_ones_asked_for() {
+    let model = presets::load("friswell-5-9-1", &["record.dof=[\"x\", \"beta\"]".into()]).unwrap();
+    let spec = RunSpec {
+        duration: 0.01,
+        ..RunSpec::constant(&model, 1000.0)
+    };
+    let (rec, _) = simulate(&model, &spec, |_, _| {});
+    assert!(rec.column("shaft:3_x_m").is_some() && rec.column("shaft:3_beta_rad").is_some());
+    assert!(rec.column("shaft:3_y_m").is_none());
+}

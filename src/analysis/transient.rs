@@ -55,6 +55,8 @@ pub struct RunSpec {
     pub nodes: Vec<GlobalNode>,
     /// Samples before this time (s) are not recorded (a settle window).
     pub record_from: f64,
+    /// DOF of each node, as indices into `[x, y, α, β]`.
+    pub dofs: Vec<usize>,
 }
 
 impl RunSpec {
@@ -66,6 +68,7 @@ impl RunSpec {
             stride: model.record.stride,
             nodes: model.recorded_nodes(),
             record_from: 0.0,
+            dofs: model.record.dofs.clone(),
         }
     }
 }
@@ -99,9 +102,10 @@ fn probes(model: &Model, integ: &Integrator, spec: &RunSpec) -> (Vec<Probe>, Vec
     }
     for n in &spec.nodes {
         let label = model.node_label(*n);
-        for (c, comp) in ["x", "y"].iter().enumerate() {
-            p.push(Probe::Dof(n.dof() + c));
-            names.push(format!("{label}_{comp}_m"));
+        for &c in &spec.dofs {
+            let (comp, unit) = [("x", "m"), ("y", "m"), ("alpha", "rad"), ("beta", "rad")][c % 4];
+            p.push(Probe::Dof(n.dof() + c % 4));
+            names.push(format!("{label}_{comp}_{unit}"));
         }
     }
     for b in &model.bearings {

@@ -359,6 +359,8 @@ pub struct RecordSettings {
     pub nodes: Vec<GlobalNode>,
     /// Record every n-th step.
     pub stride: usize,
+    /// DOF of each node to record, as indices into `[x, y, α, β]`.
+    pub dofs: Vec<usize>,
 }
 
 /// A validated model.

@@ -363,6 +363,9 @@ pub struct RecordSpec {
     pub nodes: Vec<String>,
     /// Record every n-th step (default 1).
     pub stride: Option<usize>,
+    /// Which DOF of each node: any of `"x"`, `"y"` (m), `"alpha"`, `"beta"` (rad); default
+    /// `["x", "y"]`.
+    pub dof: Option<Vec<String>>,
 }
 
 /// Finds the 1-based line of a byte offset.
@@ -1004,6 +1007,28 @@ fn build(spec: &ScenarioFile, ctx: &Ctx) -> Result<Model, ScenarioError> {
             })?,
         );
     }
+    let mut dofs = Vec::new();
+    for d in spec
+        .record
+        .dof
+        .clone()
+        .unwrap_or_else(|| vec!["x".into(), "y".into()])
+    {
+        let i = ["x", "y", "alpha", "beta"]
+            .iter()
+            .position(|n| *n == d)
+            .ok_or_else(|| {
+                ctx.err(
+                    None,
+                    "record.dof",
+                    format!("\"{d}\""),
+                    "allowed: \"x\", \"y\", \"alpha\", \"beta\"",
+                )
+            })?;
+        if !dofs.contains(&i) {
+            dofs.push(i);
+        }
+    }
     let stride = spec.record.stride.unwrap_or(1);
     if stride == 0 {
         return Err(ctx.err(None, "record.stride", 0, "must be 1 or more"));
@@ -1020,6 +1045,7 @@ fn build(spec: &ScenarioFile, ctx: &Ctx) -> Result<Model, ScenarioError> {
         record: RecordSettings {
             nodes: record_nodes,
             stride,
+            dofs,
         },
     };
     model
