@@ -4,7 +4,7 @@
 //! reductions are kept.
 
 use super::spectrum::amplitude_spectrum;
-use super::sweep::{SpeedPoint, tone_amplitude};
+use super::sweep::{JointWatch, SpeedPoint, tone_amplitude};
 use crate::model::{DOF_PER_NODE, GlobalNode, Model};
 use crate::rad_s_to_rpm;
 use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
@@ -47,30 +47,15 @@ pub fn run_up(
     let n_win = ((spec.window_s / dt).round() as usize).max(16);
     let total = (spec.duration / dt).round() as u64;
     let dof = spec.output.index * DOF_PER_NODE;
-    let joint = model.first_joint().map(|(ri, n, j)| {
-        (
-            model.node(ri, n).dof() + 2,
-            model.node(ri, n + 1).dof() + 2,
-            j,
-        )
-    });
+    let mut watch = JointWatch::new(model);
     let mut buf = Vec::with_capacity(n_win);
     let mut out = Vec::with_capacity((total as usize) / n_win + 1);
-    let (mut kmin, mut kmax, mut phimax) = (f64::INFINITY, f64::NEG_INFINITY, 0.0_f64);
     for s in 1..=total {
         if let Err(e) = integ.step() {
             return (out, Some(e));
         }
-        let q = integ.q();
-        buf.push(q[dof]);
-        if let Some((a, b, j)) = &joint {
-            let (da, db) = (q[*a] - q[*b], q[a + 1] - q[b + 1]);
-            let phi = (da * da + db * db).sqrt();
-            let k = j.secant_stiffness(phi);
-            kmin = kmin.min(k);
-            kmax = kmax.max(k);
-            phimax = phimax.max(phi);
-        }
+        buf.push(integ.q()[dof]);
+        watch.observe(integ.q());
         if buf.len() == n_win {
             let t_mid = integ.time() - 0.5 * n_win as f64 * dt;
             let rpm = rad_s_to_rpm(profile.omega(t_mid));
@@ -90,15 +75,15 @@ pub fn run_up(
                     .iter()
                     .map(|r| tone_amplitude(&buf, dt, (r.speed_ratio * rpm / 60.0).abs()))
                     .collect(),
-                k_joint_min: if joint.is_some() { kmin } else { f64::NAN },
-                k_joint_max: if joint.is_some() { kmax } else { f64::NAN },
-                phi_max: phimax,
+                k_joint_min: watch.k_min,
+                k_joint_max: watch.k_max,
+                phi_max: watch.phi_max,
                 spectrum: sp.amplitude[..keep].to_vec(),
                 df_hz: sp.resolution(),
                 error: None,
             });
             buf.clear();
-            (kmin, kmax, phimax) = (f64::INFINITY, f64::NEG_INFINITY, 0.0);
+            watch.reset();
         }
         if s % 8192 == 0 {
             progress(s, total);

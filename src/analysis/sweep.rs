@@ -60,6 +60,59 @@ pub struct SpeedPoint {
     pub error: Option<String>,
 }
 
+/// Follows the first bolted joint's relative angle Φ and secant stiffness over a window.
+#[derive(Debug, Clone)]
+pub struct JointWatch {
+    joint: Option<(usize, usize, crate::model::BoltedJoint)>,
+    /// Smallest secant stiffness seen, N·m/rad (NaN without a joint).
+    pub k_min: f64,
+    /// Largest secant stiffness seen, N·m/rad.
+    pub k_max: f64,
+    /// Largest Φ seen, rad.
+    pub phi_max: f64,
+}
+
+impl JointWatch {
+    /// Watches the model's first joint, if it has one.
+    pub fn new(model: &Model) -> Self {
+        let joint = model.first_joint().map(|(ri, n, j)| {
+            (
+                model.node(ri, n).dof() + 2,
+                model.node(ri, n + 1).dof() + 2,
+                j,
+            )
+        });
+        let mut w = Self {
+            joint,
+            k_min: 0.0,
+            k_max: 0.0,
+            phi_max: 0.0,
+        };
+        w.reset();
+        w
+    }
+
+    /// Starts a new window.
+    pub fn reset(&mut self) {
+        let none = self.joint.is_none();
+        self.k_min = if none { f64::NAN } else { f64::INFINITY };
+        self.k_max = if none { f64::NAN } else { f64::NEG_INFINITY };
+        self.phi_max = if none { f64::NAN } else { 0.0 };
+    }
+
+    /// Takes in the displacements `q` of one step.
+    pub fn observe(&mut self, q: &nalgebra::DVector<f64>) {
+        if let Some((a, b, j)) = &self.joint {
+            let (da, db) = (q[*a] - q[*b], q[a + 1] - q[b + 1]);
+            let phi = (da * da + db * db).sqrt();
+            let k = j.secant_stiffness(phi);
+            self.k_min = self.k_min.min(k);
+            self.k_max = self.k_max.max(k);
+            self.phi_max = self.phi_max.max(phi);
+        }
+    }
+}
+
 /// Amplitude of a sinusoid at `f` Hz in `x` (sampled every `dt`), from a Hann-windowed DFT at
 /// exactly that frequency.
 pub fn tone_amplitude(x: &[f64], dt: f64, f: f64) -> f64 {
@@ -92,13 +145,7 @@ fn run_chunk(
     let dt = model.integrator.dt;
     let n_rec = (spec.record_s / dt).round() as usize;
     let mut xbuf = vec![0.0; n_rec];
-    let joint = model.first_joint().map(|(ri, n, j)| {
-        (
-            model.node(ri, n).dof() + 2,
-            model.node(ri, n + 1).dof() + 2,
-            j,
-        )
-    });
+    let mut watch = JointWatch::new(model);
     let out_dof = spec.output.index * DOF_PER_NODE;
     let mut state: Option<(nalgebra::DVector<f64>, nalgebra::DVector<f64>, f64)> = None;
     for &rpm in speeds {
@@ -120,19 +167,11 @@ fn run_chunk(
             for _ in 0..(settle / dt).round() as usize {
                 integ.step()?;
             }
-            let (mut kmin, mut kmax, mut phimax) = (f64::INFINITY, f64::NEG_INFINITY, 0.0_f64);
+            watch.reset();
             for x in xbuf.iter_mut() {
                 integ.step()?;
-                let q = integ.q();
-                *x = q[out_dof];
-                if let Some((a, b, j)) = &joint {
-                    let (da, db) = (q[*a] - q[*b], q[a + 1] - q[b + 1]);
-                    let phi = (da * da + db * db).sqrt();
-                    let k = j.secant_stiffness(phi);
-                    kmin = kmin.min(k);
-                    kmax = kmax.max(k);
-                    phimax = phimax.max(phi);
-                }
+                *x = integ.q()[out_dof];
+                watch.observe(integ.q());
             }
             let (lo, hi) = xbuf
                 .iter()
@@ -157,9 +196,9 @@ fn run_chunk(
                 rpm,
                 half_pp: 0.5 * (hi - lo),
                 one_x,
-                k_joint_min: if joint.is_some() { kmin } else { f64::NAN },
-                k_joint_max: if joint.is_some() { kmax } else { f64::NAN },
-                phi_max: phimax,
+                k_joint_min: watch.k_min,
+                k_joint_max: watch.k_max,
+                phi_max: watch.phi_max,
                 spectrum: s.amplitude[..keep].to_vec(),
                 df_hz: df,
                 error: None,
