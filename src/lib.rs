@@ -4,12 +4,14 @@
 //! Layers, from the bottom up; each depends only on those below it:
 //! - [`model`]: scenario files, presets, elements (SI units throughout);
 //! - [`solver`]: assembly of the sparse system matrices and (later) time integration;
-//! - [`analysis`]: modes and the analyses built on the solver.
+//! - [`analysis`]: modes and the analyses built on the solver;
+//! - [`sim`]: the simulation thread streaming state frames through a bounded ring buffer.
 //!
 //! The physics never imports a GUI or GPU crate.
 
 pub mod analysis;
 pub mod model;
+pub mod sim;
 pub mod solver;
 
 /// Converts rpm to rad/s.

@@ -1,0 +1,249 @@
+//! The simulation thread: advances the coupled system on its own named thread and streams
+//! state frames to a consumer (the viewer, an exporter) through a bounded ring buffer.
+//!
+//! Frames live in a fixed pool sized up front and circulate between two bounded
+//! `crossbeam-channel` queues (array-backed ring buffers): filled frames go to the consumer,
+//! which hands each one back when done, so the stepping loop never allocates.
+//!
+//! Policy ([`Delivery`]):
+//! - `Lossy` (live viewing): the simulation never waits for the consumer. When no empty frame
+//!   is free because the consumer is behind, the frame is dropped and counted
+//!   ([`SimHandle::dropped`]); memory stays bounded by the pool.
+//! - `Lossless` (export): the simulation waits for an empty frame, so every frame reaches the
+//!   consumer, in order, and the result does not depend on how fast the consumer is.
+//!
+//! The thread stops when the run ends, when the handle is dropped or [`SimHandle::stop`] is
+//! called, or on a solver error, which is sent as the last message.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::thread::JoinHandle;
+
+use crossbeam_channel::{Receiver, Sender, bounded};
+
+use crate::model::Model;
+use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
+use crate::solver::nonlinear::NlKind;
+
+/// One state of the system.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Frame {
+    /// Sequence number (0, 1, 2, ... over the frames produced, dropped ones included).
+    pub index: u64,
+    /// Time, s.
+    pub time: f64,
+    /// Each rotor's rotation angle, rad.
+    pub angle: Vec<f64>,
+    /// Each rotor's speed, rad/s.
+    pub speed: Vec<f64>,
+    /// Every DOF `[x, y, α, β]` of every node, m and rad.
+    pub q: Vec<f64>,
+    /// Force on each nonlinear bearing's inner race `(fx, fy)`, N, in the integrator's element
+    /// order.
+    pub bearing_force: Vec<[f64; 2]>,
+    /// The first joint's relative angle Φ, rad (0 without a joint).
+    pub joint_phi: f64,
+    /// Its secant bending stiffness, N·m/rad (0 without a joint).
+    pub joint_k: f64,
+}
+
+/// How frames are delivered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Delivery {
+    /// Never block the simulation; drop and count frames the consumer cannot take.
+    Lossy,
+    /// Block the simulation until the consumer frees a frame; no frame is lost.
+    Lossless,
+}
+
+/// What the simulation thread runs.
+#[derive(Debug, Clone)]
+pub struct SimConfig {
+    /// Speed profile.
+    pub profile: SpeedProfile,
+    /// Integration steps per frame.
+    pub steps_per_frame: usize,
+    /// Frames to produce (`None`: until stopped).
+    pub frames: Option<u64>,
+    /// Frames in the pool (the ring buffer's capacity).
+    pub capacity: usize,
+    /// Delivery policy.
+    pub delivery: Delivery,
+}
+
+/// A message from the simulation thread.
+#[derive(Debug)]
+pub enum SimMessage {
+    /// A frame; give it back with [`SimHandle::recycle`].
+    Frame(Box<Frame>),
+    /// The run ended normally after this many frames.
+    Finished(u64),
+    /// The solver failed; no more frames follow.
+    Failed(SolverError),
+}
+
+/// The consumer's side of a running simulation.
+pub struct SimHandle {
+    rx: Receiver<SimMessage>,
+    back: Sender<Box<Frame>>,
+    stop: Arc<AtomicBool>,
+    dropped: Arc<AtomicU64>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl SimHandle {
+    /// Waits for the next message.
+    pub fn recv(&self) -> Option<SimMessage> {
+        self.rx.recv().ok()
+    }
+
+    /// The next message if one is ready.
+    pub fn try_recv(&self) -> Option<SimMessage> {
+        self.rx.try_recv().ok()
+    }
+
+    /// Hands a frame back to the pool.
+    pub fn recycle(&self, frame: Box<Frame>) {
+        // The pool's queue holds every frame, so it is never full; if the thread has ended
+        // the frame is simply freed.
+        let _ = self.back.try_send(frame);
+    }
+
+    /// Frames dropped because the consumer was behind (lossy delivery only).
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// Asks the thread to stop and waits for it.
+    pub fn stop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        // Unblock a lossless producer waiting for a frame.
+        while self.rx.try_recv().is_ok() {}
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+
+    /// Whether the thread has ended.
+    pub fn is_finished(&self) -> bool {
+        self.thread.as_ref().is_none_or(|t| t.is_finished())
+    }
+}
+
+impl Drop for SimHandle {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+fn fill(frame: &mut Frame, integ: &Integrator, model: &Model, index: u64) {
+    let t = integ.time();
+    let p = integ.profile();
+    frame.index = index;
+    frame.time = t;
+    for (i, r) in model.rotors.iter().enumerate() {
+        frame.angle[i] = r.speed_ratio * p.theta(t);
+        frame.speed[i] = r.speed_ratio * p.omega(t);
+    }
+    frame.q.copy_from_slice(integ.q().as_slice());
+    let mut k = 0;
+    for (e, s) in integ.elements().iter().zip(integ.element_states()) {
+        if !matches!(e.kind, NlKind::Joint { .. }) && k < frame.bearing_force.len() {
+            frame.bearing_force[k] = [-s.f[0], -s.f[1]];
+            k += 1;
+        }
+    }
+    if let Some((ri, n, j)) = model.first_joint() {
+        let (a, b) = (model.node(ri, n).dof(), model.node(ri, n + 1).dof());
+        let q = integ.q();
+        let (da, db) = (q[a + 2] - q[b + 2], q[a + 3] - q[b + 3]);
+        frame.joint_phi = (da * da + db * db).sqrt();
+        frame.joint_k = j.secant_stiffness(frame.joint_phi);
+    }
+}
+
+/// Why the simulation could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The integrator could not be built.
+    #[error(transparent)]
+    Solver(#[from] SolverError),
+    /// The thread could not be started.
+    #[error("cannot start the simulation thread: {0}")]
+    Thread(std::io::Error),
+}
+
+/// Starts the simulation thread ("rotorscope-sim").
+pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
+    let mut integ = Integrator::new(&model, config.profile)?;
+    let capacity = config.capacity.max(1);
+    let (tx, rx) = bounded::<SimMessage>(capacity + 1);
+    let (back, pool) = bounded::<Box<Frame>>(capacity);
+    let n_bearings = integ
+        .elements()
+        .iter()
+        .filter(|e| !matches!(e.kind, NlKind::Joint { .. }))
+        .count();
+    for _ in 0..capacity {
+        let f = Frame {
+            angle: vec![0.0; model.rotors.len()],
+            speed: vec![0.0; model.rotors.len()],
+            q: vec![0.0; model.n_dof()],
+            bearing_force: vec![[0.0; 2]; n_bearings],
+            ..Frame::default()
+        };
+        // The queue was made for `capacity` frames.
+        let _ = back.try_send(Box::new(f));
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    let dropped = Arc::new(AtomicU64::new(0));
+    let (stop_t, dropped_t) = (stop.clone(), dropped.clone());
+    let thread = std::thread::Builder::new()
+        .name("rotorscope-sim".into())
+        .spawn(move || {
+            let mut index = 0u64;
+            loop {
+                if stop_t.load(Ordering::Relaxed) || config.frames.is_some_and(|n| index >= n) {
+                    let _ = tx.send(SimMessage::Finished(index));
+                    return;
+                }
+                for _ in 0..config.steps_per_frame.max(1) {
+                    if let Err(e) = integ.step() {
+                        let _ = tx.send(SimMessage::Failed(e));
+                        return;
+                    }
+                }
+                let frame = match config.delivery {
+                    Delivery::Lossy => pool.try_recv().ok(),
+                    Delivery::Lossless => loop {
+                        match pool.recv_timeout(std::time::Duration::from_millis(50)) {
+                            Ok(f) => break Some(f),
+                            Err(_) if stop_t.load(Ordering::Relaxed) => break None,
+                            Err(_) => continue,
+                        }
+                    },
+                };
+                match frame {
+                    Some(mut f) => {
+                        fill(&mut f, &integ, &model, index);
+                        if tx.send(SimMessage::Frame(f)).is_err() {
+                            return;
+                        }
+                    }
+                    None if config.delivery == Delivery::Lossy => {
+                        dropped_t.fetch_add(1, Ordering::Relaxed);
+                    }
+                    None => {}
+                }
+                index += 1;
+            }
+        })
+        .map_err(SimError::Thread)?;
+    Ok(SimHandle {
+        rx,
+        back,
+        stop,
+        dropped,
+        thread: Some(thread),
+    })
+}
