@@ -2,6 +2,8 @@
 //! bounded memory and counted drops when lossy with a fast producer, clean shutdown, and a
 //! failing run's error reaching the consumer.
 
+mod common;
+
 use std::time::Duration;
 
 use rotorscope::model::presets;
@@ -103,23 +105,7 @@ fn dropping_the_handle_stops_an_endless_run() {
 
 #[test]
 fn a_diverging_run_sends_its_error_and_ends() {
-    let model = rotorscope::model::scenario::parse(
-        "free.toml",
-        r#"
-name = "free"
-[gravity]
-enabled = true
-[[rotor]]
-name = "R"
-material = { E = 2.1e11, nu = 0.3, rho = 7800.0 }
-[[rotor.element]]
-length = 0.1
-outer_diameter = 0.02
-[integrator]
-dt = 1e-3
-"#,
-    )
-    .unwrap();
+    let model = common::unsupported_rotor();
     let mut cfg = config(Delivery::Lossless, None);
     cfg.profile = SpeedProfile::Constant { rpm: 0.0 };
     let sim = spawn(model, cfg).unwrap();

@@ -2,6 +2,8 @@
 //! convergence, the frequency-domain unbalance response, ball-pass frequencies, the joint's
 //! bilinear law, determinism, and clear failures.
 
+mod common;
+
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;
 use rotorscope::analysis::spectrum::amplitude_spectrum;
@@ -430,25 +432,7 @@ fn newton_failure_says_when_and_where_and_keeps_the_record() {
 
 #[test]
 fn an_unsupported_rotor_diverges_with_a_clear_message() {
-    let model = rotorscope::model::scenario::parse(
-        "free.toml",
-        r#"
-name = "free"
-[gravity]
-enabled = true
-[[rotor]]
-name = "R"
-material = { E = 2.1e11, nu = 0.3, rho = 7800.0 }
-[[rotor.element]]
-length = 0.1
-outer_diameter = 0.02
-repeat = 2
-[integrator]
-dt = 1e-3
-duration = 1.0
-"#,
-    )
-    .unwrap();
+    let model = common::unsupported_rotor();
     let spec = RunSpec::constant(&model, 0.0);
     let (rec, err) = simulate(&model, &spec, |_, _| {});
     let msg = err.expect("must diverge").to_string();

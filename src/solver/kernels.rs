@@ -166,16 +166,6 @@ pub fn small_lu_resolve(a: &[f64], pivots: &[usize], b: &mut [f64]) {
     }
 }
 
-/// Solves `a x = b` in place (`b` becomes `x`), overwriting `a` with its LU factors.
-pub fn small_lu_solve(a: &mut [f64], b: &mut [f64]) -> bool {
-    let mut pivots = vec![0; b.len()];
-    if !small_lu_factor(a, &mut pivots) {
-        return false;
-    }
-    small_lu_resolve(a, &pivots, b);
-    true
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -188,12 +178,14 @@ mod tests {
         let mut b: Vec<f64> = (0..3)
             .map(|i| (0..3).map(|j| a0[i * 3 + j] * x[j]).sum())
             .collect();
-        assert!(small_lu_solve(&mut a, &mut b));
+        let mut piv = [0; 3];
+        assert!(small_lu_factor(&mut a, &mut piv));
+        small_lu_resolve(&a, &piv, &mut b);
         for i in 0..3 {
             assert!((b[i] - x[i]).abs() < 1e-12);
         }
         let mut singular = vec![1.0, 2.0, 2.0, 4.0];
-        assert!(!small_lu_solve(&mut singular, &mut [1.0, 1.0]));
+        assert!(!small_lu_factor(&mut singular, &mut [0; 2]));
     }
 
     #[test]
