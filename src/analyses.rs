@@ -34,25 +34,7 @@ pub struct SweepArgs {
 }
 
 fn parse_node(model: &Model, s: &str) -> Result<rotorscope::model::GlobalNode> {
-    let (r, n) = s
-        .split_once(':')
-        .with_context(|| format!("--node {s}: write ROTOR:NODE, e.g. HP:3"))?;
-    let ri = model.rotor_index(r.trim()).with_context(|| {
-        let names: Vec<_> = model.rotors.iter().map(|r| r.name.as_str()).collect();
-        format!(
-            "--node {s}: no rotor '{r}'; the rotors are {}",
-            names.join(", ")
-        )
-    })?;
-    let n: usize = n
-        .trim()
-        .parse()
-        .with_context(|| format!("--node {s}: '{n}' is not a node number"))?;
-    let nn = model.rotors[ri].n_nodes();
-    if n == 0 || n > nn {
-        bail!("--node {s}: rotor {r} has nodes 1 to {nn}");
-    }
-    Ok(model.node(ri, n - 1))
+    model.parse_node(s).map_err(|e| anyhow::anyhow!("--node {e}"))
 }
 
 /// The node given with --node, else the bolted joint's first node, else the first disk's.

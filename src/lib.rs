@@ -5,12 +5,19 @@
 //! - [`model`]: scenario files, presets, elements (SI units throughout);
 //! - [`solver`]: assembly of the sparse system matrices and (later) time integration;
 //! - [`analysis`]: modes and the analyses built on the solver;
-//! - [`sim`]: the simulation thread streaming state frames through a bounded ring buffer.
+//! - [`sim`]: the simulation thread streaming state frames through a bounded ring buffer;
+//! - [`scene`]: what a picture shows, as plain geometry (polylines, orbit traces, spectra);
+//! - `render` (feature `render`): the wgpu renderer and the headless PNG/GIF export;
+//! - `ui` (feature `gui`): the interactive viewer (winit + egui).
 //!
-//! The physics never imports a GUI or GPU crate.
+//! The physics (everything up to [`scene`]) never imports a GUI or GPU crate, and builds
+//! and tests without the default features.
 
 pub mod analysis;
 pub mod model;
+#[cfg(feature = "render")]
+pub mod render;
+pub mod scene;
 pub mod sim;
 pub mod solver;
 

@@ -263,6 +263,11 @@ enum Command {
         #[arg(long)]
         to: Option<f64>,
     },
+    /// Render an orbit animation headless: a PNG sequence (and a GIF) of the 3D rotor, orbit
+    /// panels and live spectrum, on a GPU or Mesa's software rasteriser.
+    #[cfg(feature = "render")]
+    #[command(allow_negative_numbers = true)]
+    Render(Box<render_cmd::RenderArgs>),
     /// Measure speed: nonlinear Newmark steps per second on paper-study at 3000 rpm.
     Bench {
         /// Print JSON.
@@ -319,6 +324,8 @@ fn run() -> Result<()> {
             seconds,
             sweep,
         } => cmd_bench(json, seconds, sweep),
+        #[cfg(feature = "render")]
+        Command::Render(args) => render_cmd::cmd_render(&args),
         Command::Sweep {
             source,
             from,
@@ -851,4 +858,6 @@ fn cmd_bench(json: bool, seconds: f64, sweep: bool) -> Result<()> {
 }
 
 mod analyses;
+#[cfg(feature = "render")]
+mod render_cmd;
 use analyses::{SweepArgs, cmd_campbell, cmd_compare, cmd_plot, cmd_runup, cmd_sweep};

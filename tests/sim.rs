@@ -17,6 +17,8 @@ fn config(delivery: Delivery, frames: Option<u64>) -> SimConfig {
         frames,
         capacity: 4,
         delivery,
+        // x of HP:3 and y of LP:3 (global DOF 4*node + 0/1).
+        trace_dofs: vec![4 * 14, 4 * 2 + 1],
     }
 }
 
@@ -31,8 +33,17 @@ fn lossless_delivery_keeps_every_frame_in_order_for_a_slow_consumer() {
         match sim.recv().expect("message") {
             SimMessage::Frame(f) => {
                 assert_eq!(f.index, n);
-                for _ in 0..8 {
+                assert_eq!(f.trace_time.len(), 8);
+                assert_eq!(f.trace.len(), 8 * (2 + 2));
+                for row in 0..8 {
                     integ.step().unwrap();
+                    let r = &f.trace[row * 4..row * 4 + 4];
+                    assert_eq!(f.trace_time[row], integ.time());
+                    assert_eq!(r[0], integ.q()[4 * 14], "traced x, step {row}");
+                    assert_eq!(r[1], integ.q()[4 * 2 + 1], "traced y, step {row}");
+                    let theta = integ.profile().theta(integ.time());
+                    assert_eq!(r[2], model.rotors[0].speed_ratio * theta);
+                    assert_eq!(r[3], theta);
                 }
                 assert_eq!(
                     f.q.as_slice(),
@@ -52,6 +63,15 @@ fn lossless_delivery_keeps_every_frame_in_order_for_a_slow_consumer() {
     }
     assert_eq!(n, 60);
     assert_eq!(sim.dropped(), 0);
+}
+
+#[test]
+fn a_trace_dof_outside_the_model_is_refused() {
+    let model = presets::load("paper-study", &[]).unwrap();
+    let mut c = config(Delivery::Lossless, Some(1));
+    c.trace_dofs = vec![model.n_dof()];
+    let err = spawn(model, c).err().expect("refused");
+    assert!(err.to_string().contains("does not exist"), "{err}");
 }
 
 #[test]

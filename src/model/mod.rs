@@ -486,6 +486,30 @@ impl Model {
         format!("{}:{}", self.rotors[n.rotor].name, n.node + 1)
     }
 
+    /// Parses `ROTOR:NODE` (1-based node, e.g. `HP:3`); the error says what is wrong and
+    /// what is allowed.
+    pub fn parse_node(&self, spec: &str) -> Result<GlobalNode, String> {
+        let (r, n) = spec
+            .split_once(':')
+            .ok_or_else(|| format!("'{spec}': write ROTOR:NODE, e.g. HP:3"))?;
+        let ri = self.rotor_index(r.trim()).ok_or_else(|| {
+            let names: Vec<_> = self.rotors.iter().map(|r| r.name.as_str()).collect();
+            format!(
+                "'{spec}': no rotor '{}'; the rotors are {}",
+                r.trim(),
+                names.join(", ")
+            )
+        })?;
+        let nn = self.rotors[ri].n_nodes();
+        match n.trim().parse::<usize>() {
+            Ok(n) if (1..=nn).contains(&n) => Ok(self.node(ri, n - 1)),
+            _ => Err(format!(
+                "'{spec}': rotor {} has nodes 1 to {nn}",
+                self.rotors[ri].name
+            )),
+        }
+    }
+
     /// The first bolted joint: rotor index, first node (0-based) and the joint.
     pub fn first_joint(&self) -> Option<(usize, usize, BoltedJoint)> {
         self.rotors

@@ -45,6 +45,12 @@ pub struct Frame {
     pub joint_phi: f64,
     /// Its secant bending stiffness, N·m/rad (0 without a joint).
     pub joint_k: f64,
+    /// Time of every integration step inside this frame, s (oldest first): the sub-frame
+    /// samples that orbit trails and spectra need.
+    pub trace_time: Vec<f64>,
+    /// Per step, the DOF listed in [`SimConfig::trace_dofs`] (m or rad) followed by each
+    /// rotor's angle (rad): `trace_time.len()` rows of [`SimConfig::trace_width`] values.
+    pub trace: Vec<f64>,
 }
 
 /// How frames are delivered.
@@ -69,6 +75,15 @@ pub struct SimConfig {
     pub capacity: usize,
     /// Delivery policy.
     pub delivery: Delivery,
+    /// Global DOF indices sampled at every step into [`Frame::trace`].
+    pub trace_dofs: Vec<usize>,
+}
+
+impl SimConfig {
+    /// Values per trace row: the traced DOF and then one angle per rotor.
+    pub fn trace_width(&self, n_rotors: usize) -> usize {
+        self.trace_dofs.len() + n_rotors
+    }
 }
 
 /// A message from the simulation thread.
@@ -168,6 +183,14 @@ pub enum SimError {
     /// The integrator could not be built.
     #[error(transparent)]
     Solver(#[from] SolverError),
+    /// A traced DOF does not exist.
+    #[error("trace DOF {dof} does not exist: the model has {n_dof} DOF")]
+    TraceDof {
+        /// The DOF asked for.
+        dof: usize,
+        /// DOF in the model.
+        n_dof: usize,
+    },
     /// The thread could not be started.
     #[error("cannot start the simulation thread: {0}")]
     Thread(std::io::Error),
@@ -175,10 +198,18 @@ pub enum SimError {
 
 /// Starts the simulation thread ("rotorscope-sim").
 pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
+    if let Some(&dof) = config.trace_dofs.iter().find(|&&d| d >= model.n_dof()) {
+        return Err(SimError::TraceDof {
+            dof,
+            n_dof: model.n_dof(),
+        });
+    }
     let mut integ = Integrator::new(&model, config.profile)?;
     let capacity = config.capacity.max(1);
     let (tx, rx) = bounded::<SimMessage>(capacity + 1);
     let (back, pool) = bounded::<Box<Frame>>(capacity);
+    let steps = config.steps_per_frame.max(1);
+    let width = config.trace_width(model.rotors.len());
     let n_bearings = integ
         .elements()
         .iter()
@@ -190,6 +221,8 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
             speed: vec![0.0; model.rotors.len()],
             q: vec![0.0; model.n_dof()],
             bearing_force: vec![[0.0; 2]; n_bearings],
+            trace_time: Vec::with_capacity(steps),
+            trace: Vec::with_capacity(steps * width),
             ..Frame::default()
         };
         // The queue was made for `capacity` frames.
@@ -202,16 +235,27 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
         .name("rotorscope-sim".into())
         .spawn(move || {
             let mut index = 0u64;
+            // Sub-frame samples go here first, then into whichever frame is free.
+            let mut trace_time = Vec::with_capacity(steps);
+            let mut trace = Vec::with_capacity(steps * width);
             loop {
                 if stop_t.load(Ordering::Relaxed) || config.frames.is_some_and(|n| index >= n) {
                     let _ = tx.send(SimMessage::Finished(index));
                     return;
                 }
-                for _ in 0..config.steps_per_frame.max(1) {
+                trace_time.clear();
+                trace.clear();
+                for _ in 0..steps {
                     if let Err(e) = integ.step() {
                         let _ = tx.send(SimMessage::Failed(e));
                         return;
                     }
+                    let t = integ.time();
+                    trace_time.push(t);
+                    let q = integ.q();
+                    trace.extend(config.trace_dofs.iter().map(|&d| q[d]));
+                    let theta = integ.profile().theta(t);
+                    trace.extend(model.rotors.iter().map(|r| r.speed_ratio * theta));
                 }
                 let frame = match config.delivery {
                     Delivery::Lossy => pool.try_recv().ok(),
@@ -226,6 +270,10 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
                 match frame {
                     Some(mut f) => {
                         fill(&mut f, &integ, &model, index);
+                        f.trace_time.clear();
+                        f.trace_time.extend_from_slice(&trace_time);
+                        f.trace.clear();
+                        f.trace.extend_from_slice(&trace);
                         if tx.send(SimMessage::Frame(f)).is_err() {
                             return;
                         }

@@ -1,0 +1,154 @@
+//! Adapter and device selection: a real GPU where there is one, else Mesa's software
+//! rasterisers (lavapipe through Vulkan, llvmpipe through GL/EGL). `WGPU_BACKEND=vulkan|gl`
+//! pins a backend.
+
+use std::fmt;
+
+/// Why no device could be had.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    /// No adapter at all.
+    #[error(
+        "no graphics adapter found (tried {backends}): {source}.\n  \
+         On a machine without a GPU install Mesa's software drivers, e.g. on Debian/Ubuntu:\n    \
+         apt-get install mesa-vulkan-drivers libvulkan1     (Vulkan, lavapipe)\n    \
+         apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri (GL, llvmpipe)\n  \
+         WGPU_BACKEND=vulkan or WGPU_BACKEND=gl picks one backend."
+    )]
+    NoAdapter {
+        /// Backends tried.
+        backends: String,
+        /// wgpu's reason.
+        source: wgpu::RequestAdapterError,
+    },
+    /// The adapter refused a device.
+    #[error("the adapter {adapter} refused a device: {source}")]
+    Device {
+        /// Adapter description.
+        adapter: String,
+        /// wgpu's reason.
+        source: wgpu::RequestDeviceError,
+    },
+}
+
+/// What adapter a run uses, for printing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AdapterSummary {
+    /// Adapter name, e.g. `llvmpipe (LLVM 15.0.6, 256 bits)`.
+    pub name: String,
+    /// Backend, e.g. `Vulkan`.
+    pub backend: String,
+    /// Device type, e.g. `Cpu` (a software rasteriser) or `DiscreteGpu`.
+    pub device_type: String,
+    /// Driver and its version.
+    pub driver: String,
+}
+
+impl AdapterSummary {
+    fn new(info: &wgpu::AdapterInfo) -> Self {
+        Self {
+            name: info.name.clone(),
+            backend: format!("{:?}", info.backend),
+            device_type: format!("{:?}", info.device_type),
+            driver: format!("{} {}", info.driver, info.driver_info).trim().to_string(),
+        }
+    }
+
+    /// Whether it is a software rasteriser.
+    pub fn is_software(&self) -> bool {
+        self.device_type == "Cpu"
+    }
+}
+
+impl fmt::Display for AdapterSummary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} ({}, {}{})",
+            self.name,
+            self.backend,
+            if self.is_software() {
+                "software"
+            } else {
+                &self.device_type
+            },
+            if self.driver.is_empty() {
+                String::new()
+            } else {
+                format!(", {}", self.driver)
+            }
+        )
+    }
+}
+
+/// A device for headless rendering.
+pub struct Gpu {
+    /// The instance.
+    pub instance: wgpu::Instance,
+    /// The adapter.
+    pub adapter: wgpu::Adapter,
+    /// The device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// What was chosen.
+    pub summary: AdapterSummary,
+}
+
+impl fmt::Debug for Gpu {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Gpu").field("adapter", &self.summary).finish()
+    }
+}
+
+/// The backends tried by default: Vulkan and GL (plus Metal/DX12 where they exist).
+pub fn default_backends() -> wgpu::Backends {
+    wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all())
+}
+
+/// Requests a device from `adapter` with limits that fit it.
+pub fn request_device(
+    adapter: &wgpu::Adapter,
+) -> Result<(wgpu::Device, wgpu::Queue), GpuError> {
+    pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+        label: Some("rotorscope"),
+        required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),
+        ..Default::default()
+    }))
+    .map_err(|source| GpuError::Device {
+        adapter: AdapterSummary::new(&adapter.get_info()).to_string(),
+        source,
+    })
+}
+
+impl Gpu {
+    /// A device with no window: the best adapter (a GPU before a software one).
+    pub fn headless() -> Result<Self, GpuError> {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        desc.backends = wgpu::Backends::all();
+        let desc = desc.with_env();
+        let backends = format!("{:?}", desc.backends);
+        let instance = wgpu::Instance::new(desc);
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: None,
+            apply_limit_buckets: false,
+        }))
+        .map_err(|source| GpuError::NoAdapter { backends, source })?;
+        let (device, queue) = request_device(&adapter)?;
+        let summary = AdapterSummary::new(&adapter.get_info());
+        Ok(Self {
+            instance,
+            adapter,
+            device,
+            queue,
+            summary,
+        })
+    }
+}
+
+/// Describes an adapter (for callers that made their own, like the window).
+pub fn summary(adapter: &wgpu::Adapter) -> AdapterSummary {
+    AdapterSummary::new(&adapter.get_info())
+}

@@ -1,0 +1,271 @@
+//! CPU meshing of a [`Drawing`](crate::scene::Drawing)'s 3D parts (tubes, annuli, balls) into
+//! triangle lists, and of the 2D panels into pixel-space triangles. Buffers are kept and
+//! cleared between frames, so a steady picture stops allocating.
+
+use bytemuck::{Pod, Zeroable};
+use glam::Vec3;
+
+use crate::scene::{Annulus, Ball, Tube};
+
+/// Vertices around a tube or an annulus.
+const RING: usize = 32;
+
+/// A vertex of the 3D scene: world position (m), normal, linear RGBA colour.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct Vertex3 {
+    /// Position, world m.
+    pub position: [f32; 3],
+    /// Normal (unit).
+    pub normal: [f32; 3],
+    /// Linear RGBA.
+    pub color: [f32; 4],
+}
+
+/// A vertex of the 2D panels: position in pixels (origin top left), linear RGBA colour.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct Vertex2 {
+    /// Position, px.
+    pub position: [f32; 2],
+    /// Linear RGBA.
+    pub color: [f32; 4],
+}
+
+/// A triangle mesh being built.
+#[derive(Debug, Default)]
+pub struct Mesh3 {
+    /// Vertices.
+    pub vertices: Vec<Vertex3>,
+    /// Triangle indices.
+    pub indices: Vec<u32>,
+}
+
+/// Stripe pattern that turns with the shaft: lighter in one third of each 120° sector.
+fn stripe(phi: f32, spin: f32, color: [f32; 4]) -> [f32; 4] {
+    let sector = std::f32::consts::TAU / 3.0;
+    let s = (phi - spin).rem_euclid(sector) / sector;
+    let k = if s < 0.18 { 1.55 } else { 1.0 };
+    [
+        (color[0] * k).min(1.0),
+        (color[1] * k).min(1.0),
+        (color[2] * k).min(1.0),
+        color[3],
+    ]
+}
+
+/// Two unit vectors perpendicular to `axis` and to each other: `u` as close to world up as
+/// possible, `v = axis × u`.
+fn frame(axis: Vec3) -> (Vec3, Vec3) {
+    let a = axis.normalize_or(Vec3::X);
+    let up = if a.y.abs() > 0.9 { Vec3::Z } else { Vec3::Y };
+    let u = (up - a * up.dot(a)).normalize();
+    (u, a.cross(u))
+}
+
+impl Mesh3 {
+    /// Empties the mesh, keeping its memory.
+    pub fn clear(&mut self) {
+        self.vertices.clear();
+        self.indices.clear();
+    }
+
+    fn push(&mut self, p: Vec3, n: Vec3, color: [f32; 4]) -> u32 {
+        let i = self.vertices.len() as u32;
+        self.vertices.push(Vertex3 {
+            position: p.to_array(),
+            normal: n.to_array(),
+            color,
+        });
+        i
+    }
+
+    fn quad_strip(&mut self, a0: u32, b0: u32, n: usize) {
+        for k in 0..n {
+            let (a, b) = (a0 + k as u32, b0 + k as u32);
+            self.indices
+                .extend_from_slice(&[a, b, a + 1, a + 1, b, b + 1]);
+        }
+    }
+
+    /// A flat disk (a tube's end cap) facing `normal`.
+    fn cap(&mut self, c: Vec3, normal: Vec3, radius: f32, color: [f32; 4]) {
+        let (u, v) = frame(normal);
+        let centre = self.push(c, normal, color);
+        let first = self.vertices.len() as u32;
+        for k in 0..=RING {
+            let phi = std::f32::consts::TAU * k as f32 / RING as f32;
+            self.push(c + radius * (phi.cos() * u + phi.sin() * v), normal, color);
+        }
+        for k in 0..RING as u32 {
+            self.indices
+                .extend_from_slice(&[centre, first + k, first + k + 1]);
+        }
+    }
+
+    /// A shaft along its centreline, with end caps.
+    pub fn tube(&mut self, t: &Tube) {
+        let n = t.points.len();
+        if n < 2 {
+            return;
+        }
+        let point = |i: usize| Vec3::from_array(t.points[i]);
+        let mut prev_row = None;
+        for i in 0..n {
+            let tangent = (point((i + 1).min(n - 1)) - point(i.saturating_sub(1)))
+                .normalize_or(Vec3::X);
+            let (u, v) = frame(tangent);
+            let row = self.vertices.len() as u32;
+            for k in 0..=RING {
+                let phi = std::f32::consts::TAU * k as f32 / RING as f32;
+                let dir = phi.cos() * u + phi.sin() * v;
+                self.push(point(i) + t.radius[i] * dir, dir, stripe(phi, t.spin, t.color));
+            }
+            if let Some(prev) = prev_row {
+                self.quad_strip(prev, row, RING);
+            }
+            prev_row = Some(row);
+        }
+        let d0 = (point(0) - point(1)).normalize_or(-Vec3::X);
+        let d1 = (point(n - 1) - point(n - 2)).normalize_or(Vec3::X);
+        self.cap(point(0), d0, t.radius[0], t.color);
+        self.cap(point(n - 1), d1, t.radius[n - 1], t.color);
+    }
+
+    /// A disk, flange or race: inner and outer cylinders and both faces.
+    pub fn annulus(&mut self, a: &Annulus) {
+        let axis = Vec3::from_array(a.axis).normalize_or(Vec3::X);
+        let (u, v) = frame(axis);
+        let c = Vec3::from_array(a.center);
+        let h = 0.5 * a.thickness * axis;
+        let spin = a.spin;
+        let color = |phi: f32| match spin {
+            Some(s) => stripe(phi, s, a.color),
+            None => a.color,
+        };
+        let ring = |m: &mut Mesh3, r: f32, off: Vec3, normal: Option<Vec3>, outward: f32| {
+            let start = m.vertices.len() as u32;
+            for k in 0..=RING {
+                let phi = std::f32::consts::TAU * k as f32 / RING as f32;
+                let dir = phi.cos() * u + phi.sin() * v;
+                let nrm = normal.unwrap_or(dir * outward);
+                m.push(c + off + r * dir, nrm, color(phi));
+            }
+            start
+        };
+        // Outer and inner cylinders.
+        let o0 = ring(self, a.outer_radius, -h, None, 1.0);
+        let o1 = ring(self, a.outer_radius, h, None, 1.0);
+        self.quad_strip(o0, o1, RING);
+        let i0 = ring(self, a.inner_radius, -h, None, -1.0);
+        let i1 = ring(self, a.inner_radius, h, None, -1.0);
+        self.quad_strip(i0, i1, RING);
+        // Faces.
+        let f0o = ring(self, a.outer_radius, -h, Some(-axis), 1.0);
+        let f0i = ring(self, a.inner_radius, -h, Some(-axis), 1.0);
+        self.quad_strip(f0o, f0i, RING);
+        let f1o = ring(self, a.outer_radius, h, Some(axis), 1.0);
+        let f1i = ring(self, a.inner_radius, h, Some(axis), 1.0);
+        self.quad_strip(f1o, f1i, RING);
+    }
+
+    /// A ball (UV sphere).
+    pub fn ball(&mut self, b: &Ball) {
+        const LAT: usize = 6;
+        const LON: usize = 10;
+        let c = Vec3::from_array(b.center);
+        let start = self.vertices.len() as u32;
+        for i in 0..=LAT {
+            let th = std::f32::consts::PI * i as f32 / LAT as f32;
+            for k in 0..=LON {
+                let phi = std::f32::consts::TAU * k as f32 / LON as f32;
+                let n = Vec3::new(th.sin() * phi.cos(), th.cos(), th.sin() * phi.sin());
+                self.push(c + b.radius * n, n, b.color);
+            }
+        }
+        for i in 0..LAT as u32 {
+            let row = start + i * (LON as u32 + 1);
+            self.quad_strip(row, row + LON as u32 + 1, LON);
+        }
+    }
+}
+
+/// Pixel-space triangles being built.
+#[derive(Debug, Default)]
+pub struct Mesh2 {
+    /// Vertices, three per triangle.
+    pub vertices: Vec<Vertex2>,
+}
+
+impl Mesh2 {
+    /// Empties the mesh, keeping its memory.
+    pub fn clear(&mut self) {
+        self.vertices.clear();
+    }
+
+    fn tri(&mut self, a: [f32; 2], b: [f32; 2], c: [f32; 2], color: [f32; 4]) {
+        for p in [a, b, c] {
+            self.vertices.push(Vertex2 { position: p, color });
+        }
+    }
+
+    /// A filled axis-aligned rectangle `[x0, y0, x1, y1]`, px.
+    pub fn rect(&mut self, r: [f32; 4], color: [f32; 4]) {
+        let [x0, y0, x1, y1] = r;
+        self.tri([x0, y0], [x1, y0], [x0, y1], color);
+        self.tri([x1, y0], [x1, y1], [x0, y1], color);
+    }
+
+    /// A rectangle's outline, `w` px wide.
+    pub fn frame(&mut self, r: [f32; 4], w: f32, color: [f32; 4]) {
+        let [x0, y0, x1, y1] = r;
+        self.rect([x0, y0, x1, y0 + w], color);
+        self.rect([x0, y1 - w, x1, y1], color);
+        self.rect([x0, y0, x0 + w, y1], color);
+        self.rect([x1 - w, y0, x1, y1], color);
+    }
+
+    /// A line segment `w` px wide, with colours at both ends.
+    pub fn line(&mut self, a: [f32; 2], b: [f32; 2], w: f32, ca: [f32; 4], cb: [f32; 4]) {
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len = (dx * dx + dy * dy).sqrt();
+        if len < 1e-6 {
+            return;
+        }
+        let (nx, ny) = (-dy / len * 0.5 * w, dx / len * 0.5 * w);
+        let (a0, a1) = ([a[0] + nx, a[1] + ny], [a[0] - nx, a[1] - ny]);
+        let (b0, b1) = ([b[0] + nx, b[1] + ny], [b[0] - nx, b[1] - ny]);
+        for (p, c) in [(a0, ca), (b0, cb), (a1, ca), (b0, cb), (b1, cb), (a1, ca)] {
+            self.vertices.push(Vertex2 {
+                position: p,
+                color: c,
+            });
+        }
+    }
+
+    /// A dashed vertical line from `y0` to `y1` at `x`.
+    pub fn dashed_vline(&mut self, x: f32, y0: f32, y1: f32, w: f32, color: [f32; 4]) {
+        let (dash, gap) = (5.0, 4.0);
+        let mut y = y0;
+        while y < y1 {
+            let e = (y + dash).min(y1);
+            self.rect([x - 0.5 * w, y, x + 0.5 * w, e], color);
+            y = e + gap;
+        }
+    }
+
+    /// A filled circle (a marker dot) of radius `r` px.
+    pub fn dot(&mut self, c: [f32; 2], r: f32, color: [f32; 4]) {
+        const N: usize = 12;
+        for k in 0..N {
+            let a0 = std::f32::consts::TAU * k as f32 / N as f32;
+            let a1 = std::f32::consts::TAU * (k + 1) as f32 / N as f32;
+            self.tri(
+                c,
+                [c[0] + r * a0.cos(), c[1] + r * a0.sin()],
+                [c[0] + r * a1.cos(), c[1] + r * a1.sin()],
+                color,
+            );
+        }
+    }
+}

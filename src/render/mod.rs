@@ -1,0 +1,630 @@
+//! The wgpu renderer: turns a [`Drawing`] (plain geometry from [`crate::scene`]) into pixels,
+//! in a window's surface or in an offscreen texture read back to PNG: one [`Renderer::render`]
+//! serves both.
+//!
+//! A frame is two passes into the same colour target: the 3D scene (lit triangles with a
+//! depth buffer; see-through spools drawn after the opaque parts without depth writes), then
+//! the 2D panels (orbits, spectrum, scale bar; pixel-space triangles) with egui's text and
+//! widgets on top (egui-wgpu). Shaders live in `shaders/*.wgsl` and are embedded at build
+//! time ([`SHADERS`]).
+
+pub mod export;
+pub mod gpu;
+pub mod mesh;
+mod panels;
+
+use std::f32::consts::PI;
+
+use glam::{Mat4, Vec3, Vec4};
+use wgpu::util::DeviceExt;
+
+use crate::scene::Drawing;
+use mesh::{Mesh2, Mesh3, Vertex2, Vertex3};
+
+pub use panels::Layout;
+
+/// The 3D scene's shader.
+pub const SCENE_SHADER: &str = include_str!("../../shaders/scene.wgsl");
+/// The 2D panels' shader.
+pub const FLAT_SHADER: &str = include_str!("../../shaders/flat.wgsl");
+/// Every shader, by file name.
+pub const SHADERS: [(&str, &str); 2] = [("scene.wgsl", SCENE_SHADER), ("flat.wgsl", FLAT_SHADER)];
+
+/// Background colour (linear RGB).
+pub const BACKGROUND: [f64; 3] = [0.010, 0.012, 0.018];
+
+/// A rectangle in pixels (origin top left).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Rect {
+    /// Left, px.
+    pub x: f32,
+    /// Top, px.
+    pub y: f32,
+    /// Width, px.
+    pub w: f32,
+    /// Height, px.
+    pub h: f32,
+}
+
+impl Rect {
+    /// A rectangle from its corner and size.
+    pub fn new(x: f32, y: f32, w: f32, h: f32) -> Self {
+        Self { x, y, w, h }
+    }
+
+    /// `[x0, y0, x1, y1]`.
+    pub fn corners(&self) -> [f32; 4] {
+        [self.x, self.y, self.x + self.w, self.y + self.h]
+    }
+
+    /// Whether `p` (px) lies inside.
+    pub fn contains(&self, p: [f32; 2]) -> bool {
+        p[0] >= self.x && p[0] <= self.x + self.w && p[1] >= self.y && p[1] <= self.y + self.h
+    }
+}
+
+/// An orbiting camera around the scene's centre.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Camera {
+    /// Rotation about the vertical axis, rad (0: looking along −Z, the rotor axis across).
+    pub yaw: f32,
+    /// Elevation, rad.
+    pub pitch: f32,
+    /// Zoom factor (1: the whole machine fits).
+    pub zoom: f32,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Self {
+            yaw: -0.38,
+            pitch: 0.30,
+            zoom: 1.0,
+        }
+    }
+}
+
+/// Vertical field of view, rad.
+const FOV_Y: f32 = 28.0 * PI / 180.0;
+
+impl Camera {
+    /// View-projection matrix and eye position for a scene with `bounds` (world m) seen in a
+    /// viewport of the given aspect ratio (width / height).
+    pub fn matrices(&self, bounds: [[f32; 3]; 2], aspect: f32) -> (Mat4, Vec3) {
+        let lo = Vec3::from_array(bounds[0]);
+        let hi = Vec3::from_array(bounds[1]);
+        let (lo, hi) = if lo.x.is_finite() && hi.x.is_finite() {
+            (lo, hi)
+        } else {
+            (Vec3::splat(-1.0), Vec3::splat(1.0))
+        };
+        let centre = 0.5 * (lo + hi);
+        let half_len = 0.5 * (hi.x - lo.x).max(1e-3);
+        let radius = (hi.y - lo.y).max(hi.z - lo.z).max(1e-3) * 0.5;
+        let pitch = self.pitch.clamp(-1.5, 1.5);
+        let dir = Vec3::new(
+            self.yaw.sin() * pitch.cos(),
+            pitch.sin(),
+            self.yaw.cos() * pitch.cos(),
+        );
+        let aspect = aspect.max(0.1);
+        let tan_y = (0.5 * FOV_Y).tan();
+        let tan_x = tan_y * aspect;
+        // Fit the length across, allowing for the yaw, and the height.
+        let across = half_len * self.yaw.cos().abs() + radius * self.yaw.sin().abs();
+        let dist_w = 1.08 * across / tan_x + half_len * self.yaw.sin().abs() + radius;
+        let dist_h = 1.4 * radius / tan_y + radius;
+        let dist = dist_w.max(dist_h) / self.zoom.max(0.05);
+        let eye = centre + dir * dist;
+        let view = glam::camera::rh::view::look_at_mat4(eye, centre, Vec3::Y);
+        let proj = glam::camera::rh::proj::directx::perspective(
+            FOV_Y,
+            aspect,
+            dist * 0.02,
+            dist * 4.0 + 4.0 * half_len,
+        );
+        (proj * view, eye)
+    }
+}
+
+/// Projects a world point into a viewport, px; `None` behind the camera.
+pub fn project(view_proj: Mat4, viewport: Rect, p: [f32; 3]) -> Option<[f32; 2]> {
+    let c = view_proj * Vec4::new(p[0], p[1], p[2], 1.0);
+    if c.w <= 1e-6 {
+        return None;
+    }
+    let (x, y) = (c.x / c.w, c.y / c.w);
+    Some([
+        viewport.x + 0.5 * (x + 1.0) * viewport.w,
+        viewport.y + 0.5 * (1.0 - y) * viewport.h,
+    ])
+}
+
+/// Where a frame goes: a texture view (a surface's or an offscreen one) and its size, px.
+#[derive(Debug, Clone, Copy)]
+pub struct Target<'a> {
+    /// Colour target; its format is the renderer's.
+    pub view: &'a wgpu::TextureView,
+    /// Size, px.
+    pub size: [u32; 2],
+}
+
+/// egui's part of a frame: tessellated shapes, texture changes, scale.
+#[derive(Debug, Clone, Copy)]
+pub struct Overlay<'a> {
+    /// Tessellated shapes.
+    pub primitives: &'a [egui::ClippedPrimitive],
+    /// Texture updates.
+    pub textures: &'a egui::TexturesDelta,
+    /// Pixels per point.
+    pub pixels_per_point: f32,
+}
+
+/// How the picture is drawn (as opposed to what it shows).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Style {
+    /// Name the parts in the 3D view (teaching mode).
+    pub labels: bool,
+}
+
+impl Default for Style {
+    fn default() -> Self {
+        Self { labels: false }
+    }
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct CameraUniform {
+    view_proj: [[f32; 4]; 4],
+    eye: [f32; 4],
+    light_dir: [f32; 4],
+}
+
+/// A vertex or index buffer that grows when a frame needs more.
+struct GrowBuffer {
+    buffer: wgpu::Buffer,
+    usage: wgpu::BufferUsages,
+    label: &'static str,
+}
+
+impl GrowBuffer {
+    fn new(device: &wgpu::Device, label: &'static str, usage: wgpu::BufferUsages) -> Self {
+        let usage = usage | wgpu::BufferUsages::COPY_DST;
+        Self {
+            buffer: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: 1 << 16,
+                usage,
+                mapped_at_creation: false,
+            }),
+            usage,
+            label,
+        }
+    }
+
+    fn write(&mut self, device: &wgpu::Device, queue: &wgpu::Queue, data: &[u8]) {
+        let need = (data.len() as u64).next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT);
+        if need > self.buffer.size() {
+            self.buffer = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(self.label),
+                size: need.next_power_of_two(),
+                usage: self.usage,
+                mapped_at_creation: false,
+            });
+        }
+        // Vertex and index data are f32/u32 arrays: multiples of 4 bytes, as wgpu requires.
+        if !data.is_empty() {
+            queue.write_buffer(&self.buffer, 0, data);
+        }
+    }
+}
+
+/// The renderer: pipelines, buffers and egui's renderer for one target format.
+pub struct Renderer {
+    format: wgpu::TextureFormat,
+    opaque: wgpu::RenderPipeline,
+    translucent: wgpu::RenderPipeline,
+    flat: wgpu::RenderPipeline,
+    camera_buf: wgpu::Buffer,
+    camera_bg: wgpu::BindGroup,
+    screen_buf: wgpu::Buffer,
+    screen_bg: wgpu::BindGroup,
+    v_opaque: GrowBuffer,
+    i_opaque: GrowBuffer,
+    v_trans: GrowBuffer,
+    i_trans: GrowBuffer,
+    v_flat: GrowBuffer,
+    mesh_opaque: Mesh3,
+    mesh_trans: Mesh3,
+    mesh_flat: Mesh2,
+    depth: Option<(wgpu::TextureView, [u32; 2])>,
+    egui: egui_wgpu::Renderer,
+    /// How the picture is drawn.
+    pub style: Style,
+}
+
+const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+fn uniform_layout(device: &wgpu::Device, label: &str) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some(label),
+        entries: &[wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        }],
+    })
+}
+
+impl Renderer {
+    /// A renderer drawing into targets of `format` (an sRGB format: colours are linear).
+    pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat) -> Self {
+        let scene = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("scene.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(SCENE_SHADER.into()),
+        });
+        let flat_sh = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("flat.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(FLAT_SHADER.into()),
+        });
+        let camera_layout = uniform_layout(device, "camera");
+        let screen_layout = uniform_layout(device, "screen");
+        let camera_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("camera"),
+            contents: bytemuck::bytes_of(&CameraUniform {
+                view_proj: Mat4::IDENTITY.to_cols_array_2d(),
+                eye: [0.0; 4],
+                light_dir: [0.0, 1.0, 0.0, 0.0],
+            }),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+        let screen_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("screen"),
+            contents: bytemuck::bytes_of(&[1.0f32; 4]),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+        let bg = |layout: &wgpu::BindGroupLayout, buf: &wgpu::Buffer, label: &str| {
+            device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: buf.as_entire_binding(),
+                }],
+            })
+        };
+        let camera_bg = bg(&camera_layout, &camera_buf, "camera");
+        let screen_bg = bg(&screen_layout, &screen_buf, "screen");
+        let layout3 = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("scene"),
+            bind_group_layouts: &[Some(&camera_layout)],
+            immediate_size: 0,
+        });
+        let layout2 = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("flat"),
+            bind_group_layouts: &[Some(&screen_layout)],
+            immediate_size: 0,
+        });
+        let attrs3 = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4];
+        let attrs2 = wgpu::vertex_attr_array![0 => Float32x2, 1 => Float32x4];
+        let vb3 = wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<Vertex3>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &attrs3,
+        };
+        let vb2 = wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<Vertex2>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &attrs2,
+        };
+        let scene_pipeline = |label: &str, blend: Option<wgpu::BlendState>, write: bool| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some(label),
+                layout: Some(&layout3),
+                vertex: wgpu::VertexState {
+                    module: &scene,
+                    entry_point: Some("vs_main"),
+                    compilation_options: Default::default(),
+                    buffers: &[Some(vb3.clone())],
+                },
+                fragment: Some(wgpu::FragmentState {
+                    module: &scene,
+                    entry_point: Some("fs_main"),
+                    compilation_options: Default::default(),
+                    targets: &[Some(wgpu::ColorTargetState {
+                        format,
+                        blend,
+                        write_mask: wgpu::ColorWrites::ALL,
+                    })],
+                }),
+                primitive: wgpu::PrimitiveState {
+                    topology: wgpu::PrimitiveTopology::TriangleList,
+                    cull_mode: None,
+                    ..Default::default()
+                },
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH,
+                    depth_write_enabled: Some(write),
+                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let opaque = scene_pipeline("scene opaque", None, true);
+        let translucent =
+            scene_pipeline("scene translucent", Some(wgpu::BlendState::ALPHA_BLENDING), false);
+        let flat = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("flat"),
+            layout: Some(&layout2),
+            vertex: wgpu::VertexState {
+                module: &flat_sh,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[Some(vb2)],
+            },
+            fragment: Some(wgpu::FragmentState {
+                module: &flat_sh,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format,
+                    blend: Some(wgpu::BlendState::ALPHA_BLENDING),
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: None,
+            multisample: Default::default(),
+            multiview_mask: None,
+            cache: None,
+        });
+        let vertex = wgpu::BufferUsages::VERTEX;
+        let index = wgpu::BufferUsages::INDEX;
+        Self {
+            format,
+            opaque,
+            translucent,
+            flat,
+            camera_buf,
+            camera_bg,
+            screen_buf,
+            screen_bg,
+            v_opaque: GrowBuffer::new(device, "opaque vertices", vertex),
+            i_opaque: GrowBuffer::new(device, "opaque indices", index),
+            v_trans: GrowBuffer::new(device, "translucent vertices", vertex),
+            i_trans: GrowBuffer::new(device, "translucent indices", index),
+            v_flat: GrowBuffer::new(device, "panel vertices", vertex),
+            mesh_opaque: Mesh3::default(),
+            mesh_trans: Mesh3::default(),
+            mesh_flat: Mesh2::default(),
+            depth: None,
+            egui: egui_wgpu::Renderer::new(device, format, egui_wgpu::RendererOptions::default()),
+            style: Style::default(),
+        }
+    }
+
+    /// The target format.
+    pub fn format(&self) -> wgpu::TextureFormat {
+        self.format
+    }
+
+    /// Adds the picture's text (overlay, panel titles and axes, scale bar, part names) to
+    /// an egui painter; `pixels_per_point` converts the layout's pixels to egui points.
+    pub fn paint_text(
+        &self,
+        painter: &egui::Painter,
+        drawing: &Drawing,
+        layout: &Layout,
+        camera: &Camera,
+        pixels_per_point: f32,
+    ) {
+        panels::paint_text(
+            painter,
+            drawing,
+            layout,
+            camera,
+            self.style,
+            pixels_per_point,
+        );
+    }
+
+    /// Draws one frame into `target` through `encoder` (the caller submits): the 3D scene
+    /// in `layout.view3d`, the panels, then egui's `overlay`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn render(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        target: Target<'_>,
+        layout: &Layout,
+        drawing: &Drawing,
+        camera: &Camera,
+        overlay: Overlay<'_>,
+    ) {
+        let [w, h] = target.size;
+        if w == 0 || h == 0 {
+            return;
+        }
+        // Depth buffer of the target's size.
+        if self.depth.as_ref().is_none_or(|(_, s)| *s != target.size) {
+            let tex = device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("depth"),
+                size: wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: DEPTH,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                view_formats: &[],
+            });
+            let view = tex.create_view(&Default::default());
+            self.depth = Some((view, target.size));
+        }
+
+        // Geometry.
+        self.mesh_opaque.clear();
+        self.mesh_trans.clear();
+        for t in &drawing.tubes {
+            if t.translucent {
+                self.mesh_trans.tube(t);
+            } else {
+                self.mesh_opaque.tube(t);
+            }
+        }
+        for b in &drawing.bodies {
+            self.mesh_opaque.annulus(b);
+        }
+        for b in &drawing.balls {
+            self.mesh_opaque.ball(b);
+        }
+        let v3 = layout.view3d;
+        let (view_proj, eye) = camera.matrices(drawing.bounds, v3.w / v3.h.max(1.0));
+        self.mesh_flat.clear();
+        panels::build(&mut self.mesh_flat, drawing, layout, view_proj);
+
+        let cam = CameraUniform {
+            view_proj: view_proj.to_cols_array_2d(),
+            eye: [eye.x, eye.y, eye.z, 1.0],
+            light_dir: Vec3::new(-0.35, 0.85, 0.55).normalize().extend(0.0).to_array(),
+        };
+        queue.write_buffer(&self.camera_buf, 0, bytemuck::bytes_of(&cam));
+        queue.write_buffer(
+            &self.screen_buf,
+            0,
+            bytemuck::bytes_of(&[w as f32, h as f32, 0.0, 0.0]),
+        );
+        self.v_opaque
+            .write(device, queue, bytemuck::cast_slice(&self.mesh_opaque.vertices));
+        self.i_opaque
+            .write(device, queue, bytemuck::cast_slice(&self.mesh_opaque.indices));
+        self.v_trans
+            .write(device, queue, bytemuck::cast_slice(&self.mesh_trans.vertices));
+        self.i_trans
+            .write(device, queue, bytemuck::cast_slice(&self.mesh_trans.indices));
+        self.v_flat
+            .write(device, queue, bytemuck::cast_slice(&self.mesh_flat.vertices));
+
+        // egui's textures and buffers.
+        for (id, deltas) in &overlay.textures.set {
+            for delta in deltas {
+                self.egui.update_texture(device, queue, *id, delta);
+            }
+        }
+        let screen = egui_wgpu::ScreenDescriptor {
+            size_in_pixels: [w, h],
+            pixels_per_point: overlay.pixels_per_point,
+        };
+        let extra = self
+            .egui
+            .update_buffers(device, queue, encoder, overlay.primitives, &screen);
+        if !extra.is_empty() {
+            queue.submit(extra);
+        }
+
+        let [r, g, b] = BACKGROUND;
+        let depth_view = self.depth.as_ref().map(|(v, _)| v);
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("scene"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: target.view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color { r, g, b, a: 1.0 }),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: depth_view.map(|view| {
+                    wgpu::RenderPassDepthStencilAttachment {
+                        view,
+                        depth_ops: Some(wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(1.0),
+                            store: wgpu::StoreOp::Discard,
+                        }),
+                        stencil_ops: None,
+                    }
+                }),
+                ..Default::default()
+            });
+            // The 3D viewport, clipped to the target.
+            let x0 = v3.x.clamp(0.0, w as f32);
+            let y0 = v3.y.clamp(0.0, h as f32);
+            let x1 = (v3.x + v3.w).clamp(0.0, w as f32);
+            let y1 = (v3.y + v3.h).clamp(0.0, h as f32);
+            if x1 - x0 >= 1.0 && y1 - y0 >= 1.0 {
+                pass.set_viewport(v3.x, v3.y, v3.w, v3.h, 0.0, 1.0);
+                pass.set_scissor_rect(
+                    x0 as u32,
+                    y0 as u32,
+                    ((x1 - x0) as u32).max(1),
+                    ((y1 - y0) as u32).max(1),
+                );
+                pass.set_bind_group(0, &self.camera_bg, &[]);
+                if !self.mesh_opaque.indices.is_empty() {
+                    pass.set_pipeline(&self.opaque);
+                    pass.set_vertex_buffer(0, self.v_opaque.buffer.slice(..));
+                    pass.set_index_buffer(
+                        self.i_opaque.buffer.slice(..),
+                        wgpu::IndexFormat::Uint32,
+                    );
+                    pass.draw_indexed(0..self.mesh_opaque.indices.len() as u32, 0, 0..1);
+                }
+                if !self.mesh_trans.indices.is_empty() {
+                    pass.set_pipeline(&self.translucent);
+                    pass.set_vertex_buffer(0, self.v_trans.buffer.slice(..));
+                    pass.set_index_buffer(
+                        self.i_trans.buffer.slice(..),
+                        wgpu::IndexFormat::Uint32,
+                    );
+                    pass.draw_indexed(0..self.mesh_trans.indices.len() as u32, 0, 0..1);
+                }
+            }
+        }
+        {
+            let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("panels"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: target.view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Load,
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                ..Default::default()
+            });
+            let mut pass = pass.forget_lifetime();
+            if !self.mesh_flat.vertices.is_empty() {
+                pass.set_pipeline(&self.flat);
+                pass.set_bind_group(0, &self.screen_bg, &[]);
+                pass.set_vertex_buffer(0, self.v_flat.buffer.slice(..));
+                pass.draw(0..self.mesh_flat.vertices.len() as u32, 0..1);
+            }
+            self.egui.render(&mut pass, overlay.primitives, &screen);
+        }
+        for id in &overlay.textures.free {
+            self.egui.free_texture(id);
+        }
+    }
+}

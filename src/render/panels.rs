@@ -1,0 +1,437 @@
+//! The 2D parts of a frame: where the 3D view and the panels go ([`Layout`]), their
+//! geometry in pixels (orbit trails, once-per-revolution markers, the spectrum, grids, the
+//! scale bar) and their text, painted with egui.
+
+use egui::{Align2, Color32, FontId, Painter, Pos2};
+use glam::Mat4;
+
+use super::mesh::Mesh2;
+use super::{Camera, Rect, Style, project};
+use crate::scene::{Drawing, OrbitPanel, SpectrumPanel, format_count, nice_ceil};
+
+/// Where the parts of a frame go, px.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    /// The 3D view.
+    pub view3d: Rect,
+    /// One square panel per orbit.
+    pub orbits: Vec<Rect>,
+    /// The spectrum.
+    pub spectrum: Rect,
+}
+
+impl Layout {
+    /// The 3D view on top, the orbit panels and the spectrum in a strip below, inside `area`.
+    pub fn new(area: Rect, n_orbits: usize) -> Self {
+        let strip = (area.h * 0.42).min(area.w * 0.26).max(0.0);
+        let top = area.h - strip;
+        let n = n_orbits.max(1) as f32;
+        let side = strip.min(area.w * 0.62 / n);
+        let orbits = (0..n_orbits)
+            .map(|i| Rect::new(area.x + i as f32 * side, area.y + top, side, strip))
+            .collect();
+        let used = side * n_orbits as f32;
+        Self {
+            view3d: Rect::new(area.x, area.y, area.w, top),
+            orbits,
+            spectrum: Rect::new(area.x + used, area.y + top, area.w - used, strip),
+        }
+    }
+}
+
+const PANEL_BG: [f32; 4] = [0.022, 0.026, 0.036, 1.0];
+const BORDER: [f32; 4] = [0.09, 0.10, 0.13, 1.0];
+const GRID: [f32; 4] = [0.07, 0.08, 0.10, 1.0];
+const AXIS: [f32; 4] = [0.16, 0.17, 0.21, 1.0];
+
+fn lighten(c: [f32; 4], k: f32) -> [f32; 4] {
+    [
+        c[0] + (1.0 - c[0]) * k,
+        c[1] + (1.0 - c[1]) * k,
+        c[2] + (1.0 - c[2]) * k,
+        c[3],
+    ]
+}
+
+fn with_alpha(c: [f32; 4], a: f32) -> [f32; 4] {
+    [c[0], c[1], c[2], a]
+}
+
+/// The square plot area of an orbit panel and its half side, px.
+fn orbit_plot(r: Rect) -> ([f32; 2], f32) {
+    let (left, right, top, bottom) = (40.0, 10.0, 24.0, 22.0);
+    let side = (r.w - left - right).min(r.h - top - bottom).max(4.0);
+    let cx = r.x + left + 0.5 * (r.w - left - right);
+    let cy = r.y + top + 0.5 * (r.h - top - bottom);
+    ([cx, cy], 0.5 * side)
+}
+
+/// The spectrum's plot area `[x0, y0, x1, y1]`, px.
+fn spectrum_plot(r: Rect) -> [f32; 4] {
+    [r.x + 54.0, r.y + 50.0, r.x + r.w - 12.0, r.y + r.h - 28.0]
+}
+
+/// The spectrum's amplitude axis: `log10` of its bottom and top, µm.
+fn spectrum_decades(s: &SpectrumPanel) -> (f32, f32) {
+    let peak = s
+        .freq
+        .iter()
+        .zip(&s.amplitude)
+        .filter(|(f, _)| **f >= s.f_range[0] && **f <= s.f_range[1])
+        .map(|(_, a)| *a)
+        .fold(0.0f32, f32::max);
+    let top = if peak > 0.0 {
+        (nice_ceil(peak as f64 * 1.2) as f32).log10()
+    } else {
+        1.0
+    };
+    (top - 4.0, top)
+}
+
+/// A frequency-axis step with about six labelled ticks.
+fn freq_step(range: f32) -> f32 {
+    nice_ceil((range / 6.0).max(1e-3) as f64) as f32
+}
+
+fn marker_color(label: &str) -> [f32; 4] {
+    if label.starts_with("BP") {
+        [0.45, 0.75, 0.45, 0.9]
+    } else if label.contains('+') || label.contains('−') {
+        [0.70, 0.45, 0.85, 0.9]
+    } else if label.contains("fL") || label.ends_with("fLP") {
+        [0.35, 0.55, 1.0, 0.9]
+    } else {
+        [1.0, 0.60, 0.25, 0.9]
+    }
+}
+
+fn orbit_geometry(m: &mut Mesh2, p: &OrbitPanel, r: Rect) {
+    m.rect(r.corners(), PANEL_BG);
+    m.frame(r.corners(), 1.0, BORDER);
+    let ([cx, cy], half) = orbit_plot(r);
+    let plot = [cx - half, cy - half, cx + half, cy + half];
+    m.frame(plot, 1.0, AXIS);
+    for k in [-0.5f32, 0.5] {
+        m.rect([cx + k * half - 0.5, plot[1], cx + k * half + 0.5, plot[3]], GRID);
+        m.rect([plot[0], cy + k * half - 0.5, plot[2], cy + k * half + 0.5], GRID);
+    }
+    m.rect([cx - 0.5, plot[1], cx + 0.5, plot[3]], AXIS);
+    m.rect([plot[0], cy - 0.5, plot[2], cy + 0.5], AXIS);
+    let s = half / p.half_range.max(1e-9);
+    let to_px = |q: [f32; 2]| {
+        [
+            (cx + q[0] * s).clamp(plot[0], plot[2]),
+            (cy - q[1] * s).clamp(plot[1], plot[3]),
+        ]
+    };
+    let base = lighten(p.color, 0.35);
+    let n = p.points.len();
+    for i in 1..n {
+        let a0 = (i - 1) as f32 / n as f32;
+        let a1 = i as f32 / n as f32;
+        m.line(
+            to_px(p.points[i - 1]),
+            to_px(p.points[i]),
+            1.8,
+            with_alpha(base, a0 * a0),
+            with_alpha(base, a1 * a1),
+        );
+    }
+    let nm = p.markers.len();
+    for (i, q) in p.markers.iter().enumerate() {
+        let last = i + 1 == nm;
+        let a = 0.35 + 0.65 * (i + 1) as f32 / nm as f32;
+        m.dot(
+            to_px(*q),
+            if last { 4.0 } else { 2.6 },
+            [1.0, 1.0, 1.0, a],
+        );
+    }
+    if let Some(q) = p.points.last() {
+        m.dot(to_px(*q), 3.2, lighten(p.color, 0.6));
+    }
+}
+
+fn spectrum_geometry(m: &mut Mesh2, s: &SpectrumPanel, r: Rect) {
+    m.rect(r.corners(), PANEL_BG);
+    m.frame(r.corners(), 1.0, BORDER);
+    let [x0, y0, x1, y1] = spectrum_plot(r);
+    if x1 - x0 < 10.0 || y1 - y0 < 10.0 {
+        return;
+    }
+    m.frame([x0, y0, x1, y1], 1.0, AXIS);
+    let [f0, f1] = s.f_range;
+    let fx = |f: f32| x0 + (f - f0) / (f1 - f0).max(1e-9) * (x1 - x0);
+    let (lo, hi) = spectrum_decades(s);
+    let ay = |a: f32| {
+        let l = a.max(1e-30).log10().clamp(lo, hi);
+        y1 - (l - lo) / (hi - lo) * (y1 - y0)
+    };
+    for d in 1..4 {
+        let y = y1 - d as f32 / 4.0 * (y1 - y0);
+        m.rect([x0, y - 0.5, x1, y + 0.5], GRID);
+    }
+    let step = freq_step(f1 - f0);
+    let mut f = (f0 / step).ceil() * step;
+    while f <= f1 {
+        let x = fx(f);
+        m.rect([x - 0.5, y0, x + 0.5, y1], GRID);
+        f += step;
+    }
+    for mk in &s.markers {
+        m.dashed_vline(fx(mk.freq), y0, y1, 1.0, marker_color(&mk.label));
+    }
+    let line = [0.45, 0.90, 0.95, 1.0];
+    let mut prev: Option<[f32; 2]> = None;
+    for (f, a) in s.freq.iter().zip(&s.amplitude) {
+        if *f < f0 || *f > f1 {
+            prev = None;
+            continue;
+        }
+        let p = [fx(*f), ay(*a)];
+        if let Some(q) = prev {
+            m.line(q, p, 1.5, line, line);
+        }
+        prev = Some(p);
+    }
+}
+
+/// Builds the 2D geometry of a frame.
+pub(super) fn build(m: &mut Mesh2, d: &Drawing, layout: &Layout, view_proj: Mat4) {
+    for (p, r) in d.orbits.iter().zip(&layout.orbits) {
+        orbit_geometry(m, p, *r);
+    }
+    if layout.spectrum.w > 20.0 {
+        spectrum_geometry(m, &d.spectrum, layout.spectrum);
+    }
+    if let Some(bar) = &d.scale_bar
+        && let (Some(a), Some(b)) = (
+            project(view_proj, layout.view3d, bar.from),
+            project(view_proj, layout.view3d, bar.to),
+        )
+        && layout.view3d.contains(a)
+        && layout.view3d.contains(b)
+    {
+        let c = [0.85, 0.85, 0.85, 1.0];
+        m.line(a, b, 2.0, c, c);
+        m.line([a[0] - 5.0, a[1]], [a[0] + 5.0, a[1]], 2.0, c, c);
+        m.line([b[0] - 5.0, b[1]], [b[0] + 5.0, b[1]], 2.0, c, c);
+    }
+}
+
+fn srgb(c: [f32; 4]) -> Color32 {
+    let enc = |x: f32| {
+        let x = x.clamp(0.0, 1.0);
+        let v = if x <= 0.003_130_8 {
+            12.92 * x
+        } else {
+            1.055 * x.powf(1.0 / 2.4) - 0.055
+        };
+        (v * 255.0).round() as u8
+    };
+    Color32::from_rgba_unmultiplied(enc(c[0]), enc(c[1]), enc(c[2]), (c[3] * 255.0) as u8)
+}
+
+const TEXT: Color32 = Color32::from_rgb(215, 218, 225);
+const DIM: Color32 = Color32::from_rgb(140, 145, 155);
+
+/// Paints the frame's text with egui (`ppp`: pixels per egui point).
+pub(super) fn paint_text(
+    painter: &Painter,
+    d: &Drawing,
+    layout: &Layout,
+    camera: &Camera,
+    style: Style,
+    ppp: f32,
+) {
+    let ppp = if ppp > 0.0 { ppp } else { 1.0 };
+    let pt = |x: f32, y: f32| Pos2::new(x / ppp, y / ppp);
+    let small = FontId::proportional(11.5);
+    let body = FontId::proportional(13.5);
+    let v3 = layout.view3d;
+
+    // Overlay.
+    for (i, line) in d.overlay.iter().enumerate() {
+        painter.text(
+            pt(v3.x + 10.0, v3.y + 8.0 + 18.0 * i as f32),
+            Align2::LEFT_TOP,
+            line,
+            body.clone(),
+            TEXT,
+        );
+    }
+    let (view_proj, _) = camera.matrices(d.bounds, v3.w / v3.h.max(1.0));
+    if let Some(bar) = &d.scale_bar
+        && let Some(b) = project(view_proj, v3, bar.to)
+        && v3.contains(b)
+    {
+        painter.text(
+            pt(b[0] + 8.0, b[1]),
+            Align2::LEFT_CENTER,
+            &bar.label,
+            small.clone(),
+            TEXT,
+        );
+    }
+    if style.labels {
+        for l in &d.labels {
+            if let Some(p) = project(view_proj, v3, l.at)
+                && v3.contains(p)
+            {
+                let r = painter.text(
+                    pt(p[0], p[1]),
+                    Align2::CENTER_CENTER,
+                    &l.text,
+                    small.clone(),
+                    Color32::WHITE,
+                );
+                painter.rect_filled(r.expand(2.0), 3.0, Color32::from_black_alpha(150));
+                painter.text(
+                    pt(p[0], p[1]),
+                    Align2::CENTER_CENTER,
+                    &l.text,
+                    small.clone(),
+                    Color32::WHITE,
+                );
+            }
+        }
+    }
+
+    // Orbit panels.
+    for (p, r) in d.orbits.iter().zip(&layout.orbits) {
+        let ([cx, cy], half) = orbit_plot(*r);
+        painter.text(
+            pt(r.x + 8.0, r.y + 5.0),
+            Align2::LEFT_TOP,
+            format!("{}   peak {:.1} µm", p.title, p.peak),
+            small.clone(),
+            srgb(lighten(p.color, 0.45)),
+        );
+        let hr = format_count(p.half_range as f64);
+        painter.text(
+            pt(cx + half, cy + half + 3.0),
+            Align2::RIGHT_TOP,
+            format!("{hr}"),
+            small.clone(),
+            DIM,
+        );
+        painter.text(
+            pt(cx - half, cy + half + 3.0),
+            Align2::LEFT_TOP,
+            format!("-{hr}"),
+            small.clone(),
+            DIM,
+        );
+        painter.text(
+            pt(cx, cy + half + 3.0),
+            Align2::CENTER_TOP,
+            "x (µm)",
+            small.clone(),
+            DIM,
+        );
+        painter.text(
+            pt(cx - half - 3.0, cy - half),
+            Align2::RIGHT_TOP,
+            format!("{hr}"),
+            small.clone(),
+            DIM,
+        );
+        painter.text(
+            pt(cx - half - 3.0, cy + half - 6.0),
+            Align2::RIGHT_BOTTOM,
+            format!("-{hr}"),
+            small.clone(),
+            DIM,
+        );
+        painter.text(
+            pt(cx - half - 3.0, cy),
+            Align2::RIGHT_CENTER,
+            "y",
+            small.clone(),
+            DIM,
+        );
+    }
+
+    // Spectrum.
+    let s = &d.spectrum;
+    let r = layout.spectrum;
+    if r.w > 20.0 {
+        painter.text(
+            pt(r.x + 8.0, r.y + 5.0),
+            Align2::LEFT_TOP,
+            &s.title,
+            small.clone(),
+            TEXT,
+        );
+        let [x0, y0, x1, y1] = spectrum_plot(r);
+        if x1 - x0 >= 10.0 && y1 - y0 >= 10.0 {
+            let [f0, f1] = s.f_range;
+            let fx = |f: f32| x0 + (f - f0) / (f1 - f0).max(1e-9) * (x1 - x0);
+            let (lo, hi) = spectrum_decades(s);
+            for dd in 0..=4 {
+                let y = y1 - dd as f32 / 4.0 * (y1 - y0);
+                let v = 10f64.powf((lo + (hi - lo) * dd as f32 / 4.0) as f64);
+                painter.text(
+                    pt(x0 - 4.0, y),
+                    Align2::RIGHT_CENTER,
+                    format_count(v),
+                    small.clone(),
+                    DIM,
+                );
+            }
+            let step = freq_step(f1 - f0);
+            let mut f = (f0 / step).ceil() * step;
+            while f <= f1 + 1e-3 {
+                painter.text(
+                    pt(fx(f), y1 + 3.0),
+                    Align2::CENTER_TOP,
+                    if f < 0.0 {
+                        format!("-{}", format_count(-f as f64))
+                    } else {
+                        format_count(f as f64)
+                    },
+                    small.clone(),
+                    DIM,
+                );
+                f += step;
+            }
+            painter.text(
+                pt(x1, y1 + 14.0),
+                Align2::RIGHT_TOP,
+                "Hz",
+                small.clone(),
+                DIM,
+            );
+            // Excitation labels, in up to two rows; a label that finds no room in either
+            // is left out (its line is still drawn).
+            let mut right_end = [f32::NEG_INFINITY; 2];
+            let mut order: Vec<usize> = (0..s.markers.len()).collect();
+            order.sort_by(|a, b| s.markers[*a].freq.total_cmp(&s.markers[*b].freq));
+            for i in order {
+                let mk = &s.markers[i];
+                let x = fx(mk.freq);
+                let half = 3.2 * mk.label.chars().count() as f32 + 2.0;
+                let Some(row) = (0..2).find(|&k| x - half > right_end[k]) else {
+                    continue;
+                };
+                right_end[row] = x + half;
+                painter.text(
+                    pt(x, y0 - 2.0 - 13.0 * row as f32),
+                    Align2::CENTER_BOTTOM,
+                    &mk.label,
+                    small.clone(),
+                    srgb(marker_color(&mk.label)),
+                );
+            }
+            if !s.ready {
+                painter.text(
+                    pt(0.5 * (x0 + x1), 0.5 * (y0 + y1)),
+                    Align2::CENTER_CENTER,
+                    "filling the window…",
+                    body.clone(),
+                    DIM,
+                );
+            }
+        }
+    }
+}

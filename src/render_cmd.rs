@@ -1,0 +1,261 @@
+//! `rotorscope render`: headless export of an orbit animation to a PNG sequence and a GIF.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+
+use rotorscope::model::Model;
+use rotorscope::render::export::{ExportSpec, export};
+use rotorscope::scene::SceneOptions;
+use rotorscope::solver::newmark::SpeedProfile;
+
+use super::{Source, progress_bar};
+
+/// Options of `render` (and of the viewer's scene).
+#[derive(Args, Clone)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub source: Source,
+    /// Constant reference (HP) speed, rpm (default: the scenario's).
+    #[arg(long, conflicts_with = "run_up")]
+    pub rpm: Option<f64>,
+    /// Linear run-up FROM:TO:SECONDS (rpm, rpm, simulated seconds).
+    #[arg(long, value_name = "FROM:TO:SECONDS")]
+    pub run_up: Option<String>,
+    /// Frames to write (default: 120 at constant speed; 12 s of video for a run-up).
+    #[arg(long)]
+    pub frames: Option<u64>,
+    /// Video frame rate, frames/s.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Image size WIDTHxHEIGHT, px.
+    #[arg(long, default_value = "1280x720")]
+    pub size: String,
+    /// Output folder for frame_00001.png, ...
+    #[arg(long, default_value = "frames")]
+    pub out: PathBuf,
+    /// Also write an animated GIF (half the frame size).
+    #[arg(long)]
+    pub gif: Option<PathBuf>,
+    /// Write no PNG sequence (with --gif: only the GIF).
+    #[arg(long)]
+    pub no_png: bool,
+    /// Slow-motion factor, video time over simulated time (default: a revolution of the
+    /// faster spool takes 1.6 s of video; for a run-up, the ramp fills the frames).
+    #[arg(long)]
+    pub slow_motion: Option<f64>,
+    /// Simulated seconds run before the first frame (default 3 s at constant speed: the
+    /// start-up transient dies out and the spectrum's window fills; 0 for a run-up).
+    #[arg(long)]
+    pub settle: Option<f64>,
+    /// Orbit panel node ROTOR:NODE, repeatable (default: first disk, bolted joint, last disk).
+    #[arg(long = "orbit", value_name = "ROTOR:NODE")]
+    pub orbits: Vec<String>,
+    /// Node whose spectrum is shown, ROTOR:NODE (default: the bolted joint's).
+    #[arg(long, value_name = "ROTOR:NODE")]
+    pub spectrum_node: Option<String>,
+    /// Full spectrum of x + j·y (forward and backward whirl) instead of the spectrum of x.
+    #[arg(long)]
+    pub full_spectrum: bool,
+    /// Spectrum window, simulated seconds.
+    #[arg(long, default_value_t = 1.0)]
+    pub window: f64,
+    /// Deflection exaggeration (default: chosen from the motion).
+    #[arg(long)]
+    pub exaggeration: Option<f64>,
+    /// Name the parts in the 3D view (teaching labels).
+    #[arg(long)]
+    pub labels: bool,
+}
+
+/// Parses `WIDTHxHEIGHT`.
+pub fn parse_size(s: &str) -> Result<[u32; 2]> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .with_context(|| format!("--size {s}: write WIDTHxHEIGHT in pixels, e.g. 1280x720"))?;
+    let p = |v: &str| -> Result<u32> {
+        let n: u32 = v
+            .trim()
+            .parse()
+            .with_context(|| format!("--size {s}: '{v}' is not a whole number of pixels"))?;
+        if !(16..=8192).contains(&n) {
+            bail!("--size {s}: {n} px is outside 16 to 8192");
+        }
+        Ok(n)
+    };
+    Ok([p(w)?, p(h)?])
+}
+
+/// Parses `FROM:TO:SECONDS`.
+pub fn parse_ramp(s: &str) -> Result<(f64, f64, f64)> {
+    let parts: Vec<&str> = s.split(':').collect();
+    if parts.len() != 3 {
+        bail!("--run-up {s}: write FROM:TO:SECONDS (rpm, rpm, simulated s), e.g. 1200:2200:10");
+    }
+    let mut v = [0.0f64; 3];
+    for (i, p) in parts.iter().enumerate() {
+        v[i] = p
+            .trim()
+            .parse()
+            .with_context(|| format!("--run-up {s}: '{p}' is not a number"))?;
+        if !v[i].is_finite() || v[i] < 0.0 {
+            bail!("--run-up {s}: '{p}' must be 0 or more");
+        }
+    }
+    if v[2] <= 0.0 {
+        bail!("--run-up {s}: the ramp needs a duration above 0 s");
+    }
+    Ok((v[0], v[1], v[2]))
+}
+
+/// The scene options the flags ask for.
+pub fn scene_options(args: &RenderArgs, model: &Model, max_rpm: f64) -> Result<SceneOptions> {
+    let mut o = SceneOptions::defaults(model, max_rpm);
+    if !args.orbits.is_empty() {
+        o.orbit_nodes = args
+            .orbits
+            .iter()
+            .map(|s| model.parse_node(s).map_err(|e| anyhow::anyhow!("--orbit {e}")))
+            .collect::<Result<_>>()?;
+        if o.orbit_nodes.len() > 6 {
+            bail!("--orbit: at most 6 orbit panels, {} given", o.orbit_nodes.len());
+        }
+    }
+    if let Some(s) = &args.spectrum_node {
+        o.spectrum_node = model
+            .parse_node(s)
+            .map_err(|e| anyhow::anyhow!("--spectrum-node {e}"))?;
+    }
+    o.full_spectrum = args.full_spectrum;
+    if !(args.window > 0.0 && args.window <= 20.0) {
+        bail!("--window {}: give 0 to 20 simulated seconds", args.window);
+    }
+    o.spectrum_window = args.window;
+    if let Some(e) = args.exaggeration {
+        if !(e.is_finite() && e > 0.0) {
+            bail!("--exaggeration {e}: must be a positive number");
+        }
+        o.exaggeration = Some(e);
+    }
+    Ok(o)
+}
+
+/// The speed profile the flags ask for.
+pub fn profile(args: &RenderArgs, model: &Model) -> Result<SpeedProfile> {
+    Ok(match (&args.run_up, args.rpm) {
+        (Some(r), _) => {
+            let (from_rpm, to_rpm, duration) = parse_ramp(r)?;
+            SpeedProfile::RunUp {
+                from_rpm,
+                to_rpm,
+                duration,
+            }
+        }
+        (None, Some(r)) => {
+            if !(r.is_finite() && r >= 0.0) {
+                bail!("--rpm {r}: give the reference speed in rpm, 0 or more");
+            }
+            SpeedProfile::Constant { rpm: r }
+        }
+        (None, None) => SpeedProfile::Constant { rpm: model.rpm },
+    })
+}
+
+/// The `render` command.
+pub fn cmd_render(args: &RenderArgs) -> Result<()> {
+    let loaded = args.source.load_full()?;
+    let model = &loaded.model;
+    let size = parse_size(&args.size)?;
+    if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= 240.0) {
+        bail!("--fps {}: give 1 to 240 frames per second", args.fps);
+    }
+    let profile = profile(args, model)?;
+    if let Err(m) = model.check_time_step(profile.max_rpm()) {
+        bail!("{}: integrator.dt = {}: {m}", loaded.origin, model.integrator.dt);
+    }
+    let ramp = matches!(profile, SpeedProfile::RunUp { .. });
+    let frames = args.frames.unwrap_or(if ramp {
+        (12.0 * args.fps).round() as u64
+    } else {
+        120
+    });
+    if frames == 0 {
+        bail!("--frames 0: write at least one frame");
+    }
+    let sim_time_per_frame = match (args.slow_motion, &profile) {
+        (Some(s), _) => {
+            if !(s.is_finite() && s > 0.0) {
+                bail!("--slow-motion {s}: must be a positive number");
+            }
+            1.0 / (args.fps * s)
+        }
+        (None, SpeedProfile::RunUp { duration, .. }) => duration / frames as f64,
+        (None, _) => {
+            let f_fast = model
+                .rotors
+                .iter()
+                .map(|r| (r.speed_ratio * profile.max_rpm() / 60.0).abs())
+                .fold(0.0, f64::max);
+            if f_fast > 0.0 {
+                1.0 / (1.6 * f_fast * args.fps)
+            } else {
+                0.02
+            }
+        }
+    };
+    let settle = args.settle.unwrap_or(if ramp { 0.0 } else { 3.0 });
+    if !(settle.is_finite() && settle >= 0.0) {
+        bail!("--settle {settle}: give simulated seconds, 0 or more");
+    }
+    if args.no_png && args.gif.is_none() {
+        bail!("--no-png without --gif would write nothing");
+    }
+    let scene = scene_options(args, model, profile.max_rpm())?;
+    let spec = ExportSpec {
+        profile,
+        frames,
+        fps: args.fps,
+        sim_time_per_frame,
+        settle,
+        size,
+        out_dir: (!args.no_png).then(|| args.out.clone()),
+        gif: args.gif.clone(),
+        scene,
+        labels: args.labels,
+        info: vec![loaded.origin.clone()],
+    };
+    let pb = progress_bar(frames, "render");
+    let report = export(
+        model,
+        &spec,
+        &mut |n| pb.set_position(n),
+        &mut |a| eprintln!("adapter: {a}"),
+    );
+    pb.finish_and_clear();
+    let report = report.with_context(|| {
+        format!(
+            "render stopped; the frames written so far are in {}",
+            args.out.display()
+        )
+    })?;
+    let mut wrote = Vec::new();
+    if !args.no_png {
+        wrote.push(format!(
+            "{} frames {}x{} in {}/frame_00001.png ...",
+            report.frames,
+            size[0],
+            size[1],
+            args.out.display()
+        ));
+    }
+    if let Some(g) = &args.gif {
+        wrote.push(format!("GIF {}", g.display()));
+    }
+    println!("wrote {}", wrote.join(" and "));
+    println!(
+        "{} steps/frame, slow motion ×{:.1}, {:.1} frames/s end to end ({:.2} s; settling {:.2} s)",
+        report.steps_per_frame, report.slow_motion, report.fps, report.seconds, report.settle_seconds
+    );
+    Ok(())
+}
