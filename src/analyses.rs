@@ -34,7 +34,9 @@ pub struct SweepArgs {
 }
 
 fn parse_node(model: &Model, s: &str) -> Result<rotorscope::model::GlobalNode> {
-    model.parse_node(s).map_err(|e| anyhow::anyhow!("--node {e}"))
+    model
+        .parse_node(s)
+        .map_err(|e| anyhow::anyhow!("--node {e}"))
 }
 
 /// The node given with --node, else the bolted joint's first node, else the first disk's.

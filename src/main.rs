@@ -280,6 +280,12 @@ enum Command {
         /// all cores (about half a minute).
         #[arg(long)]
         sweep: bool,
+        /// Skip the headless render benchmark.
+        #[arg(long)]
+        no_render: bool,
+        /// Frames of the render benchmark (1280x720).
+        #[arg(long, default_value_t = 150)]
+        render_frames: u64,
     },
 }
 
@@ -323,7 +329,9 @@ fn run() -> Result<()> {
             json,
             seconds,
             sweep,
-        } => cmd_bench(json, seconds, sweep),
+            no_render,
+            render_frames,
+        } => cmd_bench(json, seconds, sweep, (!no_render).then_some(render_frames)),
         #[cfg(feature = "render")]
         Command::Render(args) => render_cmd::cmd_render(&args),
         Command::Sweep {
@@ -639,6 +647,22 @@ fn cmd_simulate(
     }
 }
 
+#[cfg(feature = "render")]
+fn bench_render(frames: Option<u64>) -> Result<Option<serde_json::Value>> {
+    match frames {
+        Some(n) if n > 0 => Ok(Some(serde_json::to_value(render_cmd::bench_render(
+            [1280, 720],
+            n,
+        )?)?)),
+        _ => Ok(None),
+    }
+}
+
+#[cfg(not(feature = "render"))]
+fn bench_render(_frames: Option<u64>) -> Result<Option<serde_json::Value>> {
+    Ok(None)
+}
+
 #[derive(Serialize)]
 struct BenchReport {
     rotorscope_version: &'static str,
@@ -647,6 +671,8 @@ struct BenchReport {
     newmark: NewmarkBench,
     #[serde(skip_serializing_if = "Option::is_none")]
     sweep: Option<SweepBench>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    render: Option<serde_json::Value>,
 }
 
 #[derive(Serialize)]
@@ -760,7 +786,7 @@ fn machine() -> String {
     format!("{cpu}, {cores} cores")
 }
 
-fn cmd_bench(json: bool, seconds: f64, sweep: bool) -> Result<()> {
+fn cmd_bench(json: bool, seconds: f64, sweep: bool, render: Option<u64>) -> Result<()> {
     if !(seconds.is_finite() && seconds > 0.0) {
         bail!("--seconds {seconds}: give a positive time");
     }
@@ -796,7 +822,9 @@ fn cmd_bench(json: bool, seconds: f64, sweep: bool) -> Result<()> {
     } else {
         None
     };
+    let render = bench_render(render)?;
     let report = BenchReport {
+        render,
         rotorscope_version: env!("CARGO_PKG_VERSION"),
         machine: machine(),
         threads: 1,
@@ -851,6 +879,18 @@ fn cmd_bench(json: bool, seconds: f64, sweep: bool) -> Result<()> {
                 s.seconds,
                 s.seconds_per_speed_per_thread,
                 s.peak_rss_mib
+            );
+        }
+        if let Some(r) = &report.render {
+            println!(
+                "render ({}, {}x{}, {} frames): {:.1} frames/s render + readback, {:.1} frames/s \
+                 with PNG encode and write (end to end, simulation included)",
+                r["adapter"].as_str().unwrap_or("?"),
+                r["width"],
+                r["height"],
+                r["frames"],
+                r["render_readback_fps"].as_f64().unwrap_or(0.0),
+                r["export_png_fps"].as_f64().unwrap_or(0.0)
             );
         }
     }

@@ -116,10 +116,17 @@ pub fn scene_options(args: &RenderArgs, model: &Model, max_rpm: f64) -> Result<S
         o.orbit_nodes = args
             .orbits
             .iter()
-            .map(|s| model.parse_node(s).map_err(|e| anyhow::anyhow!("--orbit {e}")))
+            .map(|s| {
+                model
+                    .parse_node(s)
+                    .map_err(|e| anyhow::anyhow!("--orbit {e}"))
+            })
             .collect::<Result<_>>()?;
         if o.orbit_nodes.len() > 6 {
-            bail!("--orbit: at most 6 orbit panels, {} given", o.orbit_nodes.len());
+            bail!(
+                "--orbit: at most 6 orbit panels, {} given",
+                o.orbit_nodes.len()
+            );
         }
     }
     if let Some(s) = &args.spectrum_node {
@@ -172,7 +179,11 @@ pub fn cmd_render(args: &RenderArgs) -> Result<()> {
     }
     let profile = profile(args, model)?;
     if let Err(m) = model.check_time_step(profile.max_rpm()) {
-        bail!("{}: integrator.dt = {}: {m}", loaded.origin, model.integrator.dt);
+        bail!(
+            "{}: integrator.dt = {}: {m}",
+            loaded.origin,
+            model.integrator.dt
+        );
     }
     let ramp = matches!(profile, SpeedProfile::RunUp { .. });
     let frames = args.frames.unwrap_or(if ramp {
@@ -226,12 +237,9 @@ pub fn cmd_render(args: &RenderArgs) -> Result<()> {
         info: vec![loaded.origin.clone()],
     };
     let pb = progress_bar(frames, "render");
-    let report = export(
-        model,
-        &spec,
-        &mut |n| pb.set_position(n),
-        &mut |a| eprintln!("adapter: {a}"),
-    );
+    let report = export(model, &spec, &mut |n| pb.set_position(n), &mut |a| {
+        eprintln!("adapter: {a}")
+    });
     pb.finish_and_clear();
     let report = report.with_context(|| {
         format!(
@@ -254,8 +262,71 @@ pub fn cmd_render(args: &RenderArgs) -> Result<()> {
     }
     println!("wrote {}", wrote.join(" and "));
     println!(
-        "{} steps/frame, slow motion ×{:.1}, {:.1} frames/s end to end ({:.2} s; settling {:.2} s)",
-        report.steps_per_frame, report.slow_motion, report.fps, report.seconds, report.settle_seconds
+        "{} steps/frame, slow motion ×{:.1}; {:.2} s in all: settling {:.2} s, first frame {:.2} s, \
+         then {:.1} frames/s",
+        report.steps_per_frame,
+        report.slow_motion,
+        report.seconds + report.settle_seconds,
+        report.settle_seconds,
+        report.first_frame_seconds,
+        report.fps
     );
     Ok(())
+}
+
+/// Headless export speed, for `bench`.
+#[derive(serde::Serialize)]
+pub struct RenderBench {
+    adapter: String,
+    scenario: String,
+    width: u32,
+    height: u32,
+    frames: u64,
+    steps_per_frame: usize,
+    /// Render + readback (and the simulation feeding it), frames/s.
+    render_readback_fps: f64,
+    /// Render + readback + PNG encode (fast, 2 writer threads) + write, frames/s.
+    export_png_fps: f64,
+}
+
+/// Times the headless export of paper-study at `size`: once without writing (render and
+/// readback), once writing PNGs to a temporary folder.
+pub fn bench_render(size: [u32; 2], frames: u64) -> Result<RenderBench> {
+    let model = rotorscope::model::presets::load(rotorscope::model::presets::DEFAULT, &[])?;
+    let profile = SpeedProfile::Constant { rpm: model.rpm };
+    let f_fast = model
+        .rotors
+        .iter()
+        .map(|r| (r.speed_ratio * model.rpm / 60.0).abs())
+        .fold(0.0, f64::max);
+    let dir = std::env::temp_dir().join(format!("rotorscope-bench-{}", std::process::id()));
+    let mut spec = ExportSpec {
+        profile,
+        frames,
+        fps: 30.0,
+        sim_time_per_frame: 1.0 / (1.6 * f_fast * 30.0),
+        settle: 1.0,
+        size,
+        out_dir: None,
+        gif: None,
+        scene: SceneOptions::defaults(&model, model.rpm),
+        labels: false,
+        info: vec![],
+    };
+    let mut adapter = String::new();
+    let bare = export(&model, &spec, &mut |_| {}, &mut |a| adapter = a.to_string())?;
+    spec.out_dir = Some(dir.clone());
+    let png = export(&model, &spec, &mut |_| {}, &mut |_| {});
+    let _ = std::fs::remove_dir_all(&dir);
+    let png = png?;
+    Ok(RenderBench {
+        adapter,
+        scenario: model.name.clone(),
+        width: size[0],
+        height: size[1],
+        frames,
+        steps_per_frame: bare.steps_per_frame,
+        render_readback_fps: bare.fps,
+        export_png_fps: png.fps,
+    })
 }

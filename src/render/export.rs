@@ -218,18 +218,35 @@ impl Headless {
     /// Renders `drawing` and reads it back into `rgba` (`w·h·4` bytes, rows top to bottom).
     pub fn render(&mut self, drawing: &Drawing, rgba: &mut Vec<u8>) -> Result<(), ExportError> {
         let [w, h] = self.target.size();
-        let layout = Layout::new(Rect::new(0.0, 0.0, w as f32, h as f32), drawing.orbits.len());
-        let raw = egui::RawInput {
+        // Text scales with the picture: 1 px per point at 720 rows.
+        let ppp = text_scale([w, h]);
+        let layout = Layout::new(
+            Rect::new(0.0, 0.0, w as f32, h as f32),
+            drawing.orbits.len(),
+            ppp,
+        );
+        let mut raw = egui::RawInput {
             screen_rect: Some(egui::Rect::from_min_size(
                 egui::Pos2::ZERO,
-                egui::vec2(w as f32, h as f32),
+                egui::vec2(w as f32 / ppp, h as f32 / ppp),
             )),
             ..Default::default()
         };
+        if let Some(v) = raw.viewports.get_mut(&egui::ViewportId::ROOT) {
+            v.native_pixels_per_point = Some(ppp);
+        } else {
+            raw.viewports.insert(
+                egui::ViewportId::ROOT,
+                egui::ViewportInfo {
+                    native_pixels_per_point: Some(ppp),
+                    ..Default::default()
+                },
+            );
+        }
         let renderer = &self.renderer;
         let camera = self.camera;
         let out = self.ctx.run_ui(raw, |ui| {
-            renderer.paint_text(ui.painter(), drawing, &layout, &camera, 1.0);
+            renderer.paint_text(ui.painter(), drawing, &layout, &camera, ppp);
         });
         let prims = self.ctx.tessellate(out.shapes, out.pixels_per_point);
         let device = &self.gpu.device;
@@ -256,6 +273,13 @@ impl Headless {
         queue.submit([encoder.finish()]);
         self.target.read(device, rgba)
     }
+}
+
+/// Pixels per egui point for a picture of `size`: 1 at 720 rows, within 0.6 to 3.
+pub fn text_scale(size: [u32; 2]) -> f32 {
+    (size[1] as f32 / 720.0)
+        .min(size[0] as f32 / 1280.0 * 1.25)
+        .clamp(0.6, 3.0)
 }
 
 /// Writes an RGBA image as PNG (fast compression), to a temporary name then renamed.
@@ -321,8 +345,10 @@ pub struct ExportReport {
     pub slow_motion: f64,
     /// Wall time of the written frames (render, readback, encode, write), s.
     pub seconds: f64,
-    /// Frames per second end to end.
+    /// Frames per second end to end after the first frame (which compiles the pipelines).
     pub fps: f64,
+    /// Wall time of the first frame, s.
+    pub first_frame_seconds: f64,
     /// Wall time of the settling run, s.
     pub settle_seconds: f64,
 }
@@ -335,7 +361,11 @@ enum Job {
 fn writers(
     n: usize,
     size: [u32; 2],
-) -> (Sender<Job>, Receiver<Result<(), ExportError>>, Vec<std::thread::JoinHandle<()>>) {
+) -> (
+    Sender<Job>,
+    Receiver<Result<(), ExportError>>,
+    Vec<std::thread::JoinHandle<()>>,
+) {
     let (tx, rx) = bounded::<Job>(2 * n);
     let (etx, erx) = bounded::<Result<(), ExportError>>(1024);
     let mut handles = Vec::new();
@@ -363,8 +393,13 @@ fn gif_writer(
     path: PathBuf,
     size: [u32; 2],
     fps: f64,
-) -> Result<(Sender<Option<Arc<Vec<u8>>>>, std::thread::JoinHandle<Result<(), ExportError>>), ExportError>
-{
+) -> Result<
+    (
+        Sender<Option<Arc<Vec<u8>>>>,
+        std::thread::JoinHandle<Result<(), ExportError>>,
+    ),
+    ExportError,
+> {
     let (tx, rx) = bounded::<Option<Arc<Vec<u8>>>>(4);
     let tmp = path.with_extension("gif.tmp");
     let io = {
@@ -389,8 +424,7 @@ fn gif_writer(
             let delay = image::Delay::from_numer_denom_ms(1000, fps.round().max(1.0) as u32);
             let (gw, gh) = ((size[0] / 2).max(1), (size[1] / 2).max(1));
             while let Ok(Some(data)) = rx.recv() {
-                let Some(img) = image::RgbaImage::from_raw(size[0], size[1], data.to_vec())
-                else {
+                let Some(img) = image::RgbaImage::from_raw(size[0], size[1], data.to_vec()) else {
                     continue;
                 };
                 let small =
@@ -472,6 +506,7 @@ pub fn export(
     let mut written = 0u64;
     let t_start = Instant::now();
     let mut t_first = None;
+    let mut t_second = None;
     let mut failure = None;
     while let Some(msg) = sim.recv() {
         match msg {
@@ -509,6 +544,9 @@ pub fn export(
                 if failure.is_some() {
                     break;
                 }
+                if written == 1 {
+                    t_second = Some(Instant::now());
+                }
                 progress(written);
             }
             SimMessage::Finished(_) => break,
@@ -544,14 +582,21 @@ pub fn export(
         return Err(e);
     }
     let t0 = t_first.unwrap_or(t_start);
+    let t1 = t_second.unwrap_or(t0);
     let seconds = t0.elapsed().as_secs_f64();
+    let steady = t1.elapsed().as_secs_f64();
     Ok(ExportReport {
         frames: written,
         adapter: hl.gpu.summary.to_string(),
         steps_per_frame: steps,
         slow_motion,
         seconds,
-        fps: written as f64 / seconds.max(1e-9),
+        fps: if written > 1 {
+            (written - 1) as f64 / steady.max(1e-9)
+        } else {
+            1.0 / seconds.max(1e-9)
+        },
+        first_frame_seconds: (t1 - t0).as_secs_f64(),
         settle_seconds: (t0 - t_start).as_secs_f64(),
     })
 }

@@ -50,7 +50,9 @@ impl AdapterSummary {
             name: info.name.clone(),
             backend: format!("{:?}", info.backend),
             device_type: format!("{:?}", info.device_type),
-            driver: format!("{} {}", info.driver, info.driver_info).trim().to_string(),
+            driver: format!("{} {}", info.driver, info.driver_info)
+                .trim()
+                .to_string(),
         }
     }
 
@@ -97,7 +99,9 @@ pub struct Gpu {
 
 impl fmt::Debug for Gpu {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_struct("Gpu").field("adapter", &self.summary).finish()
+        f.debug_struct("Gpu")
+            .field("adapter", &self.summary)
+            .finish()
     }
 }
 
@@ -107,9 +111,7 @@ pub fn default_backends() -> wgpu::Backends {
 }
 
 /// Requests a device from `adapter` with limits that fit it.
-pub fn request_device(
-    adapter: &wgpu::Adapter,
-) -> Result<(wgpu::Device, wgpu::Queue), GpuError> {
+pub fn request_device(adapter: &wgpu::Adapter) -> Result<(wgpu::Device, wgpu::Queue), GpuError> {
     pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
         label: Some("rotorscope"),
         required_limits: wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits()),

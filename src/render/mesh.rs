@@ -112,14 +112,18 @@ impl Mesh3 {
         let point = |i: usize| Vec3::from_array(t.points[i]);
         let mut prev_row = None;
         for i in 0..n {
-            let tangent = (point((i + 1).min(n - 1)) - point(i.saturating_sub(1)))
-                .normalize_or(Vec3::X);
+            let tangent =
+                (point((i + 1).min(n - 1)) - point(i.saturating_sub(1))).normalize_or(Vec3::X);
             let (u, v) = frame(tangent);
             let row = self.vertices.len() as u32;
             for k in 0..=RING {
                 let phi = std::f32::consts::TAU * k as f32 / RING as f32;
                 let dir = phi.cos() * u + phi.sin() * v;
-                self.push(point(i) + t.radius[i] * dir, dir, stripe(phi, t.spin, t.color));
+                self.push(
+                    point(i) + t.radius[i] * dir,
+                    dir,
+                    stripe(phi, t.spin, t.color),
+                );
             }
             if let Some(prev) = prev_row {
                 self.quad_strip(prev, row, RING);

@@ -361,8 +361,11 @@ impl Renderer {
             })
         };
         let opaque = scene_pipeline("scene opaque", None, true);
-        let translucent =
-            scene_pipeline("scene translucent", Some(wgpu::BlendState::ALPHA_BLENDING), false);
+        let translucent = scene_pipeline(
+            "scene translucent",
+            Some(wgpu::BlendState::ALPHA_BLENDING),
+            false,
+        );
         let flat = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("flat"),
             layout: Some(&layout2),
@@ -504,7 +507,10 @@ impl Renderer {
         let cam = CameraUniform {
             view_proj: view_proj.to_cols_array_2d(),
             eye: [eye.x, eye.y, eye.z, 1.0],
-            light_dir: Vec3::new(-0.35, 0.85, 0.55).normalize().extend(0.0).to_array(),
+            light_dir: Vec3::new(-0.35, 0.85, 0.55)
+                .normalize()
+                .extend(0.0)
+                .to_array(),
         };
         queue.write_buffer(&self.camera_buf, 0, bytemuck::bytes_of(&cam));
         queue.write_buffer(
@@ -512,16 +518,31 @@ impl Renderer {
             0,
             bytemuck::bytes_of(&[w as f32, h as f32, 0.0, 0.0]),
         );
-        self.v_opaque
-            .write(device, queue, bytemuck::cast_slice(&self.mesh_opaque.vertices));
-        self.i_opaque
-            .write(device, queue, bytemuck::cast_slice(&self.mesh_opaque.indices));
-        self.v_trans
-            .write(device, queue, bytemuck::cast_slice(&self.mesh_trans.vertices));
-        self.i_trans
-            .write(device, queue, bytemuck::cast_slice(&self.mesh_trans.indices));
-        self.v_flat
-            .write(device, queue, bytemuck::cast_slice(&self.mesh_flat.vertices));
+        self.v_opaque.write(
+            device,
+            queue,
+            bytemuck::cast_slice(&self.mesh_opaque.vertices),
+        );
+        self.i_opaque.write(
+            device,
+            queue,
+            bytemuck::cast_slice(&self.mesh_opaque.indices),
+        );
+        self.v_trans.write(
+            device,
+            queue,
+            bytemuck::cast_slice(&self.mesh_trans.vertices),
+        );
+        self.i_trans.write(
+            device,
+            queue,
+            bytemuck::cast_slice(&self.mesh_trans.indices),
+        );
+        self.v_flat.write(
+            device,
+            queue,
+            bytemuck::cast_slice(&self.mesh_flat.vertices),
+        );
 
         // egui's textures and buffers.
         for (id, deltas) in &overlay.textures.set {
@@ -592,10 +613,7 @@ impl Renderer {
                 if !self.mesh_trans.indices.is_empty() {
                     pass.set_pipeline(&self.translucent);
                     pass.set_vertex_buffer(0, self.v_trans.buffer.slice(..));
-                    pass.set_index_buffer(
-                        self.i_trans.buffer.slice(..),
-                        wgpu::IndexFormat::Uint32,
-                    );
+                    pass.set_index_buffer(self.i_trans.buffer.slice(..), wgpu::IndexFormat::Uint32);
                     pass.draw_indexed(0..self.mesh_trans.indices.len() as u32, 0, 0..1);
                 }
             }

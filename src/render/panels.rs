@@ -18,11 +18,13 @@ pub struct Layout {
     pub orbits: Vec<Rect>,
     /// The spectrum.
     pub spectrum: Rect,
+    /// Pixels per egui point: text and panel margins scale with it.
+    pub scale: f32,
 }
 
 impl Layout {
     /// The 3D view on top, the orbit panels and the spectrum in a strip below, inside `area`.
-    pub fn new(area: Rect, n_orbits: usize) -> Self {
+    pub fn new(area: Rect, n_orbits: usize, scale: f32) -> Self {
         let strip = (area.h * 0.42).min(area.w * 0.26).max(0.0);
         let top = area.h - strip;
         let n = n_orbits.max(1) as f32;
@@ -35,6 +37,7 @@ impl Layout {
             view3d: Rect::new(area.x, area.y, area.w, top),
             orbits,
             spectrum: Rect::new(area.x + used, area.y + top, area.w - used, strip),
+            scale,
         }
     }
 }
@@ -58,8 +61,8 @@ fn with_alpha(c: [f32; 4], a: f32) -> [f32; 4] {
 }
 
 /// The square plot area of an orbit panel and its half side, px.
-fn orbit_plot(r: Rect) -> ([f32; 2], f32) {
-    let (left, right, top, bottom) = (40.0, 10.0, 24.0, 22.0);
+fn orbit_plot(r: Rect, k: f32) -> ([f32; 2], f32) {
+    let (left, right, top, bottom) = (40.0 * k, 10.0 * k, 24.0 * k, 22.0 * k);
     let side = (r.w - left - right).min(r.h - top - bottom).max(4.0);
     let cx = r.x + left + 0.5 * (r.w - left - right);
     let cy = r.y + top + 0.5 * (r.h - top - bottom);
@@ -67,8 +70,13 @@ fn orbit_plot(r: Rect) -> ([f32; 2], f32) {
 }
 
 /// The spectrum's plot area `[x0, y0, x1, y1]`, px.
-fn spectrum_plot(r: Rect) -> [f32; 4] {
-    [r.x + 54.0, r.y + 50.0, r.x + r.w - 12.0, r.y + r.h - 28.0]
+fn spectrum_plot(r: Rect, k: f32) -> [f32; 4] {
+    [
+        r.x + 54.0 * k,
+        r.y + 50.0 * k,
+        r.x + r.w - 12.0 * k,
+        r.y + r.h - 28.0 * k,
+    ]
 }
 
 /// The spectrum's amplitude axis: `log10` of its bottom and top, µm.
@@ -105,15 +113,21 @@ fn marker_color(label: &str) -> [f32; 4] {
     }
 }
 
-fn orbit_geometry(m: &mut Mesh2, p: &OrbitPanel, r: Rect) {
+fn orbit_geometry(m: &mut Mesh2, p: &OrbitPanel, r: Rect, k: f32) {
     m.rect(r.corners(), PANEL_BG);
     m.frame(r.corners(), 1.0, BORDER);
-    let ([cx, cy], half) = orbit_plot(r);
+    let ([cx, cy], half) = orbit_plot(r, k);
     let plot = [cx - half, cy - half, cx + half, cy + half];
     m.frame(plot, 1.0, AXIS);
     for k in [-0.5f32, 0.5] {
-        m.rect([cx + k * half - 0.5, plot[1], cx + k * half + 0.5, plot[3]], GRID);
-        m.rect([plot[0], cy + k * half - 0.5, plot[2], cy + k * half + 0.5], GRID);
+        m.rect(
+            [cx + k * half - 0.5, plot[1], cx + k * half + 0.5, plot[3]],
+            GRID,
+        );
+        m.rect(
+            [plot[0], cy + k * half - 0.5, plot[2], cy + k * half + 0.5],
+            GRID,
+        );
     }
     m.rect([cx - 0.5, plot[1], cx + 0.5, plot[3]], AXIS);
     m.rect([plot[0], cy - 0.5, plot[2], cy + 0.5], AXIS);
@@ -141,21 +155,17 @@ fn orbit_geometry(m: &mut Mesh2, p: &OrbitPanel, r: Rect) {
     for (i, q) in p.markers.iter().enumerate() {
         let last = i + 1 == nm;
         let a = 0.35 + 0.65 * (i + 1) as f32 / nm as f32;
-        m.dot(
-            to_px(*q),
-            if last { 4.0 } else { 2.6 },
-            [1.0, 1.0, 1.0, a],
-        );
+        m.dot(to_px(*q), if last { 4.0 } else { 2.6 }, [1.0, 1.0, 1.0, a]);
     }
     if let Some(q) = p.points.last() {
         m.dot(to_px(*q), 3.2, lighten(p.color, 0.6));
     }
 }
 
-fn spectrum_geometry(m: &mut Mesh2, s: &SpectrumPanel, r: Rect) {
+fn spectrum_geometry(m: &mut Mesh2, s: &SpectrumPanel, r: Rect, k: f32) {
     m.rect(r.corners(), PANEL_BG);
     m.frame(r.corners(), 1.0, BORDER);
-    let [x0, y0, x1, y1] = spectrum_plot(r);
+    let [x0, y0, x1, y1] = spectrum_plot(r, k);
     if x1 - x0 < 10.0 || y1 - y0 < 10.0 {
         return;
     }
@@ -199,10 +209,10 @@ fn spectrum_geometry(m: &mut Mesh2, s: &SpectrumPanel, r: Rect) {
 /// Builds the 2D geometry of a frame.
 pub(super) fn build(m: &mut Mesh2, d: &Drawing, layout: &Layout, view_proj: Mat4) {
     for (p, r) in d.orbits.iter().zip(&layout.orbits) {
-        orbit_geometry(m, p, *r);
+        orbit_geometry(m, p, *r, layout.scale);
     }
     if layout.spectrum.w > 20.0 {
-        spectrum_geometry(m, &d.spectrum, layout.spectrum);
+        spectrum_geometry(m, &d.spectrum, layout.spectrum, layout.scale);
     }
     if let Some(bar) = &d.scale_bar
         && let (Some(a), Some(b)) = (
@@ -253,7 +263,7 @@ pub(super) fn paint_text(
     // Overlay.
     for (i, line) in d.overlay.iter().enumerate() {
         painter.text(
-            pt(v3.x + 10.0, v3.y + 8.0 + 18.0 * i as f32),
+            pt(v3.x + 10.0 * ppp, v3.y + (8.0 + 18.0 * i as f32) * ppp),
             Align2::LEFT_TOP,
             line,
             body.clone(),
@@ -299,7 +309,7 @@ pub(super) fn paint_text(
 
     // Orbit panels.
     for (p, r) in d.orbits.iter().zip(&layout.orbits) {
-        let ([cx, cy], half) = orbit_plot(*r);
+        let ([cx, cy], half) = orbit_plot(*r, layout.scale);
         painter.text(
             pt(r.x + 8.0, r.y + 5.0),
             Align2::LEFT_TOP,
@@ -363,7 +373,7 @@ pub(super) fn paint_text(
             small.clone(),
             TEXT,
         );
-        let [x0, y0, x1, y1] = spectrum_plot(r);
+        let [x0, y0, x1, y1] = spectrum_plot(r, layout.scale);
         if x1 - x0 >= 10.0 && y1 - y0 >= 10.0 {
             let [f0, f1] = s.f_range;
             let fx = |f: f32| x0 + (f - f0) / (f1 - f0).max(1e-9) * (x1 - x0);
@@ -410,13 +420,13 @@ pub(super) fn paint_text(
             for i in order {
                 let mk = &s.markers[i];
                 let x = fx(mk.freq);
-                let half = 3.2 * mk.label.chars().count() as f32 + 2.0;
+                let half = (3.2 * mk.label.chars().count() as f32 + 2.0) * ppp;
                 let Some(row) = (0..2).find(|&k| x - half > right_end[k]) else {
                     continue;
                 };
                 right_end[row] = x + half;
                 painter.text(
-                    pt(x, y0 - 2.0 - 13.0 * row as f32),
+                    pt(x, y0 - (2.0 + 13.0 * row as f32) * ppp),
                     Align2::CENTER_BOTTOM,
                     &mk.label,
                     small.clone(),

@@ -333,7 +333,12 @@ pub fn stiffness_color(k: f64, k1: f64, k2: f64) -> [f32; 4] {
     } else {
         1.0
     };
-    [0.85 * (1.0 - t) + 0.10 * t, 0.12 * (1.0 - t) + 0.70 * t, 0.10, 1.0]
+    [
+        0.85 * (1.0 - t) + 0.10 * t,
+        0.12 * (1.0 - t) + 0.70 * t,
+        0.10,
+        1.0,
+    ]
 }
 
 impl Scene {
@@ -347,9 +352,7 @@ impl Scene {
         }
         for n in opts.orbit_nodes.iter().chain([&opts.spectrum_node]) {
             if n.rotor >= model.rotors.len() || n.node >= model.rotors[n.rotor].n_nodes() {
-                return Err(SceneError::Node(format!(
-                    "node {n:?} is not in the model"
-                )));
+                return Err(SceneError::Node(format!("node {n:?} is not in the model")));
             }
         }
         if !(opts.spectrum_window > 0.0) || !opts.spectrum_window.is_finite() {
@@ -464,7 +467,10 @@ impl Scene {
             time: 0.0,
             angle: vec![0.0; model.rotors.len()],
             speed: vec![0.0; model.rotors.len()],
-            joint_k: model.first_joint().map(|(_, _, j)| j.k_theta1).unwrap_or(0.0),
+            joint_k: model
+                .first_joint()
+                .map(|(_, _, j)| j.k_theta1)
+                .unwrap_or(0.0),
             exaggeration: opts.exaggeration.unwrap_or(0.0),
             peak: 0.0,
             orbit_range: vec![0.0; opts.orbit_nodes.len()],
@@ -601,7 +607,8 @@ impl Scene {
     /// Fills `out` with the latest state. `info` lines are appended to the overlay.
     pub fn drawing(&mut self, out: &mut Drawing, info: &[String]) {
         let e = self.exaggeration;
-        out.tubes.resize_with(self.model.rotors.len(), Tube::default);
+        out.tubes
+            .resize_with(self.model.rotors.len(), Tube::default);
         out.bodies.clear();
         out.balls.clear();
         out.labels.clear();
@@ -647,10 +654,7 @@ impl Scene {
                             h1 * a[1] - h2 * a[2] + h3 * b[1] - h4 * b[2],
                         )
                     } else {
-                        (
-                            a[0] + xi * (b[0] - a[0]),
-                            a[1] + xi * (b[1] - a[1]),
-                        )
+                        (a[0] + xi * (b[0] - a[0]), a[1] + xi * (b[1] - a[1]))
                     };
                     let rad = shape.radius[s] + xi * (shape.radius[s + 1] - shape.radius[s]);
                     let p = world(z1 + xi * l, x, y, e);
@@ -661,7 +665,11 @@ impl Scene {
             }
             // The first rotor is named a quarter along (clear of the others), the rest at
             // their middle.
-            let at = if ri == 0 { r.n_nodes() / 4 } else { r.n_nodes() / 2 };
+            let at = if ri == 0 {
+                r.n_nodes() / 4
+            } else {
+                r.n_nodes() / 2
+            };
             out.labels.push(Label3d {
                 text: format!("{} rotor", r.name),
                 at: [r.node_z[at] as f32, -(1.4 * shape.radius[at]) as f32, 0.0],
@@ -806,10 +814,8 @@ impl Scene {
         self.spectrum(out);
 
         out.overlay.clear();
-        out.overlay.push(format!(
-            "{}   t = {:.3} s",
-            self.model.name, self.time
-        ));
+        out.overlay
+            .push(format!("{}   t = {:.3} s", self.model.name, self.time));
         let rpm: Vec<String> = self
             .model
             .rotors
@@ -920,11 +926,7 @@ impl Scene {
         let df = fs / self.n_fft as f64;
         sp.title = format!(
             "{} spectrum of {}, µm (window {:.2} s, Δf {:.2} Hz)",
-            if self.opts.full_spectrum {
-                "full"
-            } else {
-                "x"
-            },
+            if self.opts.full_spectrum { "full" } else { "x" },
             self.model.node_label(self.opts.spectrum_node),
             self.n_fft as f64 / fs,
             df

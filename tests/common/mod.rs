@@ -3,6 +3,7 @@
 use rotorscope::model::Model;
 
 /// A shaft with no bearing under gravity: it falls, and a run of it must diverge.
+#[allow(dead_code)]
 pub fn unsupported_rotor() -> Model {
     rotorscope::model::scenario::parse(
         "free.toml",
@@ -23,4 +24,84 @@ duration = 1.0
 "#,
     )
     .expect("the unsupported-rotor scenario")
+}
+
+/// A prescribed motion for drawing tests: every node whirls forward on a circle of radius
+/// `A·sin(π s)` (s: the node's fraction along the machine) at the reference speed, with
+/// slopes to match.
+#[allow(dead_code)]
+pub mod whirl {
+    use rotorscope::model::Model;
+    use rotorscope::sim::Frame;
+
+    /// Whirl radius at mid-span, m.
+    pub const A: f64 = 30e-6;
+
+    fn span(model: &Model) -> (f64, f64) {
+        let z0 = model
+            .rotors
+            .iter()
+            .map(|r| r.node_z[0])
+            .fold(f64::INFINITY, f64::min);
+        let z1 = model
+            .rotors
+            .iter()
+            .map(|r| r.node_z[r.n_nodes() - 1])
+            .fold(f64::NEG_INFINITY, f64::max);
+        (z0, z1 - z0)
+    }
+
+    /// The state `(x, y, α, β)` of every DOF at time `t` for whirl speed `w` (rad/s).
+    pub fn q(model: &Model, w: f64, t: f64) -> Vec<f64> {
+        let (z0, l) = span(model);
+        let mut q = vec![0.0; model.n_dof()];
+        for r in &model.rotors {
+            for (i, z) in r.node_z.iter().enumerate() {
+                let s = std::f64::consts::PI * (z - z0) / l;
+                let (amp, slope) = (A * s.sin(), A * std::f64::consts::PI / l * s.cos());
+                let (c, sn) = ((w * t).cos(), (w * t).sin());
+                let d = (r.first_node + i) * 4;
+                q[d] = amp * c;
+                q[d + 1] = amp * sn;
+                // dx/dz = β, dy/dz = −α.
+                q[d + 2] = -slope * sn;
+                q[d + 3] = slope * c;
+            }
+        }
+        q
+    }
+
+    /// A frame of `steps` integration steps ending at step `k·steps`, traced on `dofs`.
+    pub fn frame(model: &Model, dofs: &[usize], w: f64, k: u64, steps: usize) -> Frame {
+        let dt = model.integrator.dt;
+        let t_end = (k as f64 + 1.0) * steps as f64 * dt;
+        let mut trace_time = Vec::new();
+        let mut trace = Vec::new();
+        for s in 0..steps {
+            let t = (k as f64 * steps as f64 + s as f64 + 1.0) * dt;
+            let q = q(model, w, t);
+            trace_time.push(t);
+            trace.extend(dofs.iter().map(|&d| q[d]));
+            trace.extend(model.rotors.iter().map(|r| r.speed_ratio * w * t));
+        }
+        Frame {
+            index: k,
+            time: t_end,
+            angle: model
+                .rotors
+                .iter()
+                .map(|r| r.speed_ratio * w * t_end)
+                .collect(),
+            speed: model.rotors.iter().map(|r| r.speed_ratio * w).collect(),
+            q: q(model, w, t_end),
+            bearing_force: vec![],
+            joint_phi: 0.0,
+            joint_k: model
+                .first_joint()
+                .map(|(_, _, j)| j.k_theta1)
+                .unwrap_or(0.0),
+            trace_time,
+            trace,
+        }
+    }
 }

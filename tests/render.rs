@@ -1,0 +1,268 @@
+//! The renderer on the software adapter: every shader validates with naga; a fixed state
+//! renders like its committed golden image within a measured tolerance
+//! (`ROTORSCOPE_UPDATE_GOLDEN=1` rewrites the goldens; a failure leaves the new image and a
+//! diff image in `target/golden-failures/`); the export writes N whole frames of the right
+//! size that are not blank and change where the rotor moves, and a GIF of N frames.
+
+#![cfg(feature = "render")]
+
+mod common;
+
+use std::f64::consts::TAU;
+use std::path::{Path, PathBuf};
+
+use common::whirl;
+use image::RgbaImage;
+use rotorscope::model::presets;
+use rotorscope::render::export::{ExportSpec, Headless, export};
+use rotorscope::render::{BACKGROUND, SHADERS};
+use rotorscope::scene::{Drawing, Scene, SceneOptions};
+use rotorscope::solver::newmark::SpeedProfile;
+
+#[test]
+fn every_shader_validates_with_naga() {
+    for (name, src) in SHADERS {
+        let module = naga::front::wgsl::parse_str(src)
+            .unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(src)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+        assert!(
+            module.entry_points.iter().any(|e| e.name == "vs_main")
+                && module.entry_points.iter().any(|e| e.name == "fs_main"),
+            "{name}: vs_main and fs_main"
+        );
+    }
+}
+
+#[test]
+fn shader_files_on_disk_are_the_embedded_ones() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut on_disk: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.ends_with(".wgsl"))
+        .collect();
+    on_disk.sort();
+    let mut embedded: Vec<String> = SHADERS.iter().map(|(n, _)| n.to_string()).collect();
+    embedded.sort();
+    assert_eq!(
+        on_disk, embedded,
+        "every shaders/*.wgsl is embedded and tested"
+    );
+}
+
+/// A fixed state: paper-study whirling forward at 25 Hz, 1.2 s of history, exaggeration 1000.
+fn fixed_drawing(labels: bool) -> Drawing {
+    let model = presets::load("paper-study", &[]).unwrap();
+    let mut o = SceneOptions::defaults(&model, 1530.0);
+    o.exaggeration = Some(1000.0);
+    let mut s = Scene::new(&model, o).unwrap();
+    let dofs = s.trace_dofs().to_vec();
+    let n = (1.2 / (16.0 * model.integrator.dt)).ceil() as u64;
+    for k in 0..n {
+        s.push(&whirl::frame(&model, &dofs, TAU * 25.0, k, 16));
+    }
+    let mut d = Drawing::default();
+    s.drawing(
+        &mut d,
+        &[if labels { "teaching labels" } else { "golden" }.to_string()],
+    );
+    // Squash the orbits into ellipses leaning one way, so that a mirrored or rotated axis
+    // shows in the picture.
+    for p in &mut d.orbits {
+        for q in p.points.iter_mut().chain(p.markers.iter_mut()) {
+            *q = [q[0], 0.5 * q[1] + 0.3 * q[0]];
+        }
+    }
+    d
+}
+
+fn render(d: &Drawing, size: [u32; 2], labels: bool) -> RgbaImage {
+    let mut h = Headless::new(size).expect("a software adapter (see README: Mesa)");
+    eprintln!("adapter: {}", h.gpu.summary);
+    h.renderer.style.labels = labels;
+    let mut rgba = Vec::new();
+    h.render(d, &mut rgba).unwrap();
+    RgbaImage::from_raw(size[0], size[1], rgba).unwrap()
+}
+
+/// Pixels whose largest channel difference exceeds this count as different.
+const CHANNEL_TOLERANCE: u8 = 48;
+/// Share of pixels allowed to differ. Lavapipe (Vulkan) and llvmpipe (GL) rasterise edges
+/// differently; see docs/performance.md for the measured difference between the two.
+const ALLOWED_SHARE: f64 = 0.005;
+
+fn golden(name: &str, img: &RgbaImage) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let path = root.join("tests/golden").join(format!("{name}.png"));
+    if std::env::var_os("ROTORSCOPE_UPDATE_GOLDEN").is_some() {
+        img.save(&path).unwrap();
+        eprintln!("wrote {}", path.display());
+        return;
+    }
+    let fail_dir: PathBuf = root.join("target/golden-failures");
+    let keep = |why: String| -> ! {
+        std::fs::create_dir_all(&fail_dir).unwrap();
+        let new = fail_dir.join(format!("{name}.png"));
+        img.save(&new).unwrap();
+        panic!("{why}; the new image is {}", new.display());
+    };
+    let Ok(want) = image::open(&path) else {
+        keep(format!(
+            "no golden image {}: run with ROTORSCOPE_UPDATE_GOLDEN=1",
+            path.display()
+        ));
+    };
+    let want = want.to_rgba8();
+    if want.dimensions() != img.dimensions() {
+        keep(format!(
+            "size {:?} differs from the golden's {:?}",
+            img.dimensions(),
+            want.dimensions()
+        ));
+    }
+    let mut diff = RgbaImage::new(img.width(), img.height());
+    let mut differing = 0usize;
+    let mut worst = 0u8;
+    for (x, y, p) in img.enumerate_pixels() {
+        let q = want.get_pixel(x, y);
+        let d = (0..3).map(|c| p[c].abs_diff(q[c])).max().unwrap();
+        worst = worst.max(d);
+        if d > CHANNEL_TOLERANCE {
+            differing += 1;
+            diff.put_pixel(x, y, image::Rgba([255, 0, 0, 255]));
+        } else {
+            let g = p[1] / 3;
+            diff.put_pixel(x, y, image::Rgba([g, g, g, 255]));
+        }
+    }
+    let share = differing as f64 / (img.width() * img.height()) as f64;
+    eprintln!(
+        "{name}: {differing} pixels ({:.3}%) differ by more than {CHANNEL_TOLERANCE}; largest \
+         difference {worst}",
+        100.0 * share
+    );
+    if share > ALLOWED_SHARE {
+        std::fs::create_dir_all(&fail_dir).unwrap();
+        diff.save(fail_dir.join(format!("{name}.diff.png")))
+            .unwrap();
+        keep(format!(
+            "{name}: {:.3}% of pixels differ (allowed {:.1}%); diff image in {}",
+            100.0 * share,
+            100.0 * ALLOWED_SHARE,
+            fail_dir.display()
+        ));
+    }
+}
+
+#[test]
+fn a_fixed_state_renders_like_its_golden_image() {
+    let img = render(&fixed_drawing(false), [480, 270], false);
+    golden("fixed-state-480x270", &img);
+}
+
+#[test]
+fn teaching_labels_render_like_their_golden_image() {
+    let img = render(&fixed_drawing(true), [640, 360], true);
+    golden("teaching-labels-640x360", &img);
+}
+
+fn background_srgb() -> [u8; 3] {
+    let enc = |x: f64| {
+        let v = if x <= 0.0031308 {
+            12.92 * x
+        } else {
+            1.055 * x.powf(1.0 / 2.4) - 0.055
+        };
+        (v * 255.0).round() as u8
+    };
+    [enc(BACKGROUND[0]), enc(BACKGROUND[1]), enc(BACKGROUND[2])]
+}
+
+#[test]
+fn export_writes_whole_frames_that_change_where_the_rotor_moves() {
+    let model = presets::load("paper-study", &[]).unwrap();
+    let dir = std::env::temp_dir().join(format!("rotorscope-export-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let gif = dir.join("orbit.gif");
+    let spec = ExportSpec {
+        profile: SpeedProfile::Constant { rpm: 1530.0 },
+        frames: 5,
+        fps: 30.0,
+        sim_time_per_frame: 2e-3,
+        settle: 0.3,
+        size: [320, 200],
+        out_dir: Some(dir.clone()),
+        gif: Some(gif.clone()),
+        scene: SceneOptions::defaults(&model, 1530.0),
+        labels: false,
+        info: vec![],
+    };
+    let mut seen = Vec::new();
+    let report = export(&model, &spec, &mut |n| seen.push(n), &mut |_| {}).unwrap();
+    assert_eq!(report.frames, 5);
+    assert_eq!(seen, vec![1, 2, 3, 4, 5]);
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        vec![
+            "frame_00001.png",
+            "frame_00002.png",
+            "frame_00003.png",
+            "frame_00004.png",
+            "frame_00005.png",
+            "orbit.gif"
+        ],
+        "whole frames only, no temporaries"
+    );
+    let bg = background_srgb();
+    let frames: Vec<RgbaImage> = (1..=5)
+        .map(|i| {
+            image::open(dir.join(format!("frame_{i:05}.png")))
+                .unwrap()
+                .to_rgba8()
+        })
+        .collect();
+    for (i, f) in frames.iter().enumerate() {
+        assert_eq!(f.dimensions(), (320, 200), "frame {}", i + 1);
+        let lit = f
+            .pixels()
+            .filter(|p| (0..3).any(|c| p[c].abs_diff(bg[c]) > 12))
+            .count();
+        assert!(
+            lit > 320 * 200 / 5,
+            "frame {} is nearly blank: {lit} pixels differ from the background",
+            i + 1
+        );
+    }
+    // The 3D view (top 58%) changes from frame to frame: the shafts spin and whirl.
+    for w in frames.windows(2) {
+        let changed = (0..320)
+            .flat_map(|x| (0..110).map(move |y| (x, y)))
+            .filter(|&(x, y)| {
+                let (a, b) = (w[0].get_pixel(x, y), w[1].get_pixel(x, y));
+                (0..3).any(|c| a[c].abs_diff(b[c]) > 8)
+            })
+            .count();
+        assert!(changed > 50, "only {changed} pixels of the 3D view changed");
+    }
+    // The GIF has the same frames, at half size.
+    use image::AnimationDecoder;
+    let dec = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(
+        std::fs::File::open(&gif).unwrap(),
+    ))
+    .unwrap();
+    let gif_frames = dec.into_frames().collect_frames().unwrap();
+    assert_eq!(gif_frames.len(), 5);
+    assert_eq!(gif_frames[0].buffer().dimensions(), (160, 100));
+    let _ = std::fs::remove_dir_all(&dir);
+}
