@@ -7,7 +7,7 @@ mod common;
 use std::time::Duration;
 
 use rotorscope::model::presets;
-use rotorscope::sim::{Delivery, SimConfig, SimMessage, spawn};
+use rotorscope::sim::{Command, Delivery, Pace, SimConfig, SimMessage, spawn};
 use rotorscope::solver::newmark::{Integrator, SpeedProfile};
 
 fn config(delivery: Delivery, frames: Option<u64>) -> SimConfig {
@@ -19,6 +19,7 @@ fn config(delivery: Delivery, frames: Option<u64>) -> SimConfig {
         delivery,
         // x of HP:3 and y of LP:3 (global DOF 4*node + 0/1).
         trace_dofs: vec![4 * 14, 4 * 2 + 1],
+        pace: Pace::Max,
     }
 }
 
@@ -128,6 +129,7 @@ fn a_diverging_run_sends_its_error_and_ends() {
     let model = common::unsupported_rotor();
     let mut cfg = config(Delivery::Lossless, None);
     cfg.profile = SpeedProfile::Constant { rpm: 0.0 };
+    cfg.trace_dofs = vec![0, 1];
     let sim = spawn(model, cfg).unwrap();
     loop {
         match sim.recv() {
@@ -140,4 +142,140 @@ fn a_diverging_run_sends_its_error_and_ends() {
         }
     }
     assert!(sim.recv().is_none(), "nothing follows the error");
+}
+
+fn next_frame(sim: &rotorscope::sim::SimHandle) -> Box<rotorscope::sim::Frame> {
+    loop {
+        match sim.recv().expect("message") {
+            SimMessage::Frame(f) => return f,
+            SimMessage::Finished(n) => panic!("finished after {n} frames"),
+            SimMessage::Failed(e) => panic!("{e}"),
+        }
+    }
+}
+
+#[test]
+fn a_paced_simulation_never_runs_ahead_of_the_wall_clock() {
+    let model = presets::load("paper-study", &[]).unwrap();
+    let mut c = config(Delivery::Lossy, None);
+    c.pace = Pace::SlowMotion(20.0);
+    c.capacity = 64;
+    let start = std::time::Instant::now();
+    let sim = spawn(model, c).unwrap();
+    let mut last = 0.0;
+    while start.elapsed() < Duration::from_millis(300) {
+        let f = next_frame(&sim);
+        // Simulated time may not pass wall time / 20 by more than one frame (8 steps).
+        let allowed = start.elapsed().as_secs_f64() / 20.0 + 8.0 * 6.25e-5 + 1e-9;
+        assert!(f.time <= allowed, "t = {} s after {:?}", f.time, start.elapsed());
+        last = f.time;
+        sim.recycle(f);
+    }
+    assert!(last > 0.0, "it ran");
+}
+
+#[test]
+fn pause_stops_the_frames_and_step_advances_exactly_one() {
+    let model = presets::load("paper-study", &[]).unwrap();
+    let sim = spawn(model, config(Delivery::Lossless, None)).unwrap();
+    let f = next_frame(&sim);
+    sim.recycle(f);
+    assert!(sim.send(Command::Pause(true)));
+    // Let the thread see the pause, then drain what it made before.
+    std::thread::sleep(Duration::from_millis(50));
+    while let Some(m) = sim.try_recv() {
+        if let SimMessage::Frame(f) = m {
+            sim.recycle(f);
+        }
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    assert!(sim.try_recv().is_none(), "no frames while paused");
+    let before = sim.dropped();
+    assert!(sim.send(Command::Step));
+    let f = next_frame(&sim);
+    let t = f.time;
+    sim.recycle(f);
+    std::thread::sleep(Duration::from_millis(100));
+    assert!(sim.try_recv().is_none(), "one step gives one frame");
+    assert_eq!(sim.dropped(), before);
+    assert!(sim.send(Command::Pause(false)));
+    let f = next_frame(&sim);
+    assert!((f.time - t - 8.0 * 6.25e-5).abs() < 1e-9, "resumes where it stopped");
+}
+
+#[test]
+fn a_speed_change_ramps_with_a_continuous_rotor_angle() {
+    let model = presets::load("paper-study", &[]).unwrap();
+    let sim = spawn(model, config(Delivery::Lossless, None)).unwrap();
+    let mut f = next_frame(&sim);
+    for _ in 0..10 {
+        sim.recycle(f);
+        f = next_frame(&sim);
+    }
+    assert!(sim.send(Command::Speed {
+        to_rpm: 1600.0,
+        rate: 2000.0
+    }));
+    let hp = |f: &rotorscope::sim::Frame| f.speed[1] * 60.0 / std::f64::consts::TAU;
+    let mut prev = f;
+    let mut reached = false;
+    for _ in 0..200 {
+        let g = next_frame(&sim);
+        let dt = g.time - prev.time;
+        // The angle advances by the mean speed over the frame: no jump.
+        let mean = 0.5 * (g.speed[1] + prev.speed[1]);
+        assert!(
+            (g.angle[1] - prev.angle[1] - mean * dt).abs() < 1e-6,
+            "angle jumps at t = {}",
+            g.time
+        );
+        // The speed moves at 2000 rpm/s at most.
+        assert!((hp(&g) - hp(&prev)).abs() <= 2000.0 * dt + 1e-6);
+        reached |= (hp(&g) - 1600.0).abs() < 1e-9;
+        sim.recycle(prev);
+        prev = g;
+    }
+    assert!(reached, "reached 1600 rpm (now {})", hp(&prev));
+}
+
+#[test]
+fn a_live_update_keeps_the_motion_and_a_restart_starts_from_rest() {
+    let model = presets::load("paper-study", &[]).unwrap();
+    let sim = spawn(model.clone(), config(Delivery::Lossless, None)).unwrap();
+    let mut f = next_frame(&sim);
+    for _ in 0..50 {
+        sim.recycle(f);
+        f = next_frame(&sim);
+    }
+    assert_eq!(f.generation, 0);
+    let mut changed = model.clone();
+    changed.rotors[0].disks[0].eccentricity *= 2.0;
+    assert!(sim.send(Command::Update(Box::new(changed.clone()))));
+    let mut g = next_frame(&sim);
+    while g.generation == 0 {
+        sim.recycle(f);
+        f = g;
+        g = next_frame(&sim);
+    }
+    assert_eq!(g.generation, 1);
+    assert!((g.time - f.time - 8.0 * 6.25e-5).abs() < 1e-9, "time goes on");
+    let jump = g
+        .q
+        .iter()
+        .zip(&f.q)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    let size = f.q.iter().map(|a| a.abs()).fold(0.0, f64::max);
+    assert!(jump < 0.5 * size, "the state carries over: jump {jump} vs {size}");
+    assert!(sim.send(Command::Restart(
+        Box::new(changed),
+        SpeedProfile::Constant { rpm: 1530.0 }
+    )));
+    let mut h = next_frame(&sim);
+    while h.generation == 1 {
+        sim.recycle(h);
+        h = next_frame(&sim);
+    }
+    assert_eq!(h.generation, 2);
+    assert!((h.time - 8.0 * 6.25e-5).abs() < 1e-12, "restarted at t = {}", h.time);
 }

@@ -493,3 +493,52 @@ fn recorded_dof_are_the_ones_asked_for() {
     assert!(rec.column("shaft:3_x_m").is_some() && rec.column("shaft:3_beta_rad").is_some());
     assert!(rec.column("shaft:3_y_m").is_none());
 }
+
+#[test]
+fn a_ramp_profile_integrates_its_speed_into_a_continuous_angle() {
+    use rotorscope::solver::newmark::SpeedProfile;
+    let p = SpeedProfile::Ramp {
+        t0: 0.5,
+        theta0: 3.0,
+        from_rpm: 1200.0,
+        to_rpm: 900.0,
+        rate: 600.0,
+    };
+    let k = std::f64::consts::TAU / 60.0;
+    assert!((p.omega(0.2) - 1200.0 * k).abs() < 1e-12);
+    assert!((p.omega(0.75) - 1050.0 * k).abs() < 1e-9);
+    assert!((p.omega(2.0) - 900.0 * k).abs() < 1e-12);
+    assert!((p.alpha(0.75) + 600.0 * k).abs() < 1e-12);
+    assert_eq!(p.alpha(1.5), 0.0);
+    assert!((p.theta(0.5) - 3.0).abs() < 1e-12);
+    // θ(b) − θ(a) = ∫ω dt (Simpson, fine steps) across the kinks at 0.5 s and 1.0 s.
+    let (a, b, n) = (0.1, 1.7, 16_000);
+    let h = (b - a) / n as f64;
+    let mut s = p.omega(a) + p.omega(b);
+    for i in 1..n {
+        s += if i % 2 == 1 { 4.0 } else { 2.0 } * p.omega(a + i as f64 * h);
+    }
+    let integral = s * h / 3.0;
+    assert!((p.theta(b) - p.theta(a) - integral).abs() < 1e-6);
+}
+
+#[test]
+fn a_resumed_integrator_continues_the_run() {
+    use rotorscope::solver::newmark::{Integrator, SpeedProfile};
+    let model = rotorscope::model::presets::load("paper-study", &[]).unwrap();
+    let profile = SpeedProfile::Constant { rpm: 1530.0 };
+    let mut whole = Integrator::new(&model, profile).unwrap();
+    for _ in 0..3000 {
+        whole.step().unwrap();
+    }
+    let (q, v, t) = (whole.q().clone(), whole.v().clone(), whole.time());
+    let mut resumed = Integrator::resume(&model, profile, t, &q, &v).unwrap();
+    for _ in 0..2000 {
+        whole.step().unwrap();
+        resumed.step().unwrap();
+    }
+    assert!((whole.time() - resumed.time()).abs() < 1e-12);
+    let scale = whole.q().amax();
+    let diff = (whole.q() - resumed.q()).amax();
+    assert!(diff < 1e-3 * scale, "resumed run differs by {diff} (scale {scale})");
+}

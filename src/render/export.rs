@@ -17,7 +17,7 @@ use super::gpu::{Gpu, GpuError};
 use super::{Camera, Layout, Overlay, Rect, Renderer, Target};
 use crate::model::Model;
 use crate::scene::{Drawing, Scene, SceneError, SceneOptions};
-use crate::sim::{Delivery, SimConfig, SimError, SimMessage, spawn};
+use crate::sim::{Delivery, Pace, SimConfig, SimError, SimMessage, spawn};
 use crate::solver::newmark::{SolverError, SpeedProfile};
 
 /// The offscreen colour format (sRGB, like a window's).
@@ -491,6 +491,7 @@ pub fn export(
             capacity: 16,
             delivery: Delivery::Lossless,
             trace_dofs: scene.trace_dofs().to_vec(),
+            pace: Pace::Max,
         },
     )?;
     let slow_motion = 1.0 / (spec.fps * frame_time);

@@ -14,10 +14,18 @@
 //!
 //! The thread stops when the run ends, when the handle is dropped or [`SimHandle::stop`] is
 //! called, or on a solver error, which is sent as the last message.
+//!
+//! Live control ([`Command`], through a bounded queue the thread polls between frames):
+//! pause and single-step, pace (as fast as possible, or a slow-motion factor of the wall
+//! clock: 1 is real time), speed changes as ramps that keep the rotor angle and speed
+//! continuous, parameter changes that keep the motion (the integrator is rebuilt from the
+//! changed model and the state carried over), and restarts from rest. Each change of model
+//! or traced DOF starts a new [`Frame::generation`], so a consumer knows to reset.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, Sender, bounded};
 
@@ -30,6 +38,8 @@ use crate::solver::nonlinear::NlKind;
 pub struct Frame {
     /// Sequence number (0, 1, 2, ... over the frames produced, dropped ones included).
     pub index: u64,
+    /// Incremented at every restart, model update or change of traced DOF.
+    pub generation: u64,
     /// Time, s.
     pub time: f64,
     /// Each rotor's rotation angle, rad.
@@ -77,6 +87,43 @@ pub struct SimConfig {
     pub delivery: Delivery,
     /// Global DOF indices sampled at every step into [`Frame::trace`].
     pub trace_dofs: Vec<usize>,
+    /// How fast simulated time runs.
+    pub pace: Pace,
+}
+
+/// How fast the simulation runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pace {
+    /// As fast as the machine (and, lossless, the consumer) allows.
+    Max,
+    /// Simulated time advances at wall time divided by this factor (1: real time, 50: 50×
+    /// slow motion). A simulation that cannot keep up runs as fast as it can.
+    SlowMotion(f64),
+}
+
+/// A live command to the simulation thread.
+#[derive(Debug, Clone)]
+pub enum Command {
+    /// Pause or resume.
+    Pause(bool),
+    /// While paused, advance one frame.
+    Step,
+    /// Change the pace and the integration steps per frame.
+    Pace(Pace, usize),
+    /// Go to `to_rpm` (reference speed) at `rate` rpm/s (0: at once), from the current
+    /// angle and speed.
+    Speed {
+        /// Target, rpm.
+        to_rpm: f64,
+        /// Rate, rpm/s.
+        rate: f64,
+    },
+    /// Continue the motion under a changed model with the same mesh.
+    Update(Box<Model>),
+    /// Start again from rest at t = 0 with this model and speed profile.
+    Restart(Box<Model>, SpeedProfile),
+    /// Trace these DOF from now on.
+    Trace(Vec<usize>),
 }
 
 impl SimConfig {
@@ -100,6 +147,7 @@ pub enum SimMessage {
 /// The consumer's side of a running simulation.
 pub struct SimHandle {
     rx: Receiver<SimMessage>,
+    control: Sender<Command>,
     back: Sender<Box<Frame>>,
     stop: Arc<AtomicBool>,
     dropped: Arc<AtomicU64>,
@@ -115,6 +163,11 @@ impl SimHandle {
     /// The next message if one is ready.
     pub fn try_recv(&self) -> Option<SimMessage> {
         self.rx.try_recv().ok()
+    }
+
+    /// Sends a live command; `false` if the queue is full or the thread has ended.
+    pub fn send(&self, c: Command) -> bool {
+        self.control.try_send(c).is_ok()
     }
 
     /// Hands a frame back to the pool.
@@ -151,23 +204,28 @@ impl Drop for SimHandle {
     }
 }
 
-fn fill(frame: &mut Frame, integ: &Integrator, model: &Model, index: u64) {
+fn fill(frame: &mut Frame, integ: &Integrator, model: &Model, index: u64, generation: u64) {
     let t = integ.time();
     let p = integ.profile();
     frame.index = index;
+    frame.generation = generation;
     frame.time = t;
-    for (i, r) in model.rotors.iter().enumerate() {
-        frame.angle[i] = r.speed_ratio * p.theta(t);
-        frame.speed[i] = r.speed_ratio * p.omega(t);
+    frame.angle.clear();
+    frame.speed.clear();
+    for r in &model.rotors {
+        frame.angle.push(r.speed_ratio * p.theta(t));
+        frame.speed.push(r.speed_ratio * p.omega(t));
     }
-    frame.q.copy_from_slice(integ.q().as_slice());
-    let mut k = 0;
+    frame.q.clear();
+    frame.q.extend_from_slice(integ.q().as_slice());
+    frame.bearing_force.clear();
     for (e, s) in integ.elements().iter().zip(integ.element_states()) {
-        if !matches!(e.kind, NlKind::Joint { .. }) && k < frame.bearing_force.len() {
-            frame.bearing_force[k] = [-s.f[0], -s.f[1]];
-            k += 1;
+        if !matches!(e.kind, NlKind::Joint { .. }) {
+            frame.bearing_force.push([-s.f[0], -s.f[1]]);
         }
     }
+    frame.joint_phi = 0.0;
+    frame.joint_k = 0.0;
     if let Some((ri, n, j)) = model.first_joint() {
         let (a, b) = (model.node(ri, n).dof(), model.node(ri, n + 1).dof());
         let q = integ.q();
@@ -191,6 +249,9 @@ pub enum SimError {
         /// DOF in the model.
         n_dof: usize,
     },
+    /// A command could not be carried out.
+    #[error("{0}")]
+    Command(String),
     /// The thread could not be started.
     #[error("cannot start the simulation thread: {0}")]
     Thread(std::io::Error),
@@ -231,10 +292,22 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
     let stop = Arc::new(AtomicBool::new(false));
     let dropped = Arc::new(AtomicU64::new(0));
     let (stop_t, dropped_t) = (stop.clone(), dropped.clone());
+    let (control, commands) = bounded::<Command>(64);
     let thread = std::thread::Builder::new()
         .name("rotorscope-sim".into())
         .spawn(move || {
+            let mut model = model;
             let mut index = 0u64;
+            let mut generation = 0u64;
+            let mut steps = steps;
+            let mut trace_dofs = config.trace_dofs;
+            let mut width = trace_dofs.len() + model.rotors.len();
+            let mut pace = config.pace;
+            let mut paused = false;
+            let mut step_once = false;
+            // Wall clock and simulated time at the last change of pace.
+            let mut wall0 = Instant::now();
+            let mut sim0 = integ.time();
             // Sub-frame samples go here first, then into whichever frame is free.
             let mut trace_time = Vec::with_capacity(steps);
             let mut trace = Vec::with_capacity(steps * width);
@@ -243,6 +316,96 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
                     let _ = tx.send(SimMessage::Finished(index));
                     return;
                 }
+                while let Ok(c) = commands.try_recv() {
+                    let result = match c {
+                        Command::Pause(p) => {
+                            paused = p;
+                            Ok(())
+                        }
+                        Command::Step => {
+                            step_once = true;
+                            Ok(())
+                        }
+                        Command::Pace(p, n) => {
+                            pace = p;
+                            steps = n.max(1);
+                            Ok(())
+                        }
+                        Command::Speed { to_rpm, rate } => {
+                            let t = integ.time();
+                            let p = integ.profile();
+                            let from = if rate > 0.0 {
+                                p.omega(t) * 60.0 / std::f64::consts::TAU
+                            } else {
+                                to_rpm
+                            };
+                            let profile = SpeedProfile::Ramp {
+                                t0: t,
+                                theta0: p.theta(t),
+                                from_rpm: from,
+                                to_rpm,
+                                rate: rate.max(0.0),
+                            };
+                            let (q, v) = (integ.q().clone(), integ.v().clone());
+                            Integrator::resume(&model, profile, t, &q, &v).map(|i| integ = i)
+                        }
+                        Command::Update(m) => {
+                            let t = integ.time();
+                            let (q, v) = (integ.q().clone(), integ.v().clone());
+                            let profile = *integ.profile();
+                            Integrator::resume(&m, profile, t, &q, &v).map(|i| {
+                                integ = i;
+                                model = *m;
+                                generation += 1;
+                            })
+                        }
+                        Command::Restart(m, profile) => Integrator::new(&m, profile).map(|i| {
+                            integ = i;
+                            model = *m;
+                            generation += 1;
+                            if trace_dofs.iter().any(|&d| d >= model.n_dof()) {
+                                trace_dofs.clear();
+                            }
+                        }),
+                        Command::Trace(d) => {
+                            if d.iter().all(|&x| x < model.n_dof()) {
+                                trace_dofs = d;
+                                generation += 1;
+                            }
+                            Ok(())
+                        }
+                    };
+                    if let Err(e) = result {
+                        let _ = tx.send(SimMessage::Failed(e));
+                        return;
+                    }
+                    width = trace_dofs.len() + model.rotors.len();
+                    wall0 = Instant::now();
+                    sim0 = integ.time();
+                }
+                if paused && !step_once {
+                    std::thread::sleep(Duration::from_millis(2));
+                    wall0 = Instant::now();
+                    sim0 = integ.time();
+                    continue;
+                }
+                if let Pace::SlowMotion(f) = pace
+                    && !step_once
+                {
+                    let target = sim0 + wall0.elapsed().as_secs_f64() / f.max(1e-6);
+                    let ahead = integ.time() - target;
+                    if ahead > 0.0 {
+                        let wait = (ahead * f).min(0.002);
+                        std::thread::sleep(Duration::from_secs_f64(wait.max(1e-4)));
+                        continue;
+                    }
+                    // Far behind (the machine cannot keep up): do not try to catch up.
+                    if -ahead > 0.25 {
+                        wall0 = Instant::now();
+                        sim0 = integ.time();
+                    }
+                }
+                step_once = false;
                 trace_time.clear();
                 trace.clear();
                 for _ in 0..steps {
@@ -253,14 +416,15 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
                     let t = integ.time();
                     trace_time.push(t);
                     let q = integ.q();
-                    trace.extend(config.trace_dofs.iter().map(|&d| q[d]));
+                    trace.extend(trace_dofs.iter().map(|&d| q[d]));
                     let theta = integ.profile().theta(t);
                     trace.extend(model.rotors.iter().map(|r| r.speed_ratio * theta));
                 }
+                debug_assert_eq!(trace.len(), steps * width);
                 let frame = match config.delivery {
                     Delivery::Lossy => pool.try_recv().ok(),
                     Delivery::Lossless => loop {
-                        match pool.recv_timeout(std::time::Duration::from_millis(50)) {
+                        match pool.recv_timeout(Duration::from_millis(50)) {
                             Ok(f) => break Some(f),
                             Err(_) if stop_t.load(Ordering::Relaxed) => break None,
                             Err(_) => continue,
@@ -269,7 +433,7 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
                 };
                 match frame {
                     Some(mut f) => {
-                        fill(&mut f, &integ, &model, index);
+                        fill(&mut f, &integ, &model, index, generation);
                         f.trace_time.clear();
                         f.trace_time.extend_from_slice(&trace_time);
                         f.trace.clear();
@@ -289,6 +453,7 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
         .map_err(SimError::Thread)?;
     Ok(SimHandle {
         rx,
+        control,
         back,
         stop,
         dropped,

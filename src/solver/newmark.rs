@@ -44,6 +44,22 @@ pub enum SpeedProfile {
         /// Angle at t = 0, rad.
         theta0: f64,
     },
+    /// From time `t0` (s), where the reference rotor is at angle `theta0` (rad) and speed
+    /// `from_rpm`, ramps at `rate` rpm/s (≥ 0) toward `to_rpm` and then holds it; constant
+    /// at `from_rpm` before `t0`. Live speed changes continue a run with it, so the angle
+    /// (unbalance and cage phases) and the speed stay continuous.
+    Ramp {
+        /// Start time, s.
+        t0: f64,
+        /// Angle at `t0`, rad.
+        theta0: f64,
+        /// Speed at `t0`, rpm.
+        from_rpm: f64,
+        /// Target speed, rpm.
+        to_rpm: f64,
+        /// Ramp rate, rpm/s (0: hold `from_rpm`).
+        rate: f64,
+    },
     /// Linear run-up (or run-down) from `from_rpm` to `to_rpm` over `duration` s, then constant.
     RunUp {
         /// Start speed, rpm.
@@ -61,6 +77,7 @@ impl SpeedProfile {
         let k = std::f64::consts::TAU / 60.0;
         match *self {
             SpeedProfile::Constant { rpm } | SpeedProfile::ConstantFrom { rpm, .. } => rpm * k,
+            SpeedProfile::Ramp { .. } => self.ramp_rpm(t) * k,
             SpeedProfile::RunUp {
                 from_rpm,
                 to_rpm,
@@ -76,6 +93,20 @@ impl SpeedProfile {
     pub fn alpha(&self, t: f64) -> f64 {
         match *self {
             SpeedProfile::Constant { .. } | SpeedProfile::ConstantFrom { .. } => 0.0,
+            SpeedProfile::Ramp {
+                t0,
+                from_rpm,
+                to_rpm,
+                rate,
+                ..
+            } => {
+                let end = t0 + self.ramp_time();
+                if t >= t0 && t < end && rate > 0.0 {
+                    (to_rpm - from_rpm).signum() * rate * std::f64::consts::TAU / 60.0
+                } else {
+                    0.0
+                }
+            }
             SpeedProfile::RunUp {
                 from_rpm,
                 to_rpm,
@@ -95,6 +126,20 @@ impl SpeedProfile {
         match *self {
             SpeedProfile::Constant { .. } => self.omega(0.0) * t,
             SpeedProfile::ConstantFrom { theta0, .. } => theta0 + self.omega(0.0) * t,
+            SpeedProfile::Ramp {
+                t0,
+                theta0,
+                from_rpm,
+                to_rpm,
+                ..
+            } => {
+                let k = std::f64::consts::TAU / 60.0;
+                let tr = self.ramp_time();
+                let s = (t - t0).clamp(0.0, tr);
+                let ramp = (from_rpm * s + 0.5 * (self.alpha(t0) / k) * s * s) * k;
+                let before = (t - t0).min(0.0) * from_rpm * k;
+                theta0 + before + ramp + to_rpm * k * (t - t0 - tr).max(0.0)
+            }
             SpeedProfile::RunUp { duration, .. } => {
                 let w0 = self.omega(0.0);
                 let tr = t.min(duration);
@@ -110,7 +155,40 @@ impl SpeedProfile {
             SpeedProfile::Constant { rpm } | SpeedProfile::ConstantFrom { rpm, .. } => rpm,
             SpeedProfile::RunUp {
                 from_rpm, to_rpm, ..
+            }
+            | SpeedProfile::Ramp {
+                from_rpm, to_rpm, ..
             } => from_rpm.max(to_rpm),
+        }
+    }
+
+    /// Duration of a `Ramp`'s ramp, s (0 for other profiles or a zero rate).
+    fn ramp_time(&self) -> f64 {
+        match *self {
+            SpeedProfile::Ramp {
+                from_rpm,
+                to_rpm,
+                rate,
+                ..
+            } if rate > 0.0 => (to_rpm - from_rpm).abs() / rate,
+            _ => 0.0,
+        }
+    }
+
+    /// A `Ramp`'s speed at `t`, rpm.
+    fn ramp_rpm(&self, t: f64) -> f64 {
+        match *self {
+            SpeedProfile::Ramp {
+                t0,
+                from_rpm,
+                to_rpm,
+                rate,
+                ..
+            } => {
+                let s = (t - t0).clamp(0.0, self.ramp_time());
+                from_rpm + (to_rpm - from_rpm).signum() * rate * s
+            }
+            _ => 0.0,
         }
     }
 }
@@ -121,6 +199,14 @@ pub enum SolverError {
     /// Assembly failed.
     #[error(transparent)]
     Assembly(#[from] AssemblyError),
+    /// A state does not fit the model (its mesh changed).
+    #[error("cannot carry a state of {state} DOF into a model of {model} DOF")]
+    StateSize {
+        /// DOF of the state.
+        state: usize,
+        /// DOF of the model.
+        model: usize,
+    },
     /// Newton did not converge.
     #[error(
         "Newton did not converge at t = {time:.6} s (step {step}) after {iterations} iterations: \
@@ -940,6 +1026,31 @@ impl Integrator {
         dofs.sort_unstable();
         dofs.dedup();
         dofs.len()
+    }
+
+    /// Continues a run under a changed `model` (same mesh) and `profile`: the new integrator
+    /// starts at time `t` (s) from displacements `q` (m, rad) and velocities `v`.
+    pub fn resume(
+        model: &Model,
+        profile: SpeedProfile,
+        t: f64,
+        q: &DVector<f64>,
+        v: &DVector<f64>,
+    ) -> Result<Self, SolverError> {
+        let mut me = Self::new(model, profile)?;
+        if q.len() != me.n || v.len() != me.n {
+            return Err(SolverError::StateSize {
+                state: q.len().max(v.len()),
+                model: me.n,
+            });
+        }
+        me.t = t;
+        me.step = (t / me.dt).round() as u64;
+        if (me.profile.omega(t) - me.omega_factored).abs() > 1e-12 {
+            me.factor(me.profile.omega(t))?;
+        }
+        me.set_state(q, v)?;
+        Ok(me)
     }
 
     /// Sets the state (m, m/s) at the current time, e.g. to start from a previous run's end;

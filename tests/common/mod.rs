@@ -86,6 +86,7 @@ pub mod whirl {
         }
         Frame {
             index: k,
+            generation: 0,
             time: t_end,
             angle: model
                 .rotors
