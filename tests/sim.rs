@@ -145,12 +145,10 @@ fn a_diverging_run_sends_its_error_and_ends() {
 }
 
 fn next_frame(sim: &rotorscope::sim::SimHandle) -> Box<rotorscope::sim::Frame> {
-    loop {
-        match sim.recv().expect("message") {
-            SimMessage::Frame(f) => return f,
-            SimMessage::Finished(n) => panic!("finished after {n} frames"),
-            SimMessage::Failed(e) => panic!("{e}"),
-        }
+    match sim.recv().expect("message") {
+        SimMessage::Frame(f) => f,
+        SimMessage::Finished(n) => panic!("finished after {n} frames"),
+        SimMessage::Failed(e) => panic!("{e}"),
     }
 }
 
@@ -167,7 +165,12 @@ fn a_paced_simulation_never_runs_ahead_of_the_wall_clock() {
         let f = next_frame(&sim);
         // Simulated time may not pass wall time / 20 by more than one frame (8 steps).
         let allowed = start.elapsed().as_secs_f64() / 20.0 + 8.0 * 6.25e-5 + 1e-9;
-        assert!(f.time <= allowed, "t = {} s after {:?}", f.time, start.elapsed());
+        assert!(
+            f.time <= allowed,
+            "t = {} s after {:?}",
+            f.time,
+            start.elapsed()
+        );
         last = f.time;
         sim.recycle(f);
     }
@@ -200,7 +203,10 @@ fn pause_stops_the_frames_and_step_advances_exactly_one() {
     assert_eq!(sim.dropped(), before);
     assert!(sim.send(Command::Pause(false)));
     let f = next_frame(&sim);
-    assert!((f.time - t - 8.0 * 6.25e-5).abs() < 1e-9, "resumes where it stopped");
+    assert!(
+        (f.time - t - 8.0 * 6.25e-5).abs() < 1e-9,
+        "resumes where it stopped"
+    );
 }
 
 #[test]
@@ -258,15 +264,20 @@ fn a_live_update_keeps_the_motion_and_a_restart_starts_from_rest() {
         g = next_frame(&sim);
     }
     assert_eq!(g.generation, 1);
-    assert!((g.time - f.time - 8.0 * 6.25e-5).abs() < 1e-9, "time goes on");
-    let jump = g
-        .q
-        .iter()
-        .zip(&f.q)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
+    assert!(
+        (g.time - f.time - 8.0 * 6.25e-5).abs() < 1e-9,
+        "time goes on"
+    );
+    let jump =
+        g.q.iter()
+            .zip(&f.q)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
     let size = f.q.iter().map(|a| a.abs()).fold(0.0, f64::max);
-    assert!(jump < 0.5 * size, "the state carries over: jump {jump} vs {size}");
+    assert!(
+        jump < 0.5 * size,
+        "the state carries over: jump {jump} vs {size}"
+    );
     assert!(sim.send(Command::Restart(
         Box::new(changed),
         SpeedProfile::Constant { rpm: 1530.0 }
@@ -277,5 +288,9 @@ fn a_live_update_keeps_the_motion_and_a_restart_starts_from_rest() {
         h = next_frame(&sim);
     }
     assert_eq!(h.generation, 2);
-    assert!((h.time - 8.0 * 6.25e-5).abs() < 1e-12, "restarted at t = {}", h.time);
+    assert!(
+        (h.time - 8.0 * 6.25e-5).abs() < 1e-12,
+        "restarted at t = {}",
+        h.time
+    );
 }

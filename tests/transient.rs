@@ -540,5 +540,8 @@ fn a_resumed_integrator_continues_the_run() {
     assert!((whole.time() - resumed.time()).abs() < 1e-12);
     let scale = whole.q().amax();
     let diff = (whole.q() - resumed.q()).amax();
-    assert!(diff < 1e-3 * scale, "resumed run differs by {diff} (scale {scale})");
+    assert!(
+        diff < 1e-3 * scale,
+        "resumed run differs by {diff} (scale {scale})"
+    );
 }

@@ -358,14 +358,20 @@ enum Job {
     Stop,
 }
 
-fn writers(
-    n: usize,
-    size: [u32; 2],
-) -> (
+/// The PNG writers: their job queue, their results, their threads.
+type Writers = (
     Sender<Job>,
     Receiver<Result<(), ExportError>>,
     Vec<std::thread::JoinHandle<()>>,
-) {
+);
+
+/// The GIF writer: its frame queue (`None` ends the file) and its thread.
+type GifWriter = (
+    Sender<Option<Arc<Vec<u8>>>>,
+    std::thread::JoinHandle<Result<(), ExportError>>,
+);
+
+fn writers(n: usize, size: [u32; 2]) -> Writers {
     let (tx, rx) = bounded::<Job>(2 * n);
     let (etx, erx) = bounded::<Result<(), ExportError>>(1024);
     let mut handles = Vec::new();
@@ -389,17 +395,7 @@ fn writers(
     (tx, erx, handles)
 }
 
-fn gif_writer(
-    path: PathBuf,
-    size: [u32; 2],
-    fps: f64,
-) -> Result<
-    (
-        Sender<Option<Arc<Vec<u8>>>>,
-        std::thread::JoinHandle<Result<(), ExportError>>,
-    ),
-    ExportError,
-> {
+fn gif_writer(path: PathBuf, size: [u32; 2], fps: f64) -> Result<GifWriter, ExportError> {
     let (tx, rx) = bounded::<Option<Arc<Vec<u8>>>>(4);
     let tmp = path.with_extension("gif.tmp");
     let io = {
@@ -451,19 +447,22 @@ pub fn export(
     adapter: &mut dyn FnMut(&str),
 ) -> Result<ExportReport, ExportError> {
     let dt = model.integrator.dt;
-    if !(spec.fps > 0.0 && spec.fps.is_finite()) {
+    if !spec.fps.is_finite() || spec.fps <= 0.0 {
         return Err(ExportError::Invalid(format!(
             "fps {}: must be a positive number",
             spec.fps
         )));
     }
-    if !(spec.sim_time_per_frame > 0.0) || !spec.sim_time_per_frame.is_finite() {
+    if spec.sim_time_per_frame.is_nan()
+        || spec.sim_time_per_frame <= 0.0
+        || spec.sim_time_per_frame.is_infinite()
+    {
         return Err(ExportError::Invalid(format!(
             "simulated time per frame {} s: must be > 0",
             spec.sim_time_per_frame
         )));
     }
-    if !(spec.settle >= 0.0) || !spec.settle.is_finite() {
+    if !spec.settle.is_finite() || spec.settle < 0.0 {
         return Err(ExportError::Invalid(format!(
             "settle {} s: must be ≥ 0",
             spec.settle

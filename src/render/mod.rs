@@ -161,16 +161,10 @@ pub struct Overlay<'a> {
 }
 
 /// How the picture is drawn (as opposed to what it shows).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Style {
     /// Name the parts in the 3D view (teaching mode).
     pub labels: bool,
-}
-
-impl Default for Style {
-    fn default() -> Self {
-        Self { labels: false }
-    }
 }
 
 #[repr(C)]

@@ -321,7 +321,7 @@ pub(super) fn paint_text(
         painter.text(
             pt(cx + half, cy + half + 3.0),
             Align2::RIGHT_TOP,
-            format!("{hr}"),
+            hr.clone(),
             small.clone(),
             DIM,
         );
@@ -342,7 +342,7 @@ pub(super) fn paint_text(
         painter.text(
             pt(cx - half - 3.0, cy - half),
             Align2::RIGHT_TOP,
-            format!("{hr}"),
+            hr.clone(),
             small.clone(),
             DIM,
         );

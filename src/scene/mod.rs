@@ -345,7 +345,7 @@ impl Scene {
     /// A scene of `model` stepped with time step `model.integrator.dt`.
     pub fn new(model: &Model, opts: SceneOptions) -> Result<Self, SceneError> {
         let dt = model.integrator.dt;
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             return Err(SceneError::Model(format!(
                 "integrator.dt = {dt}: must be > 0"
             )));
@@ -355,7 +355,7 @@ impl Scene {
                 return Err(SceneError::Node(format!("node {n:?} is not in the model")));
             }
         }
-        if !(opts.spectrum_window > 0.0) || !opts.spectrum_window.is_finite() {
+        if !opts.spectrum_window.is_finite() || opts.spectrum_window <= 0.0 {
             return Err(SceneError::Model(format!(
                 "spectrum window {} s: must be > 0",
                 opts.spectrum_window
@@ -879,7 +879,7 @@ impl Scene {
             for i in start..n_rows {
                 let (x, y) = (self.row(i, 2 * k) * 1e6, self.row(i, 2 * k + 1) * 1e6);
                 peak = peak.max((x * x + y * y).sqrt());
-                if (i - start) % step == 0 || i + 1 == n_rows {
+                if (i - start).is_multiple_of(step) || i + 1 == n_rows {
                     panel.points.push([x as f32, y as f32]);
                 }
                 let rev = (self.row(i, angle_c) / TAU).floor();
