@@ -20,6 +20,8 @@ pub mod render;
 pub mod scene;
 pub mod sim;
 pub mod solver;
+#[cfg(feature = "gui")]
+pub mod ui;
 
 /// Converts rpm to rad/s.
 pub fn rpm_to_rad_s(rpm: f64) -> f64 {

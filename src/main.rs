@@ -25,12 +25,13 @@ use rotorscope::{rad_s_to_rpm, rpm_to_rad_s};
                   rotor turns at its speed_ratio times it."
 )]
 struct Cli {
+    /// Without a command: the viewer where there is a display, else this help.
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 /// Where the model comes from.
-#[derive(Args, Clone)]
+#[derive(Args, Clone, Default)]
 struct Source {
     /// Scenario file (TOML); see docs/scenario.md.
     scenario: Option<PathBuf>,
@@ -268,6 +269,10 @@ enum Command {
     #[cfg(feature = "render")]
     #[command(allow_negative_numbers = true)]
     Render(Box<render_cmd::RenderArgs>),
+    /// Open the interactive viewer: watch the rotor cross its critical speeds live, change
+    /// speeds and physics, teach with labels and explanations.
+    #[cfg(feature = "gui")]
+    View(Box<view_cmd::ViewArgs>),
     /// Measure speed: nonlinear Newmark steps per second on paper-study at 3000 rpm.
     Bench {
         /// Print JSON.
@@ -289,6 +294,28 @@ enum Command {
     },
 }
 
+/// Plain `rotorscope`: the viewer on a machine with a display, else the help.
+fn no_command() -> Result<()> {
+    let display = ["DISPLAY", "WAYLAND_DISPLAY"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some_and(|s| !s.is_empty()));
+    #[cfg(feature = "gui")]
+    if display {
+        return view_cmd::cmd_view(&view_cmd::ViewArgs {
+            size: "1280x800".into(),
+            ..Default::default()
+        });
+    }
+    let _ = display;
+    use clap::CommandFactory;
+    Cli::command().print_help()?;
+    eprintln!(
+        "\nNo display here: `rotorscope render` exports the viewer's picture headless \
+         (see README.md)."
+    );
+    Ok(())
+}
+
 fn main() {
     if let Err(e) = run() {
         eprintln!("error: {e:#}");
@@ -298,7 +325,10 @@ fn main() {
 
 fn run() -> Result<()> {
     let cli = Cli::parse();
-    match cli.command {
+    let Some(command) = cli.command else {
+        return no_command();
+    };
+    match command {
         Command::Presets => {
             for p in presets::PRESETS {
                 let default = if p.name == presets::DEFAULT {
@@ -334,6 +364,8 @@ fn run() -> Result<()> {
         } => cmd_bench(json, seconds, sweep, (!no_render).then_some(render_frames)),
         #[cfg(feature = "render")]
         Command::Render(args) => render_cmd::cmd_render(&args),
+        #[cfg(feature = "gui")]
+        Command::View(args) => view_cmd::cmd_view(&args),
         Command::Sweep {
             source,
             from,
@@ -900,4 +932,6 @@ fn cmd_bench(json: bool, seconds: f64, sweep: bool, render: Option<u64>) -> Resu
 mod analyses;
 #[cfg(feature = "render")]
 mod render_cmd;
+#[cfg(feature = "gui")]
+mod view_cmd;
 use analyses::{SweepArgs, cmd_campbell, cmd_compare, cmd_plot, cmd_runup, cmd_sweep};

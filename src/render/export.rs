@@ -74,11 +74,17 @@ pub struct Offscreen {
     buffer: wgpu::Buffer,
     size: [u32; 2],
     padded_row: u32,
+    format: wgpu::TextureFormat,
 }
 
 impl Offscreen {
-    /// A `w × h` target.
+    /// A `w × h` target of [`FORMAT`].
     pub fn new(device: &wgpu::Device, size: [u32; 2]) -> Self {
+        Self::with_format(device, size, FORMAT)
+    }
+
+    /// A `w × h` target of `format` (an 8-bit RGBA or BGRA format).
+    pub fn with_format(device: &wgpu::Device, size: [u32; 2], format: wgpu::TextureFormat) -> Self {
         let [w, h] = size;
         let texture = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("offscreen"),
@@ -90,7 +96,7 @@ impl Offscreen {
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            format: FORMAT,
+            format,
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
             view_formats: &[],
         });
@@ -109,7 +115,13 @@ impl Offscreen {
             buffer,
             size,
             padded_row,
+            format,
         }
+    }
+
+    /// The target's view.
+    pub fn view(&self) -> &wgpu::TextureView {
+        &self.view
     }
 
     /// Size, px.
@@ -123,10 +135,16 @@ impl Offscreen {
     }
 
     /// Records the copy of the target into the readback buffer.
-    fn copy(&self, encoder: &mut wgpu::CommandEncoder) {
+    pub fn copy(&self, encoder: &mut wgpu::CommandEncoder) {
+        self.copy_from(encoder, &self.texture);
+    }
+
+    /// Records the copy of another texture of the same size and format (a window's surface
+    /// texture) into the readback buffer.
+    pub fn copy_from(&self, encoder: &mut wgpu::CommandEncoder, texture: &wgpu::Texture) {
         encoder.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
-                texture: &self.texture,
+                texture,
                 mip_level: 0,
                 origin: wgpu::Origin3d::ZERO,
                 aspect: wgpu::TextureAspect::All,
@@ -147,8 +165,8 @@ impl Offscreen {
         );
     }
 
-    /// Maps the readback buffer and copies the unpadded RGBA rows into `out`.
-    fn read(&self, device: &wgpu::Device, out: &mut Vec<u8>) -> Result<(), ExportError> {
+    /// Maps the readback buffer and copies the unpadded rows into `out` as RGBA.
+    pub fn read(&self, device: &wgpu::Device, out: &mut Vec<u8>) -> Result<(), ExportError> {
         let slice = self.buffer.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -169,6 +187,14 @@ impl Offscreen {
             out.reserve(row * self.size[1] as usize);
             for chunk in data.chunks(self.padded_row as usize) {
                 out.extend_from_slice(&chunk[..row]);
+            }
+        }
+        if matches!(
+            self.format,
+            wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+        ) {
+            for px in out.chunks_exact_mut(4) {
+                px.swap(0, 2);
             }
         }
         self.buffer.unmap();

@@ -510,6 +510,11 @@ impl Scene {
         self.time
     }
 
+    /// A rotor's speed in the latest frame, rad/s.
+    pub fn speed(&self, rotor: usize) -> Option<f64> {
+        self.speed.get(rotor).copied()
+    }
+
     /// Frames taken in.
     pub fn frames(&self) -> u64 {
         self.frames

@@ -118,6 +118,8 @@ pub enum Command {
         /// Rate, rpm/s.
         rate: f64,
     },
+    /// Hold the current speed (ends a run-up).
+    Hold,
     /// Continue the motion under a changed model with the same mesh.
     Update(Box<Model>),
     /// Start again from rest at t = 0 with this model and speed profile.
@@ -331,9 +333,14 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
                             steps = n.max(1);
                             Ok(())
                         }
-                        Command::Speed { to_rpm, rate } => {
+                        Command::Speed { .. } | Command::Hold => {
                             let t = integ.time();
                             let p = integ.profile();
+                            let now = p.omega(t) * 60.0 / std::f64::consts::TAU;
+                            let (to_rpm, rate) = match c {
+                                Command::Speed { to_rpm, rate } => (to_rpm, rate),
+                                _ => (now, 0.0),
+                            };
                             let from = if rate > 0.0 {
                                 p.omega(t) * 60.0 / std::f64::consts::TAU
                             } else {

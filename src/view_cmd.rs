@@ -1,0 +1,138 @@
+//! `rotorscope view`: the interactive viewer.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::Args;
+
+use rotorscope::ui::{ViewerOptions, run};
+
+use super::Source;
+use super::render_cmd::parse_size;
+
+/// Options of `view`.
+#[derive(Args, Clone, Default)]
+pub struct ViewArgs {
+    #[command(flatten)]
+    pub source: Source,
+    /// Starting reference (HP) speed, rpm (default: the scenario's).
+    #[arg(long)]
+    pub rpm: Option<f64>,
+    /// Window size WIDTHxHEIGHT, px.
+    #[arg(long, default_value = "1280x800")]
+    pub size: String,
+    /// Orbit panel node ROTOR:NODE, repeatable (default: first disk, bolted joint, last disk).
+    #[arg(long = "orbit", value_name = "ROTOR:NODE")]
+    pub orbits: Vec<String>,
+    /// Node whose spectrum is shown, ROTOR:NODE.
+    #[arg(long, value_name = "ROTOR:NODE")]
+    pub spectrum_node: Option<String>,
+    /// Start in teaching mode (labels and explanations).
+    #[arg(long)]
+    pub teaching: bool,
+    /// Exit after this many frames.
+    #[arg(long)]
+    pub exit_after: Option<u64>,
+    /// Write the last frame (with --exit-after) to this PNG; the same frame rendered
+    /// offscreen goes beside it as NAME.offscreen.png.
+    #[arg(long)]
+    pub last_frame: Option<PathBuf>,
+    /// Run for SECONDS (plus one of warm-up) at real-time pace and print frames/s and the
+    /// simulation's real-time factor.
+    #[arg(long, value_name = "SECONDS")]
+    pub bench: Option<f64>,
+    /// With --bench: print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// The `view` command.
+pub fn cmd_view(args: &ViewArgs) -> Result<()> {
+    let loaded = args.source.load_full()?;
+    let model = loaded.model;
+    let rpm = args.rpm.unwrap_or(model.rpm);
+    if !(rpm.is_finite() && rpm >= 0.0) {
+        bail!("--rpm {rpm}: give the reference speed in rpm, 0 or more");
+    }
+    if let Err(m) = model.check_time_step(rpm) {
+        bail!(
+            "{}: integrator.dt = {}: {m}",
+            loaded.origin,
+            model.integrator.dt
+        );
+    }
+    if let Some(s) = args.bench
+        && !(s.is_finite() && s > 0.0)
+    {
+        bail!("--bench {s}: give a positive number of seconds");
+    }
+    if args.last_frame.is_some() && args.exit_after.is_none() {
+        bail!("--last-frame needs --exit-after N (which frame is the last)");
+    }
+    let size = parse_size(&args.size)?;
+    let render_like = super::render_cmd::RenderArgs {
+        source: args.source.clone(),
+        orbits: args.orbits.clone(),
+        spectrum_node: args.spectrum_node.clone(),
+        rpm: None,
+        run_up: None,
+        frames: None,
+        fps: 30.0,
+        size: args.size.clone(),
+        out: PathBuf::new(),
+        gif: None,
+        no_png: false,
+        slow_motion: None,
+        settle: None,
+        full_spectrum: false,
+        window: 1.0,
+        exaggeration: None,
+        labels: false,
+    };
+    let scene = super::render_cmd::scene_options(&render_like, &model, (rpm * 2.0).max(6000.0))?;
+    let mut opts = ViewerOptions {
+        model,
+        origin: loaded.origin,
+        rpm,
+        scene,
+        size,
+        exit_after: args.exit_after,
+        last_frame: args.last_frame.clone(),
+        bench: args.bench,
+        teaching: args.teaching,
+    };
+    if args.bench.is_some() {
+        // The benchmark runs at real time.
+        opts.exit_after = None;
+    }
+    let report = run(opts)?;
+    if args.bench.is_some() {
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&report)?);
+        } else {
+            println!(
+                "viewer ({}, {}x{}): {:.1} frames/s, simulation {:.2}x real time, {} frames \
+                 dropped",
+                report.adapter,
+                report.size[0],
+                report.size[1],
+                report.fps,
+                report.real_time_factor,
+                report.dropped
+            );
+        }
+    } else if let Some(p) = &args.last_frame {
+        println!(
+            "wrote {} ({}x{}, read from the {})",
+            p.display(),
+            report.size[0],
+            report.size[1],
+            if report.captured_from_surface {
+                "window's surface"
+            } else {
+                "offscreen twin: the surface cannot be read"
+            }
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,161 @@
+//! A real window: the viewer binary under X (the `DISPLAY` given, else an Xvfb this test
+//! starts), run for a number of frames; its last frame, read from the window's surface, has
+//! the window's size, is not blank, shows the rotor, and matches coarse regions of the same
+//! frame rendered offscreen. Without a display the viewer says so and points at `render`.
+
+#![cfg(feature = "gui")]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+
+struct Display {
+    name: String,
+    server: Option<Child>,
+}
+
+impl Drop for Display {
+    fn drop(&mut self) {
+        if let Some(s) = &mut self.server {
+            let _ = s.kill();
+            let _ = s.wait();
+        }
+    }
+}
+
+fn display() -> Display {
+    if let Some(d) = std::env::var_os("DISPLAY").filter(|d| !d.is_empty()) {
+        return Display {
+            name: d.to_string_lossy().into_owned(),
+            server: None,
+        };
+    }
+    let n = (90..140)
+        .find(|n| !Path::new(&format!("/tmp/.X11-unix/X{n}")).exists())
+        .expect("a free X display number");
+    let name = format!(":{n}");
+    let server = Command::new("Xvfb")
+        .args([&name, "-screen", "0", "1280x800x24", "-nolisten", "tcp"])
+        .spawn()
+        .unwrap_or_else(|e| {
+            panic!("this test needs a display or Xvfb (apt-get install xvfb; .ci/setup does): {e}")
+        });
+    for _ in 0..100 {
+        if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    Display {
+        name,
+        server: Some(server),
+    }
+}
+
+fn runtime_dir() -> PathBuf {
+    let d = std::env::temp_dir().join(format!("rotorscope-xdg-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700)).unwrap();
+    }
+    d
+}
+
+/// Mean colour of each cell of a `nx × ny` grid.
+fn cells(img: &image::RgbaImage, nx: u32, ny: u32) -> Vec<[f64; 3]> {
+    let (w, h) = img.dimensions();
+    let mut out = Vec::new();
+    for j in 0..ny {
+        for i in 0..nx {
+            let (x0, x1, y0, y1) = (i * w / nx, (i + 1) * w / nx, j * h / ny, (j + 1) * h / ny);
+            let mut s = [0.0; 3];
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    let p = img.get_pixel(x, y);
+                    for c in 0..3 {
+                        s[c] += p[c] as f64;
+                    }
+                }
+            }
+            let n = ((x1 - x0) * (y1 - y0)) as f64;
+            out.push([s[0] / n, s[1] / n, s[2] / n]);
+        }
+    }
+    out
+}
+
+#[test]
+fn the_viewer_window_shows_the_rotor_like_the_headless_renderer() {
+    let d = display();
+    let dir = std::env::temp_dir().join(format!("rotorscope-window-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let last = dir.join("last.png");
+    let out = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+        .args([
+            "view",
+            "--size",
+            "960x600",
+            "--exit-after",
+            "30",
+            "--last-frame",
+        ])
+        .arg(&last)
+        .env("DISPLAY", &d.name)
+        .env("XDG_RUNTIME_DIR", runtime_dir())
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "viewer failed:\n{stdout}\n{stderr}");
+    assert!(stderr.contains("adapter:"), "{stderr}");
+    assert!(
+        stdout.contains("window's surface"),
+        "the last frame is read from the window: {stdout}"
+    );
+    let shot = image::open(&last).unwrap().to_rgba8();
+    assert_eq!(shot.dimensions(), (960, 600));
+    let twin = image::open(last.with_extension("offscreen.png"))
+        .unwrap()
+        .to_rgba8();
+    assert_eq!(twin.dimensions(), (960, 600));
+    // Not blank: many colours.
+    let mut colours = std::collections::HashSet::new();
+    for p in shot.pixels() {
+        colours.insert([p[0] >> 3, p[1] >> 3, p[2] >> 3]);
+    }
+    assert!(colours.len() > 200, "only {} colours", colours.len());
+    // The rotor: LP-blue pixels right of the controls panel.
+    let blue = shot
+        .enumerate_pixels()
+        .filter(|(x, _, p)| *x > 320 && p[2] > 150 && p[2] as i32 > p[0] as i32 + 60)
+        .count();
+    assert!(blue > 2000, "{blue} LP-blue pixels");
+    // The window and the offscreen renderer agree region by region.
+    let (a, b) = (cells(&shot, 12, 8), cells(&twin, 12, 8));
+    let worst = a
+        .iter()
+        .zip(&b)
+        .map(|(p, q)| (0..3).map(|c| (p[c] - q[c]).abs()).fold(0.0, f64::max))
+        .fold(0.0, f64::max);
+    assert!(worst < 6.0, "a region differs by {worst} levels");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn without_a_display_the_viewer_says_so_and_points_at_render() {
+    let out = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+        .args(["view", "--exit-after", "1"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .env_remove("WAYLAND_SOCKET")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("cannot open a window") && stderr.contains("rotorscope render"),
+        "{stderr}"
+    );
+}
