@@ -239,9 +239,19 @@ fn export_writes_whole_frames_that_change_where_the_rotor_moves() {
             .filter(|p| (0..3).any(|c| p[c].abs_diff(bg[c]) > 12))
             .count();
         assert!(
-            lit > 320 * 200 / 5,
+            lit > 320 * 200 / 10,
             "frame {} is nearly blank: {lit} pixels differ from the background",
             i + 1
+        );
+        let colours: std::collections::HashSet<[u8; 3]> = f
+            .pixels()
+            .map(|p| [p[0] >> 3, p[1] >> 3, p[2] >> 3])
+            .collect();
+        assert!(
+            colours.len() > 100,
+            "frame {}: {} colours",
+            i + 1,
+            colours.len()
         );
     }
     // The 3D view (top 58%) changes from frame to frame: the shafts spin and whirl.

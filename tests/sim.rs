@@ -294,3 +294,42 @@ fn a_live_update_keeps_the_motion_and_a_restart_starts_from_rest() {
         h.time
     );
 }
+
+#[test]
+fn samples_of_dropped_frames_arrive_with_the_next_frame() {
+    let model = presets::load("paper-study", &[]).unwrap();
+    let sim = spawn(model, config(Delivery::Lossy, None)).unwrap();
+    // Hold the whole pool for a while: frames are dropped...
+    let mut held = Vec::new();
+    while held.len() < 4 {
+        if let Some(SimMessage::Frame(f)) = sim.recv() {
+            held.push(f);
+        }
+    }
+    while sim.dropped() < 20 {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let last_held = held.last().unwrap().trace_time.last().copied().unwrap();
+    for f in held {
+        sim.recycle(f);
+    }
+    // ...but the next frame carries their steps: its trace starts one step after the last
+    // sample delivered, with no gap.
+    let f = next_frame(&sim);
+    let dt = 6.25e-5;
+    assert!(
+        f.trace_time.len() > 20 * 8,
+        "{} samples",
+        f.trace_time.len()
+    );
+    assert!(f.trace_time.len() <= rotorscope::sim::TRACE_BACKLOG);
+    assert!(
+        f.trace_time
+            .windows(2)
+            .all(|w| (w[1] - w[0] - dt).abs() < 1e-9)
+    );
+    if f.trace_time.len() < rotorscope::sim::TRACE_BACKLOG {
+        assert!((f.trace_time[0] - last_held - dt).abs() < 1e-9);
+    }
+    assert_eq!(f.trace.len(), f.trace_time.len() * 4);
+}

@@ -112,7 +112,9 @@ fn the_viewer_window_shows_the_rotor_like_the_headless_renderer() {
     assert!(stderr.contains("adapter:"), "{stderr}");
     assert!(
         stdout.contains("window's surface"),
-        "the last frame is read from the window: {stdout}"
+        "the last frame must be read from the window's surface; wgpu's GL backend cannot read \
+         a surface back, Vulkan (lavapipe: apt-get install mesa-vulkan-drivers libvulkan1, \
+         as .ci/setup does) can: {stdout}"
     );
     let shot = image::open(&last).unwrap().to_rgba8();
     assert_eq!(shot.dimensions(), (960, 600));

@@ -30,8 +30,9 @@ pub const FLAT_SHADER: &str = include_str!("../../shaders/flat.wgsl");
 /// Every shader, by file name.
 pub const SHADERS: [(&str, &str); 2] = [("scene.wgsl", SCENE_SHADER), ("flat.wgsl", FLAT_SHADER)];
 
-/// Background colour (linear RGB).
-pub const BACKGROUND: [f64; 3] = [0.010, 0.012, 0.018];
+/// Background colour (linear RGB), of the 3D view and the panels alike: the panels are
+/// framed, not filled, since large blended fills cost a software rasteriser dearly.
+pub const BACKGROUND: [f64; 3] = [0.016, 0.019, 0.027];
 
 /// A rectangle in pixels (origin top left).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -384,7 +385,14 @@ impl Renderer {
                 cull_mode: None,
                 ..Default::default()
             },
-            depth_stencil: None,
+            // Drawn in the same pass as the scene, over it: no depth test.
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH,
+                depth_write_enabled: Some(false),
+                depth_compare: Some(wgpu::CompareFunction::Always),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
             multisample: Default::default(),
             multiview_mask: None,
             cache: None,
@@ -409,7 +417,15 @@ impl Renderer {
             mesh_trans: Mesh3::default(),
             mesh_flat: Mesh2::default(),
             depth: None,
-            egui: egui_wgpu::Renderer::new(device, format, egui_wgpu::RendererOptions::default()),
+            egui: egui_wgpu::Renderer::new(
+                device,
+                format,
+                egui_wgpu::RendererOptions {
+                    depth_stencil_format: Some(DEPTH),
+                    dithering: false,
+                    ..Default::default()
+                },
+            ),
             style: Style::default(),
         }
     }
@@ -557,84 +573,69 @@ impl Renderer {
 
         let [r, g, b] = BACKGROUND;
         let depth_view = self.depth.as_ref().map(|(v, _)| v);
-        {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("scene"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: target.view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color { r, g, b, a: 1.0 }),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: depth_view.map(|view| {
-                    wgpu::RenderPassDepthStencilAttachment {
-                        view,
-                        depth_ops: Some(wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(1.0),
-                            store: wgpu::StoreOp::Discard,
-                        }),
-                        stencil_ops: None,
-                    }
-                }),
-                ..Default::default()
-            });
-            // The 3D viewport, clipped to the target.
-            let x0 = v3.x.clamp(0.0, w as f32);
-            let y0 = v3.y.clamp(0.0, h as f32);
-            let x1 = (v3.x + v3.w).clamp(0.0, w as f32);
-            let y1 = (v3.y + v3.h).clamp(0.0, h as f32);
-            if x1 - x0 >= 1.0 && y1 - y0 >= 1.0 {
-                pass.set_viewport(v3.x, v3.y, v3.w, v3.h, 0.0, 1.0);
-                pass.set_scissor_rect(
-                    x0 as u32,
-                    y0 as u32,
-                    ((x1 - x0) as u32).max(1),
-                    ((y1 - y0) as u32).max(1),
-                );
-                pass.set_bind_group(0, &self.camera_bg, &[]);
-                if !self.mesh_opaque.indices.is_empty() {
-                    pass.set_pipeline(&self.opaque);
-                    pass.set_vertex_buffer(0, self.v_opaque.buffer.slice(..));
-                    pass.set_index_buffer(
-                        self.i_opaque.buffer.slice(..),
-                        wgpu::IndexFormat::Uint32,
-                    );
-                    pass.draw_indexed(0..self.mesh_opaque.indices.len() as u32, 0, 0..1);
+        // One pass (a software rasteriser pays for every extra load and store of the target):
+        // the 3D scene in its viewport, then the panels and egui over the whole target.
+        let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("frame"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: target.view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color { r, g, b, a: 1.0 }),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: depth_view.map(|view| {
+                wgpu::RenderPassDepthStencilAttachment {
+                    view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
+                    stencil_ops: None,
                 }
-                if !self.mesh_trans.indices.is_empty() {
-                    pass.set_pipeline(&self.translucent);
-                    pass.set_vertex_buffer(0, self.v_trans.buffer.slice(..));
-                    pass.set_index_buffer(self.i_trans.buffer.slice(..), wgpu::IndexFormat::Uint32);
-                    pass.draw_indexed(0..self.mesh_trans.indices.len() as u32, 0, 0..1);
-                }
+            }),
+            ..Default::default()
+        });
+        let mut pass = pass.forget_lifetime();
+        // The 3D viewport, clipped to the target.
+        let x0 = v3.x.clamp(0.0, w as f32);
+        let y0 = v3.y.clamp(0.0, h as f32);
+        let x1 = (v3.x + v3.w).clamp(0.0, w as f32);
+        let y1 = (v3.y + v3.h).clamp(0.0, h as f32);
+        if x1 - x0 >= 1.0 && y1 - y0 >= 1.0 {
+            pass.set_viewport(v3.x, v3.y, v3.w, v3.h, 0.0, 1.0);
+            pass.set_scissor_rect(
+                x0 as u32,
+                y0 as u32,
+                ((x1 - x0) as u32).max(1),
+                ((y1 - y0) as u32).max(1),
+            );
+            pass.set_bind_group(0, &self.camera_bg, &[]);
+            if !self.mesh_opaque.indices.is_empty() {
+                pass.set_pipeline(&self.opaque);
+                pass.set_vertex_buffer(0, self.v_opaque.buffer.slice(..));
+                pass.set_index_buffer(self.i_opaque.buffer.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..self.mesh_opaque.indices.len() as u32, 0, 0..1);
+            }
+            if !self.mesh_trans.indices.is_empty() {
+                pass.set_pipeline(&self.translucent);
+                pass.set_vertex_buffer(0, self.v_trans.buffer.slice(..));
+                pass.set_index_buffer(self.i_trans.buffer.slice(..), wgpu::IndexFormat::Uint32);
+                pass.draw_indexed(0..self.mesh_trans.indices.len() as u32, 0, 0..1);
             }
         }
-        {
-            let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("panels"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: target.view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Load,
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                ..Default::default()
-            });
-            let mut pass = pass.forget_lifetime();
-            if !self.mesh_flat.vertices.is_empty() {
-                pass.set_pipeline(&self.flat);
-                pass.set_bind_group(0, &self.screen_bg, &[]);
-                pass.set_vertex_buffer(0, self.v_flat.buffer.slice(..));
-                pass.draw(0..self.mesh_flat.vertices.len() as u32, 0..1);
-            }
-            self.egui.render(&mut pass, overlay.primitives, &screen);
+        pass.set_viewport(0.0, 0.0, w as f32, h as f32, 0.0, 1.0);
+        pass.set_scissor_rect(0, 0, w, h);
+        if !self.mesh_flat.vertices.is_empty() {
+            pass.set_pipeline(&self.flat);
+            pass.set_bind_group(0, &self.screen_bg, &[]);
+            pass.set_vertex_buffer(0, self.v_flat.buffer.slice(..));
+            pass.draw(0..self.mesh_flat.vertices.len() as u32, 0..1);
         }
+        self.egui.render(&mut pass, overlay.primitives, &screen);
+        drop(pass);
         for id in &overlay.textures.free {
             self.egui.free_texture(id);
         }

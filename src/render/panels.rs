@@ -42,7 +42,6 @@ impl Layout {
     }
 }
 
-const PANEL_BG: [f32; 4] = [0.022, 0.026, 0.036, 1.0];
 const BORDER: [f32; 4] = [0.09, 0.10, 0.13, 1.0];
 const GRID: [f32; 4] = [0.07, 0.08, 0.10, 1.0];
 const AXIS: [f32; 4] = [0.16, 0.17, 0.21, 1.0];
@@ -114,7 +113,6 @@ fn marker_color(label: &str) -> [f32; 4] {
 }
 
 fn orbit_geometry(m: &mut Mesh2, p: &OrbitPanel, r: Rect, k: f32) {
-    m.rect(r.corners(), PANEL_BG);
     m.frame(r.corners(), 1.0, BORDER);
     let ([cx, cy], half) = orbit_plot(r, k);
     let plot = [cx - half, cy - half, cx + half, cy + half];
@@ -163,7 +161,6 @@ fn orbit_geometry(m: &mut Mesh2, p: &OrbitPanel, r: Rect, k: f32) {
 }
 
 fn spectrum_geometry(m: &mut Mesh2, s: &SpectrumPanel, r: Rect, k: f32) {
-    m.rect(r.corners(), PANEL_BG);
     m.frame(r.corners(), 1.0, BORDER);
     let [x0, y0, x1, y1] = spectrum_plot(r, k);
     if x1 - x0 < 10.0 || y1 - y0 < 10.0 {

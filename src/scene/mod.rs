@@ -25,7 +25,7 @@ use crate::sim::Frame;
 /// nodal displacements and slopes, the beam element's own shape functions).
 const SUBDIVISIONS: usize = 6;
 /// Most points drawn in one orbit trail.
-const MAX_TRAIL_POINTS: usize = 1500;
+const MAX_TRAIL_POINTS: usize = 600;
 /// Longest trail, s (caps the trail at low speed).
 const MAX_TRAIL_SECONDS: f64 = 1.0;
 /// Apparent size of the largest deflection, as a fraction of the rotor system's length.

@@ -8,7 +8,9 @@
 //! Policy ([`Delivery`]):
 //! - `Lossy` (live viewing): the simulation never waits for the consumer. When no empty frame
 //!   is free because the consumer is behind, the frame is dropped and counted
-//!   ([`SimHandle::dropped`]); memory stays bounded by the pool.
+//!   ([`SimHandle::dropped`]); memory stays bounded by the pool. The dropped frames'
+//!   sub-frame samples are kept (up to [`TRACE_BACKLOG`] steps) and arrive with the next
+//!   frame delivered, so orbit trails and spectra stay gap-free through short stalls.
 //! - `Lossless` (export): the simulation waits for an empty frame, so every frame reaches the
 //!   consumer, in order, and the result does not depend on how fast the consumer is.
 //!
@@ -32,6 +34,9 @@ use crossbeam_channel::{Receiver, Sender, bounded};
 use crate::model::Model;
 use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
 use crate::solver::nonlinear::NlKind;
+
+/// Most integration steps of trace samples held for a consumer that is behind.
+pub const TRACE_BACKLOG: usize = 8192;
 
 /// One state of the system.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -311,8 +316,8 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
             let mut wall0 = Instant::now();
             let mut sim0 = integ.time();
             // Sub-frame samples go here first, then into whichever frame is free.
-            let mut trace_time = Vec::with_capacity(steps);
-            let mut trace = Vec::with_capacity(steps * width);
+            let mut trace_time = Vec::with_capacity(TRACE_BACKLOG + steps);
+            let mut trace = Vec::with_capacity((TRACE_BACKLOG + steps) * width);
             loop {
                 if stop_t.load(Ordering::Relaxed) || config.frames.is_some_and(|n| index >= n) {
                     let _ = tx.send(SimMessage::Finished(index));
@@ -387,6 +392,9 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
                         return;
                     }
                     width = trace_dofs.len() + model.rotors.len();
+                    // Samples of another model or width cannot join the new ones.
+                    trace_time.clear();
+                    trace.clear();
                     wall0 = Instant::now();
                     sim0 = integ.time();
                 }
@@ -413,8 +421,12 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
                     }
                 }
                 step_once = false;
-                trace_time.clear();
-                trace.clear();
+                // Keep the backlog bounded: forget its oldest steps.
+                if trace_time.len() + steps > TRACE_BACKLOG {
+                    let k = (trace_time.len() + steps - TRACE_BACKLOG).min(trace_time.len());
+                    trace_time.drain(..k);
+                    trace.drain(..k * width);
+                }
                 for _ in 0..steps {
                     if let Err(e) = integ.step() {
                         let _ = tx.send(SimMessage::Failed(e));
@@ -427,7 +439,7 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
                     let theta = integ.profile().theta(t);
                     trace.extend(model.rotors.iter().map(|r| r.speed_ratio * theta));
                 }
-                debug_assert_eq!(trace.len(), steps * width);
+                debug_assert_eq!(trace.len(), trace_time.len() * width);
                 let frame = match config.delivery {
                     Delivery::Lossy => pool.try_recv().ok(),
                     Delivery::Lossless => loop {
@@ -445,6 +457,8 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
                         f.trace_time.extend_from_slice(&trace_time);
                         f.trace.clear();
                         f.trace.extend_from_slice(&trace);
+                        trace_time.clear();
+                        trace.clear();
                         if tx.send(SimMessage::Frame(f)).is_err() {
                             return;
                         }

@@ -147,7 +147,14 @@ struct App {
     exaggeration: f64,
     orbit_choice: Vec<GlobalNode>,
     spectrum_choice: GlobalNode,
+    /// Until the start-up transient has been run through (as fast as possible), the pace
+    /// the controls ask for waits.
+    settled: bool,
 }
+
+/// Simulated time run as fast as possible when the viewer starts or restarts, s: the
+/// start-up transient fades and the spectrum's window fills before the paced view begins.
+const SETTLE: f64 = 1.5;
 
 /// Explanations shown in teaching mode.
 const EXPLANATIONS: &[(&str, &str)] = &[
@@ -231,17 +238,16 @@ impl App {
         if opts.bench.is_some() {
             state.controls.pace = PaceChoice::RealTime;
         }
-        let pace = state.pace().unwrap_or(crate::sim::Pace::SlowMotion(50.0));
         let sim = spawn(
             opts.model.clone(),
             SimConfig {
                 profile: SpeedProfile::Constant { rpm: opts.rpm },
-                steps_per_frame: pace_steps(pace, opts.model.integrator.dt),
+                steps_per_frame: pace_steps(crate::sim::Pace::Max, opts.model.integrator.dt),
                 frames: None,
                 capacity: 64,
                 delivery: Delivery::Lossy,
                 trace_dofs: scene.trace_dofs().to_vec(),
-                pace,
+                pace: crate::sim::Pace::Max,
             },
         )?;
         let max_rpm = (opts.rpm * 2.5).max(3000.0);
@@ -273,6 +279,7 @@ impl App {
             exaggeration: opts.scene.exaggeration.unwrap_or(1000.0),
             orbit_choice,
             spectrum_choice,
+            settled: false,
             ctx,
             gfx: None,
             sim,
@@ -371,6 +378,10 @@ impl App {
         }
         if o.rebuild_scene {
             self.rebuild_scene();
+            // A restart runs through its start-up transient again before the pace applies.
+            self.settled = false;
+            let steps = pace_steps(crate::sim::Pace::Max, self.state.model.integrator.dt);
+            self.sim.send(Command::Pace(crate::sim::Pace::Max, steps));
         }
         if o.recompute_campbell {
             let max_rpm = (self.state.target_rpm * 2.5).max(3000.0);
@@ -407,6 +418,11 @@ impl App {
     }
 
     fn drain(&mut self) {
+        if !self.settled && self.scene.time() >= SETTLE {
+            self.settled = true;
+            let o = self.state.apply(Action::ApplyPace);
+            self.send_outcome(o);
+        }
         let mut n = 0;
         while let Some(m) = self.sim.try_recv() {
             match m {
@@ -896,7 +912,10 @@ impl App {
         gfx.renderer.style.labels = self.opts.teaching;
         let ppp = ctx.pixels_per_point();
         let full = ctx.run_ui(raw, |ui| {
+            // The panel is not filled: the cleared background shows through, which spares a
+            // software rasteriser a large blended fill.
             egui::Panel::left("controls")
+                .frame(egui::Frame::side_top_panel(ui.style()).fill(Color32::TRANSPARENT))
                 .resizable(true)
                 .default_size(300.0)
                 .show(ui, |ui| self.controls(ui));
