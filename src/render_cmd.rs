@@ -58,6 +58,9 @@ pub struct RenderArgs {
     /// Full spectrum of x + j·y (forward and backward whirl) instead of the spectrum of x.
     #[arg(long)]
     pub full_spectrum: bool,
+    /// Show a waterfall of past spectra (newest at the bottom) instead of the spectrum line.
+    #[arg(long)]
+    pub waterfall: bool,
     /// Spectrum window, simulated seconds.
     #[arg(long, default_value_t = 1.0)]
     pub window: f64,
@@ -135,6 +138,7 @@ pub fn scene_options(args: &RenderArgs, model: &Model, max_rpm: f64) -> Result<S
             .map_err(|e| anyhow::anyhow!("--spectrum-node {e}"))?;
     }
     o.full_spectrum = args.full_spectrum;
+    o.waterfall = args.waterfall;
     if !(args.window > 0.0 && args.window <= 20.0) {
         bail!("--window {}: give 0 to 20 simulated seconds", args.window);
     }
@@ -241,11 +245,14 @@ pub fn cmd_render(args: &RenderArgs) -> Result<()> {
         eprintln!("adapter: {a}")
     });
     pb.finish_and_clear();
-    let report = report.with_context(|| {
-        format!(
-            "render stopped; the frames written so far are in {}",
-            args.out.display()
-        )
+    let report = report.map_err(|e| match &e {
+        rotorscope::render::export::ExportError::Solver { .. } => {
+            anyhow::Error::new(e).context(format!(
+                "render stopped; the frames written are kept in {}",
+                args.out.display()
+            ))
+        }
+        _ => anyhow::Error::new(e),
     })?;
     let mut wrote = Vec::new();
     if !args.no_png {

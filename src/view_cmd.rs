@@ -85,6 +85,7 @@ pub fn cmd_view(args: &ViewArgs) -> Result<()> {
         slow_motion: None,
         settle: None,
         full_spectrum: false,
+        waterfall: false,
         window: 1.0,
         exaggeration: None,
         labels: false,

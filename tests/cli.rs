@@ -263,3 +263,81 @@ fn sweep_campbell_and_plot_write_their_files() {
     let bad = rotorscope(&["sweep", "--from", "2000", "--to", "1000"]);
     assert!(String::from_utf8_lossy(&bad.stderr).contains("below --from"));
 }
+
+#[cfg(feature = "render")]
+#[test]
+fn render_writes_frames_and_refuses_bad_flags() {
+    let dir = tmp("render-frames");
+    let gif = tmp("render.gif");
+    let out = rotorscope(&[
+        "render",
+        "--run-up",
+        "1400:1600:0.05",
+        "--frames",
+        "3",
+        "--size",
+        "200x120",
+        "--out",
+        dir.to_str().unwrap(),
+        "--gif",
+        gif.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("adapter:"), "prints the adapter: {stderr}");
+    for i in 1..=3 {
+        let img = image::open(dir.join(format!("frame_{i:05}.png"))).unwrap();
+        assert_eq!((img.width(), img.height()), (200, 120));
+    }
+    assert!(!dir.join("frame_00004.png").exists());
+    assert!(gif.exists());
+    for (args, needle) in [
+        (
+            vec!["render", "--size", "10x10"],
+            "--size 10x10: 10 px is outside 16 to 8192",
+        ),
+        (
+            vec!["render", "--size", "wide"],
+            "--size wide: write WIDTHxHEIGHT",
+        ),
+        (vec!["render", "--run-up", "1:2"], "write FROM:TO:SECONDS"),
+        (vec!["render", "--run-up", "1:2:0"], "duration above 0 s"),
+        (
+            vec!["render", "--orbit", "XX:3"],
+            "no rotor 'XX'; the rotors are LP, HP",
+        ),
+        (
+            vec!["render", "--orbit", "HP:99"],
+            "rotor HP has nodes 1 to 8",
+        ),
+        (vec!["render", "--fps", "0"], "--fps 0: give 1 to 240"),
+        (vec!["render", "--frames", "0"], "--frames 0"),
+        (vec!["render", "--rpm", "90000"], "it needs dt"),
+        (vec!["render", "--no-png"], "--no-png without --gif"),
+    ] {
+        let out = rotorscope(&args);
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} must fail");
+        assert!(e.contains(needle), "{args:?}: {e}");
+        assert!(!e.contains("panicked"), "{args:?}: {e}");
+    }
+}
+
+#[cfg(feature = "render")]
+#[test]
+fn render_without_an_adapter_says_what_to_install() {
+    // A backend this build does not have: no adapter can be found.
+    let out = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+        .args(["render", "--frames", "1", "--out"])
+        .arg(tmp("no-adapter"))
+        .env("WGPU_BACKEND", "metal")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("no graphics adapter found")
+            && e.contains("apt-get install mesa-vulkan-drivers"),
+        "{e}"
+    );
+}

@@ -9,11 +9,11 @@ use std::fmt;
 pub enum GpuError {
     /// No adapter at all.
     #[error(
-        "no graphics adapter found (tried {backends}): {source}.\n  \
+        "no graphics adapter found (tried {backends}).\n  \
          On a machine without a GPU install Mesa's software drivers, e.g. on Debian/Ubuntu:\n    \
          apt-get install mesa-vulkan-drivers libvulkan1     (Vulkan, lavapipe)\n    \
          apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri (GL, llvmpipe)\n  \
-         WGPU_BACKEND=vulkan or WGPU_BACKEND=gl picks one backend."
+         WGPU_BACKEND=vulkan or WGPU_BACKEND=gl picks one backend.\n  wgpu says"
     )]
     NoAdapter {
         /// Backends tried.

@@ -185,6 +185,13 @@ fn spectrum_geometry(m: &mut Mesh2, s: &SpectrumPanel, r: Rect, k: f32) {
         m.rect([x - 0.5, y0, x + 0.5, y1], GRID);
         f += step;
     }
+    if !s.waterfall.is_empty() {
+        waterfall_geometry(m, s, [x0, y0, x1, y1], (lo, hi));
+        for mk in &s.markers {
+            m.dashed_vline(fx(mk.freq), y0, y1, 1.0, marker_color(&mk.label));
+        }
+        return;
+    }
     for mk in &s.markers {
         m.dashed_vline(fx(mk.freq), y0, y1, 1.0, marker_color(&mk.label));
     }
@@ -200,6 +207,55 @@ fn spectrum_geometry(m: &mut Mesh2, s: &SpectrumPanel, r: Rect, k: f32) {
             m.line(q, p, 1.5, line, line);
         }
         prev = Some(p);
+    }
+}
+
+/// Columns a waterfall row is drawn with, at most.
+const WATERFALL_COLUMNS: usize = 160;
+
+/// A colour for `t` in 0..1: dark blue, cyan, yellow, white (linear RGB).
+fn heat(t: f32) -> [f32; 4] {
+    let stops = [
+        [0.004, 0.006, 0.03],
+        [0.0, 0.25, 0.55],
+        [0.1, 0.75, 0.7],
+        [0.95, 0.85, 0.1],
+        [1.0, 1.0, 1.0],
+    ];
+    let x = t.clamp(0.0, 1.0) * (stops.len() - 1) as f32;
+    let i = (x.floor() as usize).min(stops.len() - 2);
+    let f = x - i as f32;
+    let c = |k: usize| stops[i][k] + f * (stops[i + 1][k] - stops[i][k]);
+    [c(0), c(1), c(2), 1.0]
+}
+
+/// The waterfall: past spectra as rows (the newest at the bottom), colour = log amplitude.
+fn waterfall_geometry(m: &mut Mesh2, s: &SpectrumPanel, plot: [f32; 4], (lo, hi): (f32, f32)) {
+    let [x0, y0, x1, y1] = plot;
+    let [f0, f1] = s.f_range;
+    let bins: Vec<usize> = (0..s.freq.len())
+        .filter(|&i| s.freq[i] >= f0 && s.freq[i] <= f1)
+        .collect();
+    if bins.is_empty() {
+        return;
+    }
+    let per = bins.len().div_ceil(WATERFALL_COLUMNS).max(1);
+    let n_rows = s.waterfall.len();
+    let rh = (y1 - y0) / crate::scene::WATERFALL_ROWS as f32;
+    for (r, row) in s.waterfall.iter().enumerate() {
+        let yb = y1 - (n_rows - 1 - r) as f32 * rh;
+        for chunk in bins.chunks(per) {
+            let a = chunk
+                .iter()
+                .map(|&i| row.amplitude[i])
+                .fold(0.0f32, f32::max);
+            let t = (a.max(1e-30).log10() - lo) / (hi - lo);
+            let xa = x0 + (s.freq[chunk[0]] - f0) / (f1 - f0).max(1e-9) * (x1 - x0);
+            let last = chunk[chunk.len() - 1];
+            let next = s.freq.get(last + 1).copied().unwrap_or(s.freq[last]);
+            let xb = x0 + (next.min(f1) - f0) / (f1 - f0).max(1e-9) * (x1 - x0);
+            m.rect([xa, yb - rh, xb.max(xa + 0.5), yb], heat(t));
+        }
     }
 }
 
@@ -375,16 +431,18 @@ pub(super) fn paint_text(
             let [f0, f1] = s.f_range;
             let fx = |f: f32| x0 + (f - f0) / (f1 - f0).max(1e-9) * (x1 - x0);
             let (lo, hi) = spectrum_decades(s);
-            for dd in 0..=4 {
-                let y = y1 - dd as f32 / 4.0 * (y1 - y0);
-                let v = 10f64.powf((lo + (hi - lo) * dd as f32 / 4.0) as f64);
-                painter.text(
-                    pt(x0 - 4.0, y),
-                    Align2::RIGHT_CENTER,
-                    format_count(v),
-                    small.clone(),
-                    DIM,
-                );
+            if s.waterfall.is_empty() {
+                for dd in 0..=4 {
+                    let y = y1 - dd as f32 / 4.0 * (y1 - y0);
+                    let v = 10f64.powf((lo + (hi - lo) * dd as f32 / 4.0) as f64);
+                    painter.text(
+                        pt(x0 - 4.0, y),
+                        Align2::RIGHT_CENTER,
+                        format_count(v),
+                        small.clone(),
+                        DIM,
+                    );
+                }
             }
             let step = freq_step(f1 - f0);
             let mut f = (f0 / step).ceil() * step;
@@ -429,6 +487,20 @@ pub(super) fn paint_text(
                     small.clone(),
                     srgb(marker_color(&mk.label)),
                 );
+            }
+            if !s.waterfall.is_empty() {
+                let n = s.waterfall.len();
+                let rh = (y1 - y0) / crate::scene::WATERFALL_ROWS as f32;
+                for (r, row) in s.waterfall.iter().enumerate().rev().step_by(12) {
+                    let y = y1 - (n - 1 - r) as f32 * rh - 0.5 * rh;
+                    painter.text(
+                        pt(x1 - 4.0 * ppp, y),
+                        Align2::RIGHT_CENTER,
+                        format!("{:.0} rpm  {:.2} s", row.rpm, row.time),
+                        small.clone(),
+                        TEXT,
+                    );
+                }
             }
             if !s.ready {
                 painter.text(

@@ -60,6 +60,8 @@ pub struct SceneOptions {
     /// Full (two-sided, `x + j·y`: forward whirl at positive, backward at negative
     /// frequencies) instead of the half spectrum of `x`.
     pub full_spectrum: bool,
+    /// Keep a waterfall of past spectra (one row every [`WATERFALL_INTERVAL`] s).
+    pub waterfall: bool,
     /// Revolutions of the node's own rotor kept in an orbit trail.
     pub trail_revolutions: f64,
     /// Length of the spectrum's sliding window, s.
@@ -99,6 +101,7 @@ impl SceneOptions {
             orbit_nodes,
             spectrum_node,
             full_spectrum: false,
+            waterfall: false,
             trail_revolutions: 3.0,
             spectrum_window: 1.0,
             max_rpm,
@@ -202,7 +205,25 @@ pub struct SpectrumPanel {
     pub markers: Vec<FreqMarker>,
     /// Whether the window is full yet (otherwise the panel says it is filling).
     pub ready: bool,
+    /// Past spectra on the same bins, oldest first (empty unless the waterfall is on).
+    pub waterfall: Vec<WaterfallRow>,
 }
+
+/// One row of the waterfall.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct WaterfallRow {
+    /// Time, s.
+    pub time: f32,
+    /// Reference speed then, rpm.
+    pub rpm: f32,
+    /// Amplitudes on [`SpectrumPanel::freq`], µm.
+    pub amplitude: Vec<f32>,
+}
+
+/// Simulated time between waterfall rows, s.
+pub const WATERFALL_INTERVAL: f64 = 0.05;
+/// Rows in the waterfall.
+pub const WATERFALL_ROWS: usize = 60;
 
 /// A vertical scale bar in the 3D view: its two ends (world m) and what length it shows.
 #[derive(Debug, Clone, PartialEq)]
@@ -278,6 +299,7 @@ pub struct Scene {
     buf: Vec<Complex64>,
     scratch: Vec<Complex64>,
     frames: u64,
+    waterfall: VecDeque<WaterfallRow>,
 }
 
 impl std::fmt::Debug for Scene {
@@ -481,6 +503,7 @@ impl Scene {
             buf: vec![Complex64::default(); n_fft],
             scratch,
             frames: 0,
+            waterfall: VecDeque::with_capacity(WATERFALL_ROWS),
             opts,
         })
     }
@@ -524,6 +547,15 @@ impl Scene {
     pub fn clear_history(&mut self) {
         self.rows.clear();
         self.times.clear();
+        self.waterfall.clear();
+    }
+
+    /// Turns the waterfall on or off.
+    pub fn set_waterfall(&mut self, on: bool) {
+        self.opts.waterfall = on;
+        if !on {
+            self.waterfall.clear();
+        }
     }
 
     /// Sets the exaggeration (`None`: automatic).
@@ -981,6 +1013,36 @@ impl Scene {
                     sp.amplitude.push((self.buf[i].norm() * scale * s) as f32);
                 }
             }
+        }
+        // Waterfall: a row every interval of simulated time, the oldest dropped.
+        sp.waterfall.clear();
+        if self.opts.waterfall {
+            if sp.ready
+                && self
+                    .waterfall
+                    .back()
+                    .is_none_or(|r| self.time - r.time as f64 >= WATERFALL_INTERVAL)
+            {
+                let mut row = if self.waterfall.len() == WATERFALL_ROWS {
+                    self.waterfall.pop_front().unwrap_or_default()
+                } else {
+                    WaterfallRow::default()
+                };
+                row.time = self.time as f32;
+                let i = self.model.rotors.iter().position(|r| r.speed_ratio != 0.0);
+                row.rpm = i
+                    .map(|i| self.speed[i] / self.model.rotors[i].speed_ratio * 60.0 / TAU)
+                    .unwrap_or(0.0) as f32;
+                row.amplitude.clear();
+                row.amplitude.extend_from_slice(&sp.amplitude);
+                self.waterfall.push_back(row);
+            }
+            sp.waterfall.extend(
+                self.waterfall
+                    .iter()
+                    .filter(|r| r.amplitude.len() == sp.amplitude.len())
+                    .cloned(),
+            );
         }
         // Excitation lines at the current speeds.
         sp.markers.clear();

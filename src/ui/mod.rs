@@ -143,6 +143,7 @@ struct App {
     recording: Option<(PathBuf, u64)>,
     help: bool,
     full_spectrum: bool,
+    waterfall: bool,
     auto_exaggeration: bool,
     exaggeration: f64,
     orbit_choice: Vec<GlobalNode>,
@@ -196,6 +197,7 @@ pub const SHORTCUTS: &[(&str, &str)] = &[
     ("1 / 2 / 3", "real time / slow motion / as fast as possible"),
     ("Up / Down", "ωH +/− 50 rpm"),
     ("F", "half / full spectrum"),
+    ("W", "waterfall of past spectra on / off"),
     ("T", "teaching mode (labels, explanations)"),
     ("C", "reset the camera"),
     ("P", "save a screenshot (PNG)"),
@@ -275,6 +277,7 @@ impl App {
             recording: None,
             help: false,
             full_spectrum,
+            waterfall: false,
             auto_exaggeration: opts.scene.exaggeration.is_none(),
             exaggeration: opts.scene.exaggeration.unwrap_or(1000.0),
             orbit_choice,
@@ -406,6 +409,7 @@ impl App {
             self.spectrum_choice = o.spectrum_node;
         }
         o.full_spectrum = self.full_spectrum;
+        o.waterfall = self.waterfall;
         o.exaggeration = (!self.auto_exaggeration).then_some(self.exaggeration);
         match Scene::new(model, o) {
             Ok(s) => {
@@ -484,6 +488,10 @@ impl App {
         if pressed(Key::F) {
             self.full_spectrum = !self.full_spectrum;
             self.rebuild_scene();
+        }
+        if pressed(Key::W) {
+            self.waterfall = !self.waterfall;
+            self.scene.set_waterfall(self.waterfall);
         }
         if pressed(Key::T) {
             self.teaching_toggle();

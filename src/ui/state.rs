@@ -360,7 +360,7 @@ impl ViewerState {
                 let steps = pace_steps(p, self.model.integrator.dt);
                 self.ok(match p {
                     Pace::Max => "pace: as fast as possible".into(),
-                    Pace::SlowMotion(f) if f == 1.0 => "pace: real time".into(),
+                    Pace::SlowMotion(1.0) => "pace: real time".into(),
                     Pace::SlowMotion(f) => format!("pace: slow motion ×{f}"),
                 });
                 Ok(Outcome {
