@@ -928,7 +928,7 @@ impl Scene {
             // Axes: a nice half range that grows at once and shrinks only when far too big.
             let want = nice_ceil((peak * 1.1).max(1e-3));
             let cur = self.orbit_range[k];
-            if cur <= 0.0 || want > cur || want < 0.3 * cur {
+            if cur <= 0.0 || want > cur || want < 0.45 * cur {
                 self.orbit_range[k] = want;
             }
             panel.half_range = self.orbit_range[k] as f32;
