@@ -501,3 +501,64 @@ kyy = 1e12
         "stiff coupling within 0.5% of the merged rotor: {stiff}"
     );
 }
+
+#[test]
+fn a_refined_mesh_keeps_the_parts_in_place_and_converges() {
+    use rotorscope::analysis::modes::modes;
+    use rotorscope::solver::assembly::{AssemblyOptions, System};
+    let base = rotorscope::model::presets::load("paper-study", &[]).unwrap();
+    let freqs = |m: &rotorscope::model::Model| -> Vec<f64> {
+        let sys = System::assemble(m, AssemblyOptions::LINEAR).unwrap();
+        modes(m, &sys, &[0.0], Some(4)).unwrap()[..4]
+            .iter()
+            .map(|x| x.freq_hz)
+            .collect()
+    };
+    let r2 = base.refined(2);
+    let r4 = base.refined(4);
+    // Nodes: every beam split, the joint kept.
+    for (a, b) in base.rotors.iter().zip(&r2.rotors) {
+        let beams = a.segments.len() - a.joints().count();
+        assert_eq!(b.segments.len(), 2 * beams + a.joints().count());
+        // Disks where they were.
+        for (da, db) in a.disks.iter().zip(&b.disks) {
+            assert!(
+                (a.node_z[da.node] - b.node_z[db.node]).abs() < 1e-12,
+                "{}",
+                da.name
+            );
+        }
+    }
+    for (ba, bb) in base.bearings.iter().zip(&r2.bearings) {
+        let z = |m: &rotorscope::model::Model, n: rotorscope::model::GlobalNode| {
+            m.rotors[n.rotor].node_z[n.node]
+        };
+        assert!(
+            (z(&base, ba.inner) - z(&r2, bb.inner)).abs() < 1e-12,
+            "{}",
+            ba.name
+        );
+        assert_eq!(
+            bb.inner.index,
+            r2.rotors[bb.inner.rotor].first_node + bb.inner.node
+        );
+    }
+    assert_eq!(
+        r2.n_nodes(),
+        r2.rotors.iter().map(|r| r.n_nodes()).sum::<usize>()
+    );
+    // The natural frequencies converge: the ×2 mesh is nearer the ×4 one than the original.
+    let (f1, f2, f4) = (freqs(&base), freqs(&r2), freqs(&r4));
+    for i in 0..4 {
+        assert!(
+            (f2[i] - f4[i]).abs() <= (f1[i] - f4[i]).abs() + 1e-9,
+            "mode {i}: {f1:?} {f2:?} {f4:?}"
+        );
+        assert!(
+            (f1[i] - f4[i]).abs() < 0.01 * f4[i],
+            "mode {i}: {} vs {}",
+            f1[i],
+            f4[i]
+        );
+    }
+}

@@ -133,3 +133,31 @@ fn the_ratio_changes_the_lp_speed_live() {
     v.controls.ratio = "0".into();
     assert!(v.apply(Action::ApplyRatio).commands.is_empty());
 }
+
+#[test]
+fn a_finer_mesh_restarts_with_the_parts_in_place() {
+    let mut v = viewer();
+    let o = v.apply(Action::SetMesh(2));
+    assert!(o.rebuild_scene);
+    let [Command::Restart(m, _)] = o.commands.as_slice() else {
+        panic!("{:?}", o.commands);
+    };
+    assert_eq!(m.n_nodes(), v.base.refined(2).n_nodes());
+    assert!(m.n_nodes() > v.base.n_nodes());
+    // Live changes after it go to the refined model, with the same DOF.
+    v.controls.eccentricity_um = "45".into();
+    let o = v.apply(Action::ApplyPhysics);
+    let [Command::Update(u)] = o.commands.as_slice() else {
+        panic!("{:?}", o.commands);
+    };
+    assert_eq!(u.n_dof(), m.n_dof());
+    assert!((u.rotors[0].disks[0].eccentricity - 45e-6).abs() < 1e-15);
+    // Disk 1's node is in the original numbering (P3 = node 5), placed on the fine mesh.
+    let o = v.apply(Action::SetDisk1Node(5));
+    let [Command::Restart(m, _)] = o.commands.as_slice() else {
+        panic!("{:?}", o.commands);
+    };
+    let z = |m: &rotorscope::model::Model| m.rotors[0].node_z[m.rotors[0].disks[0].node];
+    assert!((z(m) - v.base.rotors[0].node_z[4]).abs() < 1e-12);
+    assert!(v.apply(Action::SetMesh(0)).commands.is_empty());
+}

@@ -510,6 +510,61 @@ impl Model {
         }
     }
 
+    /// The same machine on a finer mesh: every shaft element split into `factor` equal
+    /// elements (joints stay as they are). Disks, bearings and recorded nodes keep their
+    /// places; node numbers change accordingly.
+    pub fn refined(&self, factor: usize) -> Model {
+        let factor = factor.max(1);
+        let mut m = self.clone();
+        let mut maps: Vec<Vec<usize>> = Vec::new();
+        let mut first = 0;
+        for r in &mut m.rotors {
+            let mut map = vec![0];
+            let mut segments = Vec::new();
+            let mut z = vec![r.node_z[0]];
+            for seg in &r.segments {
+                match seg {
+                    Segment::Beam(b) => {
+                        let mut piece = *b;
+                        piece.length = b.length / factor as f64;
+                        for _ in 0..factor {
+                            segments.push(Segment::Beam(piece));
+                            let last = z[z.len() - 1];
+                            z.push(last + piece.length);
+                        }
+                    }
+                    Segment::Joint { .. } => {
+                        segments.push(*seg);
+                        let last = z[z.len() - 1];
+                        z.push(last + seg.length());
+                    }
+                }
+                map.push(segments.len());
+            }
+            r.segments = segments;
+            r.node_z = z;
+            for d in &mut r.disks {
+                d.node = map[d.node];
+            }
+            r.first_node = first;
+            first += r.n_nodes();
+            maps.push(map);
+        }
+        let remap = |n: GlobalNode, rotors: &[Rotor]| GlobalNode {
+            rotor: n.rotor,
+            node: maps[n.rotor][n.node],
+            index: rotors[n.rotor].first_node + maps[n.rotor][n.node],
+        };
+        for b in &mut m.bearings {
+            b.inner = remap(b.inner, &m.rotors);
+            b.outer = b.outer.map(|o| remap(o, &m.rotors));
+        }
+        for n in &mut m.record.nodes {
+            *n = remap(*n, &m.rotors);
+        }
+        m
+    }
+
     /// The first bolted joint: rotor index, first node (0-based) and the joint.
     pub fn first_joint(&self) -> Option<(usize, usize, BoltedJoint)> {
         self.rotors

@@ -667,6 +667,17 @@ impl App {
             if node != c.disk1_node {
                 actions.push(Action::SetDisk1Node(node));
             }
+            let mut mesh = self.state.mesh;
+            egui::ComboBox::from_label("mesh (elements per element)")
+                .selected_text(format!("×{mesh}"))
+                .show_ui(ui, |ui| {
+                    for k in 1..=4 {
+                        ui.selectable_value(&mut mesh, k, format!("×{k}"));
+                    }
+                });
+            if mesh != self.state.mesh {
+                actions.push(Action::SetMesh(mesh));
+            }
             egui::ComboBox::from_label("preset")
                 .selected_text(c.preset.clone())
                 .show_ui(ui, |ui| {

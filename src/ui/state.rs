@@ -93,13 +93,20 @@ pub enum Action {
     LoadPreset,
     /// Open the scenario file named in the controls (restarts).
     OpenFile,
+    /// Split every shaft element into this many (restarts).
+    SetMesh(usize),
 }
 
 /// The viewer's state.
 #[derive(Debug, Clone)]
 pub struct ViewerState {
-    /// The model now simulated.
+    /// The model now simulated: [`ViewerState::base`] on the chosen mesh.
     pub model: Model,
+    /// The model as loaded, with the user's changes, on its own mesh (node numbers in the
+    /// controls refer to it).
+    pub base: Model,
+    /// Mesh refinement: every shaft element of `base` split into this many.
+    pub mesh: usize,
     /// Where it came from (preset or file).
     pub origin: String,
     /// The controls.
@@ -198,6 +205,8 @@ impl ViewerState {
             .unwrap_or(presets::DEFAULT);
         let controls = Controls::from_model(&model, rpm, preset);
         Self {
+            base: model.clone(),
+            mesh: 1,
             model,
             origin,
             controls,
@@ -236,11 +245,14 @@ impl ViewerState {
         }
     }
 
-    fn restart_with(&mut self, model: Model, what: String) -> Outcome {
+    /// Restarts with `base` (on the current mesh).
+    fn restart_with(&mut self, base: Model, what: String) -> Outcome {
         let profile = SpeedProfile::Constant {
             rpm: self.target_rpm,
         };
-        let c = Controls::from_model(&model, self.target_rpm, &self.controls.preset);
+        let c = Controls::from_model(&base, self.target_rpm, &self.controls.preset);
+        let model = base.refined(self.mesh);
+        self.base = base;
         self.controls = Controls {
             pace: self.controls.pace,
             slow_motion: self.controls.slow_motion.clone(),
@@ -297,13 +309,15 @@ impl ViewerState {
                 if r == 0.0 {
                     return Err("ωL/ωH: 0 would stop the LP rotor; give a nonzero ratio".into());
                 }
-                let mut m = self.model.clone();
-                if m.rotors.len() < 2 {
+                let mut b = self.base.clone();
+                if b.rotors.len() < 2 {
                     return Err("ωL/ωH: this model has one rotor".into());
                 }
-                m.rotors[0].speed_ratio = r * m.rotors[1].speed_ratio;
-                m.check_time_step(self.target_rpm)
+                b.rotors[0].speed_ratio = r * b.rotors[1].speed_ratio;
+                b.check_time_step(self.target_rpm)
                     .map_err(|e| format!("ωL/ωH: {r}: {e}"))?;
+                let m = b.refined(self.mesh);
+                self.base = b;
                 self.model = m.clone();
                 self.ok(format!("ωL/ωH = {r} (live)"));
                 Ok(Outcome {
@@ -330,7 +344,7 @@ impl ViewerState {
                         "joint kθ2: {k2} N·m/rad is above kθ1 = {k1}: the second stage is the softer one"
                     ));
                 }
-                let mut m = self.model.clone();
+                let mut m = self.base.clone();
                 if let Some(d) = m.rotors.first_mut().and_then(|r| r.disks.first_mut()) {
                     d.eccentricity = e * 1e-6;
                     d.phase = ph.to_radians();
@@ -347,10 +361,11 @@ impl ViewerState {
                         r.damping = DampingModel::Modal { xi1, xi2 };
                     }
                 }
-                self.model = m.clone();
+                self.base = m;
+                self.model = self.base.refined(self.mesh);
                 self.ok("physics updated (live, the motion goes on)".into());
                 Ok(Outcome {
-                    commands: vec![Command::Update(Box::new(m))],
+                    commands: vec![Command::Update(Box::new(self.model.clone()))],
                     recompute_campbell: true,
                     ..Outcome::default()
                 })
@@ -386,11 +401,19 @@ impl ViewerState {
                 })
             }
             Action::Restart => {
-                let m = self.model.clone();
+                let m = self.base.clone();
                 Ok(self.restart_with(m, "restart".into()))
             }
+            Action::SetMesh(k) => {
+                if !(1..=8).contains(&k) {
+                    return Err(format!("mesh: ×{k} is outside ×1 to ×8"));
+                }
+                self.mesh = k;
+                let m = self.base.clone();
+                Ok(self.restart_with(m, format!("mesh ×{k}")))
+            }
             Action::SetDisk1Node(n) => {
-                let mut m = self.model.clone();
+                let mut m = self.base.clone();
                 let r = m.rotors.first_mut().ok_or("no rotor")?;
                 let nn = r.n_nodes();
                 if n == 0 || n > nn {
@@ -408,6 +431,7 @@ impl ViewerState {
                 let m = presets::load(&name, &[]).map_err(|e| e.to_string())?;
                 self.origin = format!("preset {name}");
                 self.target_rpm = m.rpm;
+                self.mesh = 1;
                 Ok(self.restart_with(m, format!("preset {name}")))
             }
             Action::OpenFile => {
@@ -420,6 +444,7 @@ impl ViewerState {
                 let m = scenario::parse(&path, &text).map_err(|e| e.to_string())?;
                 self.origin = path.clone();
                 self.target_rpm = m.rpm;
+                self.mesh = 1;
                 Ok(self.restart_with(m, path))
             }
         }
