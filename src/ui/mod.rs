@@ -1160,7 +1160,9 @@ impl ApplicationHandler for App {
     }
 
     fn window_event(&mut self, el: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
-        if let Some(g) = &mut self.gfx {
+        if let Some(g) = &mut self.gfx
+            && !matches!(event, WindowEvent::Destroyed)
+        {
             let resp = g.egui_state.on_window_event(&g.window, &event);
             if resp.repaint {
                 g.window.request_redraw();
@@ -1168,6 +1170,11 @@ impl ApplicationHandler for App {
         }
         match event {
             WindowEvent::CloseRequested => el.exit(),
+            // Destroyed from outside (not through the close button): nothing may touch it.
+            WindowEvent::Destroyed => {
+                self.gfx = None;
+                el.exit();
+            }
             WindowEvent::KeyboardInput { event, .. }
                 if event.logical_key
                     == winit::keyboard::Key::Named(winit::keyboard::NamedKey::Escape)
