@@ -52,13 +52,8 @@ fn tubes_pass_through_the_nodes_and_follow_the_slopes_between() {
     }
     // Between nodes: the cubic through both ends' displacements and slopes is close to the
     // sine it samples (a wrong slope sign would bow it the other way by ~slope·l/4).
-    let z0 = lp.node_z[0];
-    let l = model
-        .rotors
-        .iter()
-        .map(|r| r.node_z[r.n_nodes() - 1])
-        .fold(f64::NEG_INFINITY, f64::max)
-        - z0;
+    let (z0, z1) = model.axial_span();
+    let l = z1 - z0;
     let w = TAU * 25.0;
     for k in [3usize, 21, 39] {
         let p = tube.points[k];
@@ -163,16 +158,7 @@ fn automatic_exaggeration_makes_the_largest_deflection_a_few_percent_of_the_leng
     let (model, mut s) = scene(false, None);
     feed(&model, &mut s, 25.0, 0.1);
     let e = s.exaggeration();
-    let z0 = model
-        .rotors
-        .iter()
-        .map(|r| r.node_z[0])
-        .fold(f64::INFINITY, f64::min);
-    let z1 = model
-        .rotors
-        .iter()
-        .map(|r| r.node_z[r.n_nodes() - 1])
-        .fold(f64::NEG_INFINITY, f64::max);
+    let (z0, z1) = model.axial_span();
     let shown = e * whirl::A / (z1 - z0);
     assert!(
         (0.01..=0.05).contains(&shown),

@@ -510,6 +510,22 @@ impl Model {
         }
     }
 
+    /// Axial extent of the machine `(z_min, z_max)`, m: from the first node of any rotor to
+    /// the last.
+    pub fn axial_span(&self) -> (f64, f64) {
+        let lo = self
+            .rotors
+            .iter()
+            .map(|r| r.node_z[0])
+            .fold(f64::INFINITY, f64::min);
+        let hi = self
+            .rotors
+            .iter()
+            .map(|r| r.node_z[r.n_nodes() - 1])
+            .fold(f64::NEG_INFINITY, f64::max);
+        (lo, hi)
+    }
+
     /// The same machine on a finer mesh: every shaft element split into `factor` equal
     /// elements (joints stay as they are). Disks, bearings and recorded nodes keep their
     /// places; node numbers change accordingly.

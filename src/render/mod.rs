@@ -318,18 +318,24 @@ impl Renderer {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &attrs2,
         };
-        let scene_pipeline = |label: &str, blend: Option<wgpu::BlendState>, write: bool| {
+        let pipeline = |label: &str,
+                        layout: &wgpu::PipelineLayout,
+                        module: &wgpu::ShaderModule,
+                        vb: wgpu::VertexBufferLayout<'_>,
+                        blend: Option<wgpu::BlendState>,
+                        depth_write: bool,
+                        depth_compare: wgpu::CompareFunction| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
-                layout: Some(&layout3),
+                layout: Some(layout),
                 vertex: wgpu::VertexState {
-                    module: &scene,
+                    module,
                     entry_point: Some("vs_main"),
                     compilation_options: Default::default(),
-                    buffers: &[Some(vb3.clone())],
+                    buffers: &[Some(vb)],
                 },
                 fragment: Some(wgpu::FragmentState {
-                    module: &scene,
+                    module,
                     entry_point: Some("fs_main"),
                     compilation_options: Default::default(),
                     targets: &[Some(wgpu::ColorTargetState {
@@ -345,8 +351,8 @@ impl Renderer {
                 },
                 depth_stencil: Some(wgpu::DepthStencilState {
                     format: DEPTH,
-                    depth_write_enabled: Some(write),
-                    depth_compare: Some(wgpu::CompareFunction::Less),
+                    depth_write_enabled: Some(depth_write),
+                    depth_compare: Some(depth_compare),
                     stencil: Default::default(),
                     bias: Default::default(),
                 }),
@@ -355,48 +361,36 @@ impl Renderer {
                 cache: None,
             })
         };
-        let opaque = scene_pipeline("scene opaque", None, true);
-        let translucent = scene_pipeline(
-            "scene translucent",
-            Some(wgpu::BlendState::ALPHA_BLENDING),
-            false,
+        let less = wgpu::CompareFunction::Less;
+        let opaque = pipeline(
+            "scene opaque",
+            &layout3,
+            &scene,
+            vb3.clone(),
+            None,
+            true,
+            less,
         );
-        let flat = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("flat"),
-            layout: Some(&layout2),
-            vertex: wgpu::VertexState {
-                module: &flat_sh,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[Some(vb2)],
-            },
-            fragment: Some(wgpu::FragmentState {
-                module: &flat_sh,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format,
-                    blend: Some(wgpu::BlendState::ALPHA_BLENDING),
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                cull_mode: None,
-                ..Default::default()
-            },
-            // Drawn in the same pass as the scene, over it: no depth test.
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: DEPTH,
-                depth_write_enabled: Some(false),
-                depth_compare: Some(wgpu::CompareFunction::Always),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            multiview_mask: None,
-            cache: None,
-        });
+        let blend = Some(wgpu::BlendState::ALPHA_BLENDING);
+        let translucent = pipeline(
+            "scene translucent",
+            &layout3,
+            &scene,
+            vb3,
+            blend,
+            false,
+            less,
+        );
+        // The panels are drawn in the same pass as the scene, over it: no depth test.
+        let flat = pipeline(
+            "flat",
+            &layout2,
+            &flat_sh,
+            vb2,
+            blend,
+            false,
+            wgpu::CompareFunction::Always,
+        );
         let vertex = wgpu::BufferUsages::VERTEX;
         let index = wgpu::BufferUsages::INDEX;
         Self {

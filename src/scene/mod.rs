@@ -443,16 +443,7 @@ impl Scene {
                     .collect()
             })
             .collect();
-        let z_min = model
-            .rotors
-            .iter()
-            .map(|r| r.node_z[0])
-            .fold(f64::INFINITY, f64::min);
-        let z_max = model
-            .rotors
-            .iter()
-            .map(|r| r.node_z[r.n_nodes() - 1])
-            .fold(f64::NEG_INFINITY, f64::max);
+        let (z_min, z_max) = model.axial_span();
         let length = (z_max - z_min).max(1e-3);
 
         let mut trace_dofs = Vec::new();

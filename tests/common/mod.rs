@@ -38,16 +38,7 @@ pub mod whirl {
     pub const A: f64 = 30e-6;
 
     fn span(model: &Model) -> (f64, f64) {
-        let z0 = model
-            .rotors
-            .iter()
-            .map(|r| r.node_z[0])
-            .fold(f64::INFINITY, f64::min);
-        let z1 = model
-            .rotors
-            .iter()
-            .map(|r| r.node_z[r.n_nodes() - 1])
-            .fold(f64::NEG_INFINITY, f64::max);
+        let (z0, z1) = model.axial_span();
         (z0, z1 - z0)
     }
 
