@@ -151,6 +151,13 @@ fn full_spectrum_puts_forward_whirl_at_positive_frequency() {
         "forward {fwd}, backward {bwd}"
     );
     assert!(sp.f_range[0] < 0.0 && sp.f_range[1] > 0.0);
+    // Backward whirl lines are marked at the spools' negative frequencies.
+    let hp = sp
+        .markers
+        .iter()
+        .find(|m| m.label == "−fH")
+        .expect("−fH marked");
+    assert!((hp.freq + 40.0).abs() < 1e-3, "{}", hp.freq);
 }
 
 #[test]

@@ -1049,6 +1049,13 @@ impl Scene {
                 label: format!("2f{n}"),
                 freq: (2.0 * fi) as f32,
             });
+            if self.opts.full_spectrum {
+                // Backward whirl at the spool's speed shows at the negative frequency.
+                sp.markers.push(FreqMarker {
+                    label: format!("−f{n}"),
+                    freq: -*fi as f32,
+                });
+            }
             f_top = f_top.max(2.0 * fi.abs());
         }
         if f.len() == 2 && (f[0] - f[1]).abs() > 1e-6 {
