@@ -12,7 +12,7 @@ use rotorscope::solver::newmark::SpeedProfile;
 
 use super::{Source, progress_bar};
 
-/// Options of `render` (and of the viewer's scene).
+/// Options of `render`.
 #[derive(Args, Clone)]
 pub struct RenderArgs {
     #[command(flatten)]
@@ -49,6 +49,16 @@ pub struct RenderArgs {
     /// start-up transient dies out and the spectrum's window fills; 0 for a run-up).
     #[arg(long)]
     pub settle: Option<f64>,
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    /// Name the parts in the 3D view (teaching labels).
+    #[arg(long)]
+    pub labels: bool,
+}
+
+/// What the picture shows; shared by `render` and `view`.
+#[derive(Args, Clone)]
+pub struct SceneArgs {
     /// Orbit panel node ROTOR:NODE, repeatable (default: first disk, bolted joint, last disk).
     #[arg(long = "orbit", value_name = "ROTOR:NODE")]
     pub orbits: Vec<String>,
@@ -67,9 +77,19 @@ pub struct RenderArgs {
     /// Deflection exaggeration (default: chosen from the motion).
     #[arg(long)]
     pub exaggeration: Option<f64>,
-    /// Name the parts in the 3D view (teaching labels).
-    #[arg(long)]
-    pub labels: bool,
+}
+
+impl Default for SceneArgs {
+    fn default() -> Self {
+        Self {
+            orbits: Vec::new(),
+            spectrum_node: None,
+            full_spectrum: false,
+            waterfall: false,
+            window: 1.0,
+            exaggeration: None,
+        }
+    }
 }
 
 /// Parses `WIDTHxHEIGHT`.
@@ -113,7 +133,7 @@ pub fn parse_ramp(s: &str) -> Result<(f64, f64, f64)> {
 }
 
 /// The scene options the flags ask for.
-pub fn scene_options(args: &RenderArgs, model: &Model, max_rpm: f64) -> Result<SceneOptions> {
+pub fn scene_options(args: &SceneArgs, model: &Model, max_rpm: f64) -> Result<SceneOptions> {
     let mut o = SceneOptions::defaults(model, max_rpm);
     if !args.orbits.is_empty() {
         o.orbit_nodes = args
@@ -226,7 +246,7 @@ pub fn cmd_render(args: &RenderArgs) -> Result<()> {
     if args.no_png && args.gif.is_none() {
         bail!("--no-png without --gif would write nothing");
     }
-    let scene = scene_options(args, model, profile.max_rpm())?;
+    let scene = scene_options(&args.scene, model, profile.max_rpm())?;
     let spec = ExportSpec {
         profile,
         frames,

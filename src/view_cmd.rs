@@ -8,7 +8,7 @@ use clap::Args;
 use rotorscope::ui::{ViewerOptions, run};
 
 use super::Source;
-use super::render_cmd::parse_size;
+use super::render_cmd::{SceneArgs, parse_size};
 
 /// Options of `view`.
 #[derive(Args, Clone, Default)]
@@ -21,12 +21,8 @@ pub struct ViewArgs {
     /// Window size WIDTHxHEIGHT, px.
     #[arg(long, default_value = "1280x800")]
     pub size: String,
-    /// Orbit panel node ROTOR:NODE, repeatable (default: first disk, bolted joint, last disk).
-    #[arg(long = "orbit", value_name = "ROTOR:NODE")]
-    pub orbits: Vec<String>,
-    /// Node whose spectrum is shown, ROTOR:NODE.
-    #[arg(long, value_name = "ROTOR:NODE")]
-    pub spectrum_node: Option<String>,
+    #[command(flatten)]
+    pub scene: SceneArgs,
     /// Start in teaching mode (labels and explanations).
     #[arg(long)]
     pub teaching: bool,
@@ -70,27 +66,7 @@ pub fn cmd_view(args: &ViewArgs) -> Result<()> {
         bail!("--last-frame needs --exit-after N (which frame is the last)");
     }
     let size = parse_size(&args.size)?;
-    let render_like = super::render_cmd::RenderArgs {
-        source: args.source.clone(),
-        orbits: args.orbits.clone(),
-        spectrum_node: args.spectrum_node.clone(),
-        rpm: None,
-        run_up: None,
-        frames: None,
-        fps: 30.0,
-        size: args.size.clone(),
-        out: PathBuf::new(),
-        gif: None,
-        no_png: false,
-        slow_motion: None,
-        settle: None,
-        full_spectrum: false,
-        waterfall: false,
-        window: 1.0,
-        exaggeration: None,
-        labels: false,
-    };
-    let scene = super::render_cmd::scene_options(&render_like, &model, (rpm * 2.0).max(6000.0))?;
+    let scene = super::render_cmd::scene_options(&args.scene, &model, (rpm * 2.0).max(6000.0))?;
     let mut opts = ViewerOptions {
         model,
         origin: loaded.origin,

@@ -379,10 +379,8 @@ pub struct ExportReport {
     pub settle_seconds: f64,
 }
 
-enum Job {
-    Png(PathBuf, Arc<Vec<u8>>),
-    Stop,
-}
+/// A frame for a PNG writer: where it goes and its RGBA bytes.
+type Job = (PathBuf, Arc<Vec<u8>>);
 
 /// The PNG writers: their job queue, their results, their threads.
 type Writers = (
@@ -407,7 +405,8 @@ fn writers(n: usize, size: [u32; 2]) -> Writers {
         if let Ok(h) = std::thread::Builder::new()
             .name(format!("rotorscope-png-{i}"))
             .spawn(move || {
-                while let Ok(Job::Png(path, data)) = rx.recv() {
+                // The queue closing (the sender dropped) ends the writer.
+                while let Ok((path, data)) = rx.recv() {
                     let r = write_png(&path, &data, size);
                     if etx.send(r).is_err() {
                         return;
@@ -555,7 +554,7 @@ pub fn export(
                 written += 1;
                 if let Some(dir) = &spec.out_dir {
                     let path = dir.join(format!("frame_{written:05}.png"));
-                    if png_tx.send(Job::Png(path, data.clone())).is_err() {
+                    if png_tx.send((path, data.clone())).is_err() {
                         break;
                     }
                 }
@@ -583,9 +582,6 @@ pub fn export(
         }
     }
     // Finish what was written.
-    for _ in &png_threads {
-        let _ = png_tx.send(Job::Stop);
-    }
     drop(png_tx);
     for h in png_threads {
         let _ = h.join();

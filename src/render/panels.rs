@@ -341,21 +341,11 @@ pub(super) fn paint_text(
             if let Some(p) = project(view_proj, v3, l.at)
                 && v3.contains(p)
             {
-                let r = painter.text(
-                    pt(p[0], p[1]),
-                    Align2::CENTER_CENTER,
-                    &l.text,
-                    small.clone(),
-                    Color32::WHITE,
-                );
+                // Laid out once: its box goes under it, then the text.
+                let galley = painter.layout_no_wrap(l.text.clone(), small.clone(), Color32::WHITE);
+                let r = Align2::CENTER_CENTER.anchor_size(pt(p[0], p[1]), galley.size());
                 painter.rect_filled(r.expand(2.0), 3.0, Color32::from_black_alpha(150));
-                painter.text(
-                    pt(p[0], p[1]),
-                    Align2::CENTER_CENTER,
-                    &l.text,
-                    small.clone(),
-                    Color32::WHITE,
-                );
+                painter.galley(r.min, galley, Color32::WHITE);
             }
         }
     }

@@ -524,9 +524,14 @@ impl Scene {
         self.time
     }
 
-    /// A rotor's speed in the latest frame, rad/s.
-    pub fn speed(&self, rotor: usize) -> Option<f64> {
-        self.speed.get(rotor).copied()
+    /// The reference speed in the latest frame, rpm (from the first rotor that turns).
+    pub fn reference_rpm(&self) -> Option<f64> {
+        let i = self
+            .model
+            .rotors
+            .iter()
+            .position(|r| r.speed_ratio != 0.0)?;
+        Some(self.speed[i] / self.model.rotors[i].speed_ratio * 60.0 / TAU)
     }
 
     /// Frames taken in.
@@ -1020,10 +1025,7 @@ impl Scene {
                     WaterfallRow::default()
                 };
                 row.time = self.time as f32;
-                let i = self.model.rotors.iter().position(|r| r.speed_ratio != 0.0);
-                row.rpm = i
-                    .map(|i| self.speed[i] / self.model.rotors[i].speed_ratio * 60.0 / TAU)
-                    .unwrap_or(0.0) as f32;
+                row.rpm = self.reference_rpm().unwrap_or(0.0) as f32;
                 row.amplitude.clear();
                 row.amplitude.extend_from_slice(&sp.amplitude);
                 self.waterfall.push_back(row);

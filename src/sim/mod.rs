@@ -346,11 +346,7 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
                                 Command::Speed { to_rpm, rate } => (to_rpm, rate),
                                 _ => (now, 0.0),
                             };
-                            let from = if rate > 0.0 {
-                                p.omega(t) * 60.0 / std::f64::consts::TAU
-                            } else {
-                                to_rpm
-                            };
+                            let from = if rate > 0.0 { now } else { to_rpm };
                             let profile = SpeedProfile::Ramp {
                                 t0: t,
                                 theta0: p.theta(t),

@@ -109,6 +109,23 @@ struct Gfx {
     egui_state: egui_winit::State,
     adapter: AdapterSummary,
     copy_src: bool,
+    /// Readback of the surface (screenshots, recording, the last frame), kept between frames.
+    capture: Option<Offscreen>,
+    /// The same frame drawn offscreen, kept between frames.
+    twin: Option<Offscreen>,
+}
+
+/// The offscreen target in `slot`, made anew only when the size changed.
+fn offscreen<'a>(
+    slot: &'a mut Option<Offscreen>,
+    device: &wgpu::Device,
+    size: [u32; 2],
+    format: wgpu::TextureFormat,
+) -> &'a Offscreen {
+    if slot.as_ref().is_none_or(|o| o.size() != size) {
+        *slot = Some(Offscreen::with_format(device, size, format));
+    }
+    slot.get_or_insert_with(|| Offscreen::with_format(device, size, format))
 }
 
 /// A running measurement window.
@@ -221,6 +238,26 @@ fn compute_campbell(model: Model, max_rpm: f64) -> Receiver<Result<Campbell, Str
             let _ = tx.send(r);
         });
     rx
+}
+
+/// A node picker; `true` when the choice changed.
+fn node_combo(
+    ui: &mut egui::Ui,
+    id: (&str, usize),
+    what: &str,
+    slot: &mut GlobalNode,
+    nodes: &[GlobalNode],
+    model: &Model,
+) -> bool {
+    let before = *slot;
+    egui::ComboBox::from_id_salt(id)
+        .selected_text(format!("{what}: {}", node_name(model, *slot)))
+        .show_ui(ui, |ui| {
+            for n in nodes {
+                ui.selectable_value(slot, *n, node_name(model, *n));
+            }
+        });
+    *slot != before
 }
 
 fn node_name(model: &Model, n: GlobalNode) -> String {
@@ -371,6 +408,8 @@ impl App {
             egui_state,
             adapter,
             copy_src,
+            capture: None,
+            twin: None,
         });
         Ok(())
     }
@@ -710,28 +749,23 @@ impl App {
                 .collect();
             let mut rebuild = false;
             for (k, slot) in self.orbit_choice.iter_mut().enumerate() {
-                let before = *slot;
-                egui::ComboBox::from_id_salt(("orbit", k))
-                    .selected_text(format!("orbit {}: {}", k + 1, node_name(model, *slot)))
-                    .show_ui(ui, |ui| {
-                        for n in &nodes {
-                            ui.selectable_value(slot, *n, node_name(model, *n));
-                        }
-                    });
-                rebuild |= *slot != before;
+                rebuild |= node_combo(
+                    ui,
+                    ("orbit", k),
+                    &format!("orbit {}", k + 1),
+                    slot,
+                    &nodes,
+                    model,
+                );
             }
-            let before = self.spectrum_choice;
-            egui::ComboBox::from_id_salt("spectrum node")
-                .selected_text(format!(
-                    "spectrum: {}",
-                    node_name(model, self.spectrum_choice)
-                ))
-                .show_ui(ui, |ui| {
-                    for n in &nodes {
-                        ui.selectable_value(&mut self.spectrum_choice, *n, node_name(model, *n));
-                    }
-                });
-            rebuild |= self.spectrum_choice != before;
+            rebuild |= node_combo(
+                ui,
+                ("spectrum", 0),
+                "spectrum",
+                &mut self.spectrum_choice,
+                &nodes,
+                model,
+            );
             rebuild |= ui
                 .checkbox(&mut self.full_spectrum, "full spectrum (forward/backward)")
                 .changed();
@@ -822,15 +856,7 @@ impl App {
             ui.label("computing…");
             return;
         };
-        let rpm_now = self
-            .scene
-            .model()
-            .rotors
-            .iter()
-            .position(|r| r.speed_ratio == 1.0)
-            .map(|_| self.state.target_rpm)
-            .unwrap_or(self.state.target_rpm);
-        let current = self.current_rpm().unwrap_or(rpm_now);
+        let current = self.scene.reference_rpm().unwrap_or(self.state.target_rpm);
         let rpm_max = c.rpm.last().copied().unwrap_or(1.0);
         Plot::new("campbell")
             .height(170.0)
@@ -890,14 +916,6 @@ impl App {
         }
     }
 
-    /// The current reference speed, rpm, from the latest frame.
-    fn current_rpm(&self) -> Option<f64> {
-        let m = self.scene.model();
-        let i = m.rotors.iter().position(|r| r.speed_ratio != 0.0)?;
-        let w = self.scene.speed(i)?;
-        Some(w / m.rotors[i].speed_ratio * 60.0 / std::f64::consts::TAU)
-    }
-
     fn redraw(&mut self) -> Result<(), ViewerError> {
         self.drain();
         let Some(mut gfx) = self.gfx.take() else {
@@ -912,6 +930,7 @@ impl App {
         let raw = gfx.egui_state.take_egui_input(&gfx.window);
         let ctx = self.ctx.clone();
         let mut scene_rect = egui::Rect::NOTHING;
+        let mut layout = None;
         let dropped = self.sim.dropped();
         let info = vec![
             self.state.origin.clone(),
@@ -952,7 +971,7 @@ impl App {
                     self.camera = Camera::default();
                 }
                 let px = |v: f32| v * ppp;
-                let layout = Layout::new(
+                let l = Layout::new(
                     Rect::new(
                         px(scene_rect.min.x),
                         px(scene_rect.min.y),
@@ -963,7 +982,8 @@ impl App {
                     ppp,
                 );
                 gfx.renderer
-                    .paint_text(ui.painter(), &self.drawing, &layout, &self.camera, ppp);
+                    .paint_text(ui.painter(), &self.drawing, &l, &self.camera, ppp);
+                layout = Some(l);
             });
             if self.help {
                 egui::Window::new("Keyboard shortcuts")
@@ -995,19 +1015,11 @@ impl App {
         });
         self.handle_keys();
         gfx.egui_state
-            .handle_platform_output(&gfx.window, full.platform_output.clone());
-        let prims = ctx.tessellate(full.shapes.clone(), full.pixels_per_point);
-        let px = |v: f32| v * full.pixels_per_point;
-        let layout = Layout::new(
-            Rect::new(
-                px(scene_rect.min.x),
-                px(scene_rect.min.y),
-                px(scene_rect.width()),
-                px(scene_rect.height()),
-            ),
-            self.drawing.orbits.len(),
-            full.pixels_per_point,
-        );
+            .handle_platform_output(&gfx.window, full.platform_output);
+        let prims = ctx.tessellate(full.shapes, full.pixels_per_point);
+        let Some(layout) = layout else {
+            return Ok(());
+        };
         let frame = match gfx.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(f)
             | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
@@ -1038,52 +1050,51 @@ impl App {
         let last = self.opts.exit_after.is_some_and(|n| self.frames + 1 >= n);
         let capture =
             self.screenshot || self.recording.is_some() || (last && self.opts.last_frame.is_some());
-        let readback = if capture && gfx.copy_src {
-            let off = Offscreen::with_format(&gfx.device, size, gfx.config.format);
+        let from_surface = capture && gfx.copy_src;
+        if from_surface {
+            let off = offscreen(&mut gfx.capture, &gfx.device, size, gfx.config.format);
             off.copy_from(&mut encoder, &frame.texture);
-            Some(off)
-        } else {
-            None
-        };
+        }
         gfx.queue.submit([encoder.finish()]);
         gfx.window.pre_present_notify();
         let mut rgba = Vec::new();
-        let mut captured = false;
-        if let Some(off) = &readback {
+        if let (true, Some(off)) = (from_surface, &gfx.capture) {
             off.read(&gfx.device, &mut rgba)?;
-            captured = true;
         }
         gfx.queue.present(frame);
         if capture {
             // The same frame drawn offscreen: the capture where the surface cannot be read,
-            // and the comparison the window test makes.
-            let off = Offscreen::with_format(&gfx.device, size, gfx.config.format);
-            let mut enc = gfx.device.create_command_encoder(&Default::default());
-            // Textures were uploaded in the first pass; an empty delta now.
-            let none = egui::TexturesDelta::default();
-            gfx.renderer.render(
-                &gfx.device,
-                &gfx.queue,
-                &mut enc,
-                Target {
-                    view: off.view(),
-                    size,
-                },
-                &layout,
-                &self.drawing,
-                &self.camera,
-                Overlay {
-                    primitives: &prims,
-                    textures: &none,
-                    pixels_per_point: full.pixels_per_point,
-                },
-            );
-            off.copy(&mut enc);
-            gfx.queue.submit([enc.finish()]);
+            // and, for the last frame, the comparison the window test makes.
+            let want_twin = !from_surface || (last && self.opts.last_frame.is_some());
             let mut twin = Vec::new();
-            off.read(&gfx.device, &mut twin)?;
-            if !captured {
-                rgba = twin.clone();
+            if want_twin {
+                let off = offscreen(&mut gfx.twin, &gfx.device, size, gfx.config.format);
+                let mut enc = gfx.device.create_command_encoder(&Default::default());
+                // Textures were uploaded in the first pass; an empty delta now.
+                let none = egui::TexturesDelta::default();
+                gfx.renderer.render(
+                    &gfx.device,
+                    &gfx.queue,
+                    &mut enc,
+                    Target {
+                        view: off.view(),
+                        size,
+                    },
+                    &layout,
+                    &self.drawing,
+                    &self.camera,
+                    Overlay {
+                        primitives: &prims,
+                        textures: &none,
+                        pixels_per_point: full.pixels_per_point,
+                    },
+                );
+                off.copy(&mut enc);
+                gfx.queue.submit([enc.finish()]);
+                off.read(&gfx.device, &mut twin)?;
+                if !from_surface {
+                    rgba.clone_from(&twin);
+                }
             }
             if self.screenshot {
                 self.screenshot = false;
@@ -1102,7 +1113,7 @@ impl App {
             if last && let Some(p) = &self.opts.last_frame {
                 write_png(p, &rgba, size)?;
                 write_png(&p.with_extension("offscreen.png"), &twin, size)?;
-                self.report.captured_from_surface = captured;
+                self.report.captured_from_surface = from_surface;
             }
         }
         self.frames += 1;

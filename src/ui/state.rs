@@ -198,9 +198,11 @@ impl Controls {
 impl ViewerState {
     /// A viewer of `model` at `rpm`.
     pub fn new(model: Model, origin: String, rpm: f64) -> Self {
+        // The longest preset name in the origin ("paper-study-p2" before "paper-study").
         let preset = presets::PRESETS
             .iter()
-            .find(|p| origin.contains(p.name))
+            .filter(|p| origin.contains(p.name))
+            .max_by_key(|p| p.name.len())
             .map(|p| p.name)
             .unwrap_or(presets::DEFAULT);
         let controls = Controls::from_model(&model, rpm, preset);
