@@ -26,13 +26,15 @@ pub struct Branch {
     pub dominant_rotor: Vec<usize>,
 }
 
-/// An excitation line: frequency = `slope` × reference speed.
+/// An excitation line: frequency (Hz) = `hz_per_rev_s` × reference speed (rev/s), i.e.
+/// `hz_per_rev_s × rpm / 60`.
 #[derive(Debug, Clone, Serialize)]
 pub struct Excitation {
     /// Label, e.g. `1x LP`, `BPF bearing 4`.
     pub label: String,
-    /// Hz per Hz of reference speed.
-    pub slope: f64,
+    /// Hz of excitation per rev/s of reference speed (the line's order); `slope` in JSON.
+    #[serde(rename = "slope")]
+    pub hz_per_rev_s: f64,
 }
 
 /// A crossing of a branch with an excitation line: a critical speed.
@@ -83,7 +85,7 @@ pub fn excitations(model: &Model) -> Vec<Excitation> {
         for k in [1.0, 2.0] {
             out.push(Excitation {
                 label: format!("{k}x {}", r.name),
-                slope: k * r.speed_ratio.abs(),
+                hz_per_rev_s: k * r.speed_ratio.abs(),
             });
         }
     }
@@ -92,7 +94,7 @@ pub fn excitations(model: &Model) -> Vec<Excitation> {
             let (wi, wo) = model.race_speeds(b, 1.0);
             out.push(Excitation {
                 label: format!("BPF {}", b.name),
-                slope: h.ball_pass(wi, wo),
+                hz_per_rev_s: h.ball_pass(wi, wo),
             });
         }
     }
@@ -166,7 +168,7 @@ pub fn campbell(
     for b in &branches {
         for e in &ex {
             for k in 1..rpm.len() {
-                let g = |i: usize| b.freq_hz[i] - e.slope * rpm[i] / 60.0;
+                let g = |i: usize| b.freq_hz[i] - e.hz_per_rev_s * rpm[i] / 60.0;
                 let (g0, g1) = (g(k - 1), g(k));
                 if g0 == 0.0 || g0.signum() != g1.signum() {
                     let s = if g1 != g0 { g0 / (g0 - g1) } else { 0.0 };
@@ -174,7 +176,7 @@ pub fn campbell(
                     let i = if s < 0.5 { k - 1 } else { k };
                     crossings.push(Crossing {
                         rpm: r,
-                        freq_hz: e.slope * r / 60.0,
+                        freq_hz: e.hz_per_rev_s * r / 60.0,
                         branch: b.index,
                         whirl: b.whirl[i],
                         rotor: model.rotors[b.dominant_rotor[i]].name.clone(),

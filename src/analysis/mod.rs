@@ -1,9 +1,8 @@
-//! Analyses: modes, time histories and their output files.
+//! Analyses: modes, Campbell diagrams, transient runs, sweeps, run-ups and spectra. They
+//! return data; [`crate::report`] writes it.
 
 pub mod campbell;
 pub mod modes;
-pub mod output;
-pub mod plot;
 pub mod runup;
 pub mod spectrum;
 pub mod sweep;

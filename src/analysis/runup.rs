@@ -3,8 +3,8 @@
 //! against the speed reached, so that a resonance crossing shows as it happens. Only the
 //! reductions are kept.
 
-use super::spectrum::amplitude_spectrum;
-use super::sweep::{JointWatch, SpeedPoint, tone_amplitude};
+use super::spectrum::SpectrumPlan;
+use super::sweep::{JointWatch, SpeedPoint, reduce_window};
 use crate::model::{DOF_PER_NODE, GlobalNode, Model};
 use crate::rad_s_to_rpm;
 use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
@@ -17,7 +17,7 @@ pub struct RunupSpec {
     /// End speed, rpm.
     pub to_rpm: f64,
     /// Duration of the ramp, s.
-    pub duration: f64,
+    pub duration_s: f64,
     /// Node whose x is reduced.
     pub output: GlobalNode,
     /// Window length, s.
@@ -37,7 +37,7 @@ pub fn run_up(
     let profile = SpeedProfile::RunUp {
         from_rpm: spec.from_rpm,
         to_rpm: spec.to_rpm,
-        duration: spec.duration,
+        duration: spec.duration_s,
     };
     let mut integ = match Integrator::new(model, profile) {
         Ok(i) => i,
@@ -45,10 +45,11 @@ pub fn run_up(
     };
     let dt = model.integrator.dt;
     let n_win = ((spec.window_s / dt).round() as usize).max(16);
-    let total = (spec.duration / dt).round() as u64;
+    let total = (spec.duration_s / dt).round() as u64;
     let dof = spec.output.index * DOF_PER_NODE;
     let mut watch = JointWatch::new(model);
     let mut buf = Vec::with_capacity(n_win);
+    let mut plan = SpectrumPlan::new(n_win);
     let mut out = Vec::with_capacity((total as usize) / n_win + 1);
     for s in 1..=total {
         if let Err(e) = integ.step() {
@@ -59,29 +60,15 @@ pub fn run_up(
         if buf.len() == n_win {
             let t_mid = integ.time() - 0.5 * n_win as f64 * dt;
             let rpm = rad_s_to_rpm(profile.omega(t_mid));
-            let (lo, hi) = buf
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
-                    (l.min(x), h.max(x))
-                });
-            let sp = amplitude_spectrum(&buf, dt);
-            let keep =
-                ((spec.fmax_hz / sp.resolution()).floor() as usize + 1).min(sp.amplitude.len());
-            out.push(SpeedPoint {
+            out.push(reduce_window(
+                model,
                 rpm,
-                half_pp: 0.5 * (hi - lo),
-                one_x: model
-                    .rotors
-                    .iter()
-                    .map(|r| tone_amplitude(&buf, dt, (r.speed_ratio * rpm / 60.0).abs()))
-                    .collect(),
-                k_joint_min: watch.k_min,
-                k_joint_max: watch.k_max,
-                phi_max: watch.phi_max,
-                spectrum: sp.amplitude[..keep].to_vec(),
-                df_hz: sp.resolution(),
-                error: None,
-            });
+                &buf,
+                dt,
+                spec.fmax_hz,
+                &watch,
+                &mut plan,
+            ));
             buf.clear();
             watch.reset();
         }

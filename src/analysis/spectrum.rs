@@ -2,8 +2,10 @@
 //! signals, and the full (two-sided) spectrum of an orbit `x + j·y`, which separates forward
 //! (positive frequency) from backward (negative frequency) whirl.
 
-use rustfft::FftPlanner;
+use std::sync::Arc;
+
 use rustfft::num_complex::Complex64;
+use rustfft::{Fft, FftPlanner};
 
 /// A one-sided amplitude spectrum.
 #[derive(Debug, Clone, PartialEq)]
@@ -42,10 +44,108 @@ impl Spectrum {
     }
 }
 
-fn hann(n: usize) -> Vec<f64> {
-    (0..n)
-        .map(|i| 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos())
-        .collect()
+/// A Hann-windowed, amplitude-corrected FFT of a fixed length, planned once and reused (its
+/// buffers are sized up front, so a transform does not allocate). Every spectrum in rotorscope
+/// — the sweep's and run-up's windows, `plot`, and the live picture — goes through it.
+pub struct SpectrumPlan {
+    fft: Arc<dyn Fft<f64>>,
+    window: Vec<f64>,
+    /// Σ w, the window's coherent gain times n.
+    gain: f64,
+    buf: Vec<Complex64>,
+    scratch: Vec<Complex64>,
+}
+
+impl std::fmt::Debug for SpectrumPlan {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SpectrumPlan")
+            .field("len", &self.len())
+            .finish()
+    }
+}
+
+impl SpectrumPlan {
+    /// A plan for `n` samples (n ≥ 2).
+    pub fn new(n: usize) -> Self {
+        let n = n.max(2);
+        let fft = FftPlanner::new().plan_fft_forward(n);
+        let scratch = vec![Complex64::default(); fft.get_inplace_scratch_len()];
+        let window: Vec<f64> = (0..n)
+            .map(|i| 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos())
+            .collect();
+        let gain = window.iter().sum();
+        Self {
+            fft,
+            window,
+            gain,
+            buf: vec![Complex64::default(); n],
+            scratch,
+        }
+    }
+
+    /// Samples per transform.
+    pub fn len(&self) -> usize {
+        self.window.len()
+    }
+
+    /// Always false: a plan has at least two samples.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Loads `sample(i)` = (x, y) for i in 0..n, removes the mean of each, applies the window
+    /// and transforms in place.
+    fn transform(&mut self, sample: impl Fn(usize) -> (f64, f64)) {
+        let n = self.len();
+        let (mut sx, mut sy) = (0.0, 0.0);
+        for i in 0..n {
+            let (x, y) = sample(i);
+            sx += x;
+            sy += y;
+            self.buf[i] = Complex64::new(x, y);
+        }
+        let (mx, my) = (sx / n as f64, sy / n as f64);
+        for (b, w) in self.buf.iter_mut().zip(&self.window) {
+            *b = Complex64::new((b.re - mx) * w, (b.im - my) * w);
+        }
+        self.fft
+            .process_with_scratch(&mut self.buf, &mut self.scratch);
+    }
+
+    /// One-sided amplitude spectrum of `x(i)`, i in 0..n: `out[k]` is the amplitude at bin k
+    /// (k/(n·dt) Hz), k = 0..=n/2, in the signal's unit; a sinusoid of amplitude A on a bin
+    /// shows A (scaled by `2/Σw`, and `1/Σw` at 0 Hz and at Nyquist).
+    pub fn half_into(&mut self, x: impl Fn(usize) -> f64, out: &mut Vec<f64>) {
+        self.transform(|i| (x(i), 0.0));
+        let n = self.len();
+        out.clear();
+        out.extend(self.buf[..n / 2 + 1].iter().enumerate().map(|(k, c)| {
+            let s = if k == 0 || (n.is_multiple_of(2) && k == n / 2) {
+                1.0
+            } else {
+                2.0
+            };
+            s * c.norm() / self.gain
+        }));
+    }
+
+    /// Full spectrum of the orbit `x(i) + j·y(i)`: whirl radii in ascending frequency, from
+    /// bin −(n−1−n/2) to bin n/2 (negative: backward whirl, positive: forward). The first
+    /// entry's bin is [`SpectrumPlan::first_full_bin`].
+    pub fn full_into(&mut self, xy: impl Fn(usize) -> (f64, f64), out: &mut Vec<f64>) {
+        self.transform(xy);
+        let n = self.len();
+        out.clear();
+        let gain = self.gain;
+        out.extend(self.buf[n / 2 + 1..].iter().map(|c| c.norm() / gain));
+        out.extend(self.buf[..=n / 2].iter().map(|c| c.norm() / gain));
+    }
+
+    /// The (negative) bin index of the first entry of [`SpectrumPlan::full_into`].
+    pub fn first_full_bin(&self) -> i64 {
+        let n = self.len() as i64;
+        n / 2 + 1 - n
+    }
 }
 
 /// Amplitude spectrum of `signal` sampled every `dt` s: mean removed, Hann window, scaled by
@@ -58,31 +158,12 @@ pub fn amplitude_spectrum(signal: &[f64], dt: f64) -> Spectrum {
             amplitude: Vec::new(),
         };
     }
-    let mean = signal.iter().sum::<f64>() / n as f64;
-    let w = hann(n);
-    let gain: f64 = w.iter().sum();
-    let mut buf: Vec<Complex64> = signal
-        .iter()
-        .zip(&w)
-        .map(|(x, wi)| Complex64::new((x - mean) * wi, 0.0))
-        .collect();
-    FftPlanner::new().plan_fft_forward(n).process(&mut buf);
-    let half = n / 2 + 1;
+    let mut amplitude = Vec::with_capacity(n / 2 + 1);
+    SpectrumPlan::new(n).half_into(|i| signal[i], &mut amplitude);
     let df = 1.0 / (n as f64 * dt);
     Spectrum {
-        freq_hz: (0..half).map(|k| k as f64 * df).collect(),
-        amplitude: buf[..half]
-            .iter()
-            .enumerate()
-            .map(|(k, c)| {
-                let s = if k == 0 || (n.is_multiple_of(2) && k == n / 2) {
-                    1.0
-                } else {
-                    2.0
-                };
-                s * c.norm() / gain
-            })
-            .collect(),
+        freq_hz: (0..amplitude.len()).map(|k| k as f64 * df).collect(),
+        amplitude,
     }
 }
 
@@ -96,31 +177,16 @@ pub fn full_spectrum(x: &[f64], y: &[f64], dt: f64) -> Spectrum {
             amplitude: Vec::new(),
         };
     }
-    let (mx, my) = (
-        x[..n].iter().sum::<f64>() / n as f64,
-        y[..n].iter().sum::<f64>() / n as f64,
-    );
-    let w = hann(n);
-    let gain: f64 = w.iter().sum();
-    let mut buf: Vec<Complex64> = (0..n)
-        .map(|i| Complex64::new((x[i] - mx) * w[i], (y[i] - my) * w[i]))
-        .collect();
-    FftPlanner::new().plan_fft_forward(n).process(&mut buf);
+    let mut plan = SpectrumPlan::new(n);
+    let mut amplitude = Vec::with_capacity(n);
+    plan.full_into(|i| (x[i], y[i]), &mut amplitude);
     let df = 1.0 / (n as f64 * dt);
-    let mut pairs: Vec<(f64, f64)> = (0..n)
-        .map(|k| {
-            let kk = if k <= n / 2 {
-                k as f64
-            } else {
-                k as f64 - n as f64
-            };
-            (kk * df, buf[k].norm() / gain)
-        })
-        .collect();
-    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let k0 = plan.first_full_bin();
     Spectrum {
-        freq_hz: pairs.iter().map(|p| p.0).collect(),
-        amplitude: pairs.iter().map(|p| p.1).collect(),
+        freq_hz: (0..amplitude.len())
+            .map(|k| (k0 + k as i64) as f64 * df)
+            .collect(),
+        amplitude,
     }
 }
 

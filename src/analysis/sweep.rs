@@ -12,8 +12,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
 
-use super::spectrum::amplitude_spectrum;
-use crate::model::{DOF_PER_NODE, GlobalNode, Model};
+use super::spectrum::SpectrumPlan;
+use crate::model::{DOF_PER_NODE, GlobalNode, Model, joint_angle_between};
 use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
 
 /// What a sweep does.
@@ -75,13 +75,9 @@ pub struct JointWatch {
 impl JointWatch {
     /// Watches the model's first joint, if it has one.
     pub fn new(model: &Model) -> Self {
-        let joint = model.first_joint().map(|(ri, n, j)| {
-            (
-                model.node(ri, n).dof() + 2,
-                model.node(ri, n + 1).dof() + 2,
-                j,
-            )
-        });
+        let joint = model
+            .first_joint()
+            .map(|(ri, n, j)| (model.node(ri, n).dof(), model.node(ri, n + 1).dof(), j));
         let mut w = Self {
             joint,
             k_min: 0.0,
@@ -103,8 +99,7 @@ impl JointWatch {
     /// Takes in the displacements `q` of one step.
     pub fn observe(&mut self, q: &nalgebra::DVector<f64>) {
         if let Some((a, b, j)) = &self.joint {
-            let (da, db) = (q[*a] - q[*b], q[a + 1] - q[b + 1]);
-            let phi = (da * da + db * db).sqrt();
+            let phi = joint_angle_between(q.as_slice(), *a, *b);
             let k = j.secant_stiffness(phi);
             self.k_min = self.k_min.min(k);
             self.k_max = self.k_max.max(k);
@@ -133,8 +128,66 @@ pub fn tone_amplitude(x: &[f64], dt: f64, f: f64) -> f64 {
     2.0 * (re * re + im * im).sqrt() / gain
 }
 
+/// Reduces one recorded window of the output's x (`x`, m, sampled every `dt` s) at reference
+/// speed `rpm` to a [`SpeedPoint`]: half peak-to-peak, 1× of each rotor, the spectrum up to
+/// `fmax_hz` (through `plan`, which must have `x.len()` samples) and the joint's range seen by
+/// `watch`. The sweep and the run-up both reduce their windows here.
+pub fn reduce_window(
+    model: &Model,
+    rpm: f64,
+    x: &[f64],
+    dt: f64,
+    fmax_hz: f64,
+    watch: &JointWatch,
+    plan: &mut SpectrumPlan,
+) -> SpeedPoint {
+    let (lo, hi) = x
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+            (l.min(v), h.max(v))
+        });
+    let w = rpm / 60.0;
+    let one_x = model
+        .rotors
+        .iter()
+        .map(|r| tone_amplitude(x, dt, (r.speed_ratio * w).abs()))
+        .collect();
+    let mut spectrum = Vec::with_capacity(plan.len() / 2 + 1);
+    plan.half_into(|i| x[i], &mut spectrum);
+    let df = 1.0 / (plan.len() as f64 * dt);
+    let keep = ((fmax_hz / df.max(1e-12)).floor() as usize + 1).min(spectrum.len());
+    spectrum.truncate(keep);
+    SpeedPoint {
+        rpm,
+        half_pp: 0.5 * (hi - lo),
+        one_x,
+        k_joint_min: watch.k_min,
+        k_joint_max: watch.k_max,
+        phi_max: watch.phi_max,
+        spectrum,
+        df_hz: df,
+        error: None,
+    }
+}
+
+/// A speed at which the solver failed: every figure NaN, the error kept.
+fn failed_point(model: &Model, rpm: f64, e: &SolverError) -> SpeedPoint {
+    SpeedPoint {
+        rpm,
+        half_pp: f64::NAN,
+        one_x: vec![f64::NAN; model.rotors.len()],
+        k_joint_min: f64::NAN,
+        k_joint_max: f64::NAN,
+        phi_max: f64::NAN,
+        spectrum: Vec::new(),
+        df_hz: 0.0,
+        error: Some(e.to_string()),
+    }
+}
+
 /// Runs one chunk of speeds in order; `emit` receives each point as it is done. Stops early
-/// when `cancel` is set.
+/// when `cancel` is set. One integrator serves the whole chunk: each speed restarts it
+/// ([`Integrator::restart`]: `K̂` refactored at the new speed, no reassembly of the model).
 fn run_chunk(
     model: &Model,
     spec: &SweepSpec,
@@ -142,27 +195,57 @@ fn run_chunk(
     cancel: &AtomicBool,
     emit: &(dyn Fn(SpeedPoint) + Sync),
 ) {
+    let Some(&first) = speeds.first() else {
+        return;
+    };
     let dt = model.integrator.dt;
     let n_rec = (spec.record_s / dt).round() as usize;
     let mut xbuf = vec![0.0; n_rec];
+    let mut plan = SpectrumPlan::new(n_rec);
     let mut watch = JointWatch::new(model);
     let out_dof = spec.output.index * DOF_PER_NODE;
-    let mut state: Option<(nalgebra::DVector<f64>, nalgebra::DVector<f64>, f64)> = None;
+    let mut integ = match Integrator::new(
+        model,
+        SpeedProfile::ConstantFrom {
+            rpm: first,
+            theta0: 0.0,
+        },
+    ) {
+        Ok(i) => Some(i),
+        Err(e) => {
+            for &rpm in speeds {
+                emit(failed_point(model, rpm, &e));
+            }
+            return;
+        }
+    };
+    // Whether the integrator holds the previous speed's final state to continue from.
+    let mut carried = false;
     for &rpm in speeds {
         if cancel.load(Ordering::Relaxed) {
             return;
         }
-        let theta0 = state.as_ref().map(|s| s.2).unwrap_or(0.0);
+        let Some(integ) = integ.as_mut() else {
+            return;
+        };
+        let theta0 = if carried {
+            integ.profile().theta(integ.time())
+        } else {
+            0.0
+        };
         let profile = SpeedProfile::ConstantFrom { rpm, theta0 };
-        let settle = if state.is_some() && spec.continuation {
+        let continue_from = carried && spec.continuation;
+        let settle = if continue_from {
             spec.settle_s
         } else {
             spec.first_settle_s
         };
         let result = (|| -> Result<SpeedPoint, SolverError> {
-            let mut integ = Integrator::new(model, profile)?;
-            if let (true, Some((q, v, _))) = (spec.continuation, &state) {
-                integ.set_state(q, v)?;
+            if continue_from {
+                let (q, v) = (integ.q().clone(), integ.v().clone());
+                integ.restart(profile, Some((&q, &v)))?;
+            } else {
+                integ.restart(profile, None)?;
             }
             for _ in 0..(settle / dt).round() as usize {
                 integ.step()?;
@@ -173,52 +256,24 @@ fn run_chunk(
                 *x = integ.q()[out_dof];
                 watch.observe(integ.q());
             }
-            let (lo, hi) = xbuf
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &x| {
-                    (l.min(x), h.max(x))
-                });
-            let w = rpm / 60.0;
-            let one_x = model
-                .rotors
-                .iter()
-                .map(|r| tone_amplitude(&xbuf, dt, (r.speed_ratio * w).abs()))
-                .collect();
-            let s = amplitude_spectrum(&xbuf, dt);
-            let df = s.resolution();
-            let keep = ((spec.fmax_hz / df.max(1e-12)).floor() as usize + 1).min(s.amplitude.len());
-            state = Some((
-                integ.q().clone(),
-                integ.v().clone(),
-                integ.profile().theta(integ.time()),
-            ));
-            Ok(SpeedPoint {
+            Ok(reduce_window(
+                model,
                 rpm,
-                half_pp: 0.5 * (hi - lo),
-                one_x,
-                k_joint_min: watch.k_min,
-                k_joint_max: watch.k_max,
-                phi_max: watch.phi_max,
-                spectrum: s.amplitude[..keep].to_vec(),
-                df_hz: df,
-                error: None,
-            })
+                &xbuf,
+                dt,
+                spec.fmax_hz,
+                &watch,
+                &mut plan,
+            ))
         })();
         match result {
-            Ok(p) => emit(p),
+            Ok(p) => {
+                carried = true;
+                emit(p)
+            }
             Err(e) => {
-                state = None;
-                emit(SpeedPoint {
-                    rpm,
-                    half_pp: f64::NAN,
-                    one_x: vec![f64::NAN; model.rotors.len()],
-                    k_joint_min: f64::NAN,
-                    k_joint_max: f64::NAN,
-                    phi_max: f64::NAN,
-                    spectrum: Vec::new(),
-                    df_hz: 0.0,
-                    error: Some(e.to_string()),
-                });
+                carried = false;
+                emit(failed_point(model, rpm, &e));
             }
         }
     }
@@ -249,6 +304,15 @@ pub struct Peak {
     pub amplitude_m: f64,
     /// How much the peak stands above the lowest point within ±`window` rpm (ratio).
     pub prominence: f64,
+}
+
+/// The resonance peaks of a sweep's or run-up's amplitude curve (half peak-to-peak against
+/// speed, `pts` in speed order): maxima over ±150 rpm that stand 1.5 times above their
+/// surroundings.
+pub fn curve_peaks(pts: &[SpeedPoint]) -> Vec<Peak> {
+    let rpm: Vec<f64> = pts.iter().map(|p| p.rpm).collect();
+    let amp: Vec<f64> = pts.iter().map(|p| p.half_pp).collect();
+    find_peaks(&rpm, &amp, 150.0, 1.5)
 }
 
 /// Local maxima of `amp(rpm)` that are the largest within ±`window` rpm and stand at least

@@ -1,7 +1,7 @@
 //! Time histories: runs the Newmark–Newton integrator and records node displacements, bearing
 //! forces, the joints' relative angle and secant stiffness, and the spool speeds.
 
-use crate::model::{BearingKind, GlobalNode, Model, Segment};
+use crate::model::{BearingKind, GlobalNode, Model, Segment, joint_angle_between};
 use crate::rad_s_to_rpm;
 use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
 use crate::solver::nonlinear::NlKind;
@@ -142,12 +142,6 @@ fn probes(model: &Model, integ: &Integrator, spec: &RunSpec) -> (Vec<Probe>, Vec
     (p, names)
 }
 
-fn joint_phi(q: &nalgebra::DVector<f64>, a: usize, b: usize) -> f64 {
-    let da = q[a + 2] - q[b + 2];
-    let db = q[a + 3] - q[b + 3];
-    (da * da + db * db).sqrt()
-}
-
 fn read(p: &Probe, integ: &Integrator) -> f64 {
     let q = integ.q();
     match p {
@@ -170,8 +164,10 @@ fn read(p: &Probe, integ: &Integrator) -> f64 {
                 -(k.yx * x + k.yy * y + c.yx * vx + c.yy * vy)
             }
         }
-        Probe::JointPhi(a, b) => joint_phi(q, *a, *b),
-        Probe::JointSecant(a, b, j) => j.secant_stiffness(joint_phi(q, *a, *b)),
+        Probe::JointPhi(a, b) => joint_angle_between(q.as_slice(), *a, *b),
+        Probe::JointSecant(a, b, j) => {
+            j.secant_stiffness(joint_angle_between(q.as_slice(), *a, *b))
+        }
         Probe::Iterations => integ.last_iterations() as f64,
     }
 }

@@ -61,6 +61,17 @@ pub struct BoltedJoint {
     pub c_theta: f64,
 }
 
+/// The magnitude Φ = √(Δα² + Δβ²) of a joint's relative rotation `d` = (Δα, Δβ), rad.
+pub fn joint_angle(d: [f64; 2]) -> f64 {
+    (d[0] * d[0] + d[1] * d[1]).sqrt()
+}
+
+/// A joint's relative rotation Φ (rad) between the nodes whose DOF start at `a` and `b` in
+/// `q` (x, y, α, β per node): Φ of (α_a − α_b, β_a − β_b).
+pub fn joint_angle_between(q: &[f64], a: usize, b: usize) -> f64 {
+    joint_angle([q[a + 2] - q[b + 2], q[a + 3] - q[b + 3]])
+}
+
 impl BoltedJoint {
     /// Bending moment magnitude, N·m, at relative angle `phi` (rad): `kθ1 Φ` up to Φ0 and
     /// `kθ1 Φ0 + kθ2 (Φ − Φ0)` beyond; continuous at Φ0.

@@ -105,11 +105,6 @@ impl fmt::Debug for Gpu {
     }
 }
 
-/// The backends tried by default: Vulkan and GL (plus Metal/DX12 where they exist).
-pub fn default_backends() -> wgpu::Backends {
-    wgpu::Backends::from_env().unwrap_or(wgpu::Backends::all())
-}
-
 /// Requests a device from `adapter` with limits that fit it.
 pub fn request_device(adapter: &wgpu::Adapter) -> Result<(wgpu::Device, wgpu::Queue), GpuError> {
     pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
@@ -123,21 +118,39 @@ pub fn request_device(adapter: &wgpu::Adapter) -> Result<(wgpu::Device, wgpu::Qu
     })
 }
 
+/// A wgpu instance over every backend (narrowed by `WGPU_BACKEND`), with or without the
+/// display a window lives on; and the backends it tries, for messages.
+pub fn instance(mut desc: wgpu::InstanceDescriptor) -> (wgpu::Instance, String) {
+    desc.backends = wgpu::Backends::all();
+    let desc = desc.with_env();
+    let backends = format!("{:?}", desc.backends);
+    (wgpu::Instance::new(desc), backends)
+}
+
+/// The best adapter of `instance` (a GPU before a software one), able to present to
+/// `surface` when there is one: the one adapter choice of the export and the window.
+pub fn request_adapter(
+    instance: &wgpu::Instance,
+    backends: &str,
+    surface: Option<&wgpu::Surface<'_>>,
+) -> Result<wgpu::Adapter, GpuError> {
+    pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: surface,
+        apply_limit_buckets: false,
+    }))
+    .map_err(|source| GpuError::NoAdapter {
+        backends: backends.to_string(),
+        source,
+    })
+}
+
 impl Gpu {
     /// A device with no window: the best adapter (a GPU before a software one).
     pub fn headless() -> Result<Self, GpuError> {
-        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
-        desc.backends = wgpu::Backends::all();
-        let desc = desc.with_env();
-        let backends = format!("{:?}", desc.backends);
-        let instance = wgpu::Instance::new(desc);
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            force_fallback_adapter: false,
-            compatible_surface: None,
-            apply_limit_buckets: false,
-        }))
-        .map_err(|source| GpuError::NoAdapter { backends, source })?;
+        let (instance, backends) = instance(wgpu::InstanceDescriptor::new_without_display_handle());
+        let adapter = request_adapter(&instance, &backends, None)?;
         let (device, queue) = request_device(&adapter)?;
         let summary = AdapterSummary::new(&adapter.get_info());
         Ok(Self {

@@ -8,9 +8,9 @@
 //! widgets on top (egui-wgpu). Shaders live in `shaders/*.wgsl` and are embedded at build
 //! time ([`SHADERS`]).
 
-pub mod export;
 pub mod gpu;
 pub mod mesh;
+mod offscreen;
 mod panels;
 
 use std::f32::consts::PI;
@@ -21,6 +21,7 @@ use wgpu::util::DeviceExt;
 use crate::scene::Drawing;
 use mesh::{Mesh2, Mesh3, Vertex2, Vertex3};
 
+pub use offscreen::{FORMAT, Headless, Offscreen, RenderError, text_scale};
 pub use panels::Layout;
 
 /// The 3D scene's shader.

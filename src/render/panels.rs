@@ -81,10 +81,10 @@ fn spectrum_plot(r: Rect, k: f32) -> [f32; 4] {
 /// The spectrum's amplitude axis: `log10` of its bottom and top, µm.
 fn spectrum_decades(s: &SpectrumPanel) -> (f32, f32) {
     let peak = s
-        .freq
+        .freq_hz
         .iter()
-        .zip(&s.amplitude)
-        .filter(|(f, _)| **f >= s.f_range[0] && **f <= s.f_range[1])
+        .zip(&s.amplitude_um)
+        .filter(|(f, _)| **f >= s.f_range_hz[0] && **f <= s.f_range_hz[1])
         .map(|(_, a)| *a)
         .fold(0.0f32, f32::max);
     let top = if peak > 0.0 {
@@ -167,7 +167,7 @@ fn spectrum_geometry(m: &mut Mesh2, s: &SpectrumPanel, r: Rect, k: f32) {
         return;
     }
     m.frame([x0, y0, x1, y1], 1.0, AXIS);
-    let [f0, f1] = s.f_range;
+    let [f0, f1] = s.f_range_hz;
     let fx = |f: f32| x0 + (f - f0) / (f1 - f0).max(1e-9) * (x1 - x0);
     let (lo, hi) = spectrum_decades(s);
     let ay = |a: f32| {
@@ -188,16 +188,16 @@ fn spectrum_geometry(m: &mut Mesh2, s: &SpectrumPanel, r: Rect, k: f32) {
     if !s.waterfall.is_empty() {
         waterfall_geometry(m, s, [x0, y0, x1, y1], (lo, hi));
         for mk in &s.markers {
-            m.dashed_vline(fx(mk.freq), y0, y1, 1.0, marker_color(&mk.label));
+            m.dashed_vline(fx(mk.freq_hz), y0, y1, 1.0, marker_color(&mk.label));
         }
         return;
     }
     for mk in &s.markers {
-        m.dashed_vline(fx(mk.freq), y0, y1, 1.0, marker_color(&mk.label));
+        m.dashed_vline(fx(mk.freq_hz), y0, y1, 1.0, marker_color(&mk.label));
     }
     let line = [0.45, 0.90, 0.95, 1.0];
     let mut prev: Option<[f32; 2]> = None;
-    for (f, a) in s.freq.iter().zip(&s.amplitude) {
+    for (f, a) in s.freq_hz.iter().zip(&s.amplitude_um) {
         if *f < f0 || *f > f1 {
             prev = None;
             continue;
@@ -232,9 +232,9 @@ fn heat(t: f32) -> [f32; 4] {
 /// The waterfall: past spectra as rows (the newest at the bottom), colour = log amplitude.
 fn waterfall_geometry(m: &mut Mesh2, s: &SpectrumPanel, plot: [f32; 4], (lo, hi): (f32, f32)) {
     let [x0, y0, x1, y1] = plot;
-    let [f0, f1] = s.f_range;
-    let bins: Vec<usize> = (0..s.freq.len())
-        .filter(|&i| s.freq[i] >= f0 && s.freq[i] <= f1)
+    let [f0, f1] = s.f_range_hz;
+    let bins: Vec<usize> = (0..s.freq_hz.len())
+        .filter(|&i| s.freq_hz[i] >= f0 && s.freq_hz[i] <= f1)
         .collect();
     if bins.is_empty() {
         return;
@@ -247,12 +247,12 @@ fn waterfall_geometry(m: &mut Mesh2, s: &SpectrumPanel, plot: [f32; 4], (lo, hi)
         for chunk in bins.chunks(per) {
             let a = chunk
                 .iter()
-                .map(|&i| row.amplitude[i])
+                .map(|&i| row.amplitude_um[i])
                 .fold(0.0f32, f32::max);
             let t = (a.max(1e-30).log10() - lo) / (hi - lo);
-            let xa = x0 + (s.freq[chunk[0]] - f0) / (f1 - f0).max(1e-9) * (x1 - x0);
+            let xa = x0 + (s.freq_hz[chunk[0]] - f0) / (f1 - f0).max(1e-9) * (x1 - x0);
             let last = chunk[chunk.len() - 1];
-            let next = s.freq.get(last + 1).copied().unwrap_or(s.freq[last]);
+            let next = s.freq_hz.get(last + 1).copied().unwrap_or(s.freq_hz[last]);
             let xb = x0 + (next.min(f1) - f0) / (f1 - f0).max(1e-9) * (x1 - x0);
             m.rect([xa, yb - rh, xb.max(xa + 0.5), yb], heat(t));
         }
@@ -418,7 +418,7 @@ pub(super) fn paint_text(
         );
         let [x0, y0, x1, y1] = spectrum_plot(r, layout.scale);
         if x1 - x0 >= 10.0 && y1 - y0 >= 10.0 {
-            let [f0, f1] = s.f_range;
+            let [f0, f1] = s.f_range_hz;
             let fx = |f: f32| x0 + (f - f0) / (f1 - f0).max(1e-9) * (x1 - x0);
             let (lo, hi) = spectrum_decades(s);
             if s.waterfall.is_empty() {
@@ -461,10 +461,10 @@ pub(super) fn paint_text(
             // is left out (its line is still drawn).
             let mut right_end = [f32::NEG_INFINITY; 2];
             let mut order: Vec<usize> = (0..s.markers.len()).collect();
-            order.sort_by(|a, b| s.markers[*a].freq.total_cmp(&s.markers[*b].freq));
+            order.sort_by(|a, b| s.markers[*a].freq_hz.total_cmp(&s.markers[*b].freq_hz));
             for i in order {
                 let mk = &s.markers[i];
-                let x = fx(mk.freq);
+                let x = fx(mk.freq_hz);
                 let half = (3.2 * mk.label.chars().count() as f32 + 2.0) * ppp;
                 let Some(row) = (0..2).find(|&k| x - half > right_end[k]) else {
                     continue;
@@ -486,7 +486,7 @@ pub(super) fn paint_text(
                     painter.text(
                         pt(x1 - 4.0 * ppp, y),
                         Align2::RIGHT_CENTER,
-                        format!("{:.0} rpm  {:.2} s", row.rpm, row.time),
+                        format!("{:.0} rpm  {:.2} s", row.rpm, row.time_s),
                         small.clone(),
                         TEXT,
                     );

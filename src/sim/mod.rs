@@ -31,9 +31,8 @@ use std::time::{Duration, Instant};
 
 use crossbeam_channel::{Receiver, Sender, bounded};
 
-use crate::model::Model;
+use crate::model::{Model, joint_angle_between};
 use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
-use crate::solver::nonlinear::NlKind;
 
 /// Most integration steps of trace samples held for a consumer that is behind.
 pub const TRACE_BACKLOG: usize = 8192;
@@ -46,19 +45,14 @@ pub struct Frame {
     /// Incremented at every restart, model update or change of traced DOF.
     pub generation: u64,
     /// Time, s.
-    pub time: f64,
+    pub time_s: f64,
     /// Each rotor's rotation angle, rad.
     pub angle: Vec<f64>,
     /// Each rotor's speed, rad/s.
     pub speed: Vec<f64>,
     /// Every DOF `[x, y, α, β]` of every node, m and rad.
     pub q: Vec<f64>,
-    /// Force on each nonlinear bearing's inner race `(fx, fy)`, N, in the integrator's element
-    /// order.
-    pub bearing_force: Vec<[f64; 2]>,
-    /// The first joint's relative angle Φ, rad (0 without a joint).
-    pub joint_phi: f64,
-    /// Its secant bending stiffness, N·m/rad (0 without a joint).
+    /// The first joint's secant bending stiffness (eq. 16), N·m/rad (0 without a joint).
     pub joint_k: f64,
     /// Time of every integration step inside this frame, s (oldest first): the sub-frame
     /// samples that orbit trails and spectra need.
@@ -216,7 +210,7 @@ fn fill(frame: &mut Frame, integ: &Integrator, model: &Model, index: u64, genera
     let p = integ.profile();
     frame.index = index;
     frame.generation = generation;
-    frame.time = t;
+    frame.time_s = t;
     frame.angle.clear();
     frame.speed.clear();
     for r in &model.rotors {
@@ -225,21 +219,10 @@ fn fill(frame: &mut Frame, integ: &Integrator, model: &Model, index: u64, genera
     }
     frame.q.clear();
     frame.q.extend_from_slice(integ.q().as_slice());
-    frame.bearing_force.clear();
-    for (e, s) in integ.elements().iter().zip(integ.element_states()) {
-        if !matches!(e.kind, NlKind::Joint { .. }) {
-            frame.bearing_force.push([-s.f[0], -s.f[1]]);
-        }
-    }
-    frame.joint_phi = 0.0;
-    frame.joint_k = 0.0;
-    if let Some((ri, n, j)) = model.first_joint() {
+    frame.joint_k = model.first_joint().map_or(0.0, |(ri, n, j)| {
         let (a, b) = (model.node(ri, n).dof(), model.node(ri, n + 1).dof());
-        let q = integ.q();
-        let (da, db) = (q[a + 2] - q[b + 2], q[a + 3] - q[b + 3]);
-        frame.joint_phi = (da * da + db * db).sqrt();
-        frame.joint_k = j.secant_stiffness(frame.joint_phi);
-    }
+        j.secant_stiffness(joint_angle_between(integ.q().as_slice(), a, b))
+    });
 }
 
 /// Why the simulation could not start.
@@ -278,17 +261,11 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
     let (back, pool) = bounded::<Box<Frame>>(capacity);
     let steps = config.steps_per_frame.max(1);
     let width = config.trace_width(model.rotors.len());
-    let n_bearings = integ
-        .elements()
-        .iter()
-        .filter(|e| !matches!(e.kind, NlKind::Joint { .. }))
-        .count();
     for _ in 0..capacity {
         let f = Frame {
             angle: vec![0.0; model.rotors.len()],
             speed: vec![0.0; model.rotors.len()],
             q: vec![0.0; model.n_dof()],
-            bearing_force: vec![[0.0; 2]; n_bearings],
             trace_time: Vec::with_capacity(steps),
             trace: Vec::with_capacity(steps * width),
             ..Frame::default()
@@ -354,8 +331,7 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
                                 to_rpm,
                                 rate: rate.max(0.0),
                             };
-                            let (q, v) = (integ.q().clone(), integ.v().clone());
-                            Integrator::resume(&model, profile, t, &q, &v).map(|i| integ = i)
+                            integ.set_profile(profile)
                         }
                         Command::Update(m) => {
                             let t = integ.time();

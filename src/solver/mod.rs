@@ -1,7 +1,9 @@
-//! Numerical solution: assembly of the system matrices, the nonlinear forces and Newmark time
-//! integration.
+//! Numerical solution: assembly of the system matrices, the nonlinear forces, the speed
+//! profile and the forcing, and Newmark time integration.
 
 pub mod assembly;
+pub mod excitation;
 pub mod kernels;
 pub mod newmark;
 pub mod nonlinear;
+pub mod profile;

@@ -24,174 +24,13 @@ use super::kernels::{
 };
 use nalgebra_sparse::CsrMatrix;
 
+use super::excitation::{
+    Unbalance, add_forcing, add_unbalance, gravity_load, spmv_add, unbalances,
+};
+pub use super::profile::SpeedProfile;
 use crate::model::{BearingKind, DOF_PER_NODE, IntegratorSettings, Model};
 use crate::solver::assembly::{AssemblyError, AssemblyOptions, System};
 use crate::solver::nonlinear::{NlElement, NlEval, NlKind};
-
-/// How the reference speed varies in time.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum SpeedProfile {
-    /// Constant reference speed, rpm.
-    Constant {
-        /// rpm.
-        rpm: f64,
-    },
-    /// Constant speed, rpm, with the reference rotor at angle `theta0` (rad) at t = 0: a run
-    /// that continues another one keeps the unbalance and cage phases.
-    ConstantFrom {
-        /// rpm.
-        rpm: f64,
-        /// Angle at t = 0, rad.
-        theta0: f64,
-    },
-    /// From time `t0` (s), where the reference rotor is at angle `theta0` (rad) and speed
-    /// `from_rpm`, ramps at `rate` rpm/s (≥ 0) toward `to_rpm` and then holds it; constant
-    /// at `from_rpm` before `t0`. Live speed changes continue a run with it, so the angle
-    /// (unbalance and cage phases) and the speed stay continuous.
-    Ramp {
-        /// Start time, s.
-        t0: f64,
-        /// Angle at `t0`, rad.
-        theta0: f64,
-        /// Speed at `t0`, rpm.
-        from_rpm: f64,
-        /// Target speed, rpm.
-        to_rpm: f64,
-        /// Ramp rate, rpm/s (0: hold `from_rpm`).
-        rate: f64,
-    },
-    /// Linear run-up (or run-down) from `from_rpm` to `to_rpm` over `duration` s, then constant.
-    RunUp {
-        /// Start speed, rpm.
-        from_rpm: f64,
-        /// End speed, rpm.
-        to_rpm: f64,
-        /// Ramp duration, s.
-        duration: f64,
-    },
-}
-
-impl SpeedProfile {
-    /// Reference speed at time t, rad/s.
-    pub fn omega(&self, t: f64) -> f64 {
-        let k = std::f64::consts::TAU / 60.0;
-        match *self {
-            SpeedProfile::Constant { rpm } | SpeedProfile::ConstantFrom { rpm, .. } => rpm * k,
-            SpeedProfile::Ramp { .. } => self.ramp_rpm(t) * k,
-            SpeedProfile::RunUp {
-                from_rpm,
-                to_rpm,
-                duration,
-            } => {
-                let s = (t / duration).clamp(0.0, 1.0);
-                (from_rpm + (to_rpm - from_rpm) * s) * k
-            }
-        }
-    }
-
-    /// Angular acceleration at time t, rad/s².
-    pub fn alpha(&self, t: f64) -> f64 {
-        match *self {
-            SpeedProfile::Constant { .. } | SpeedProfile::ConstantFrom { .. } => 0.0,
-            SpeedProfile::Ramp {
-                t0,
-                from_rpm,
-                to_rpm,
-                rate,
-                ..
-            } => {
-                let end = t0 + self.ramp_time();
-                if t >= t0 && t < end && rate > 0.0 {
-                    (to_rpm - from_rpm).signum() * rate * std::f64::consts::TAU / 60.0
-                } else {
-                    0.0
-                }
-            }
-            SpeedProfile::RunUp {
-                from_rpm,
-                to_rpm,
-                duration,
-            } => {
-                if (0.0..duration).contains(&t) {
-                    (to_rpm - from_rpm) * std::f64::consts::TAU / 60.0 / duration
-                } else {
-                    0.0
-                }
-            }
-        }
-    }
-
-    /// Rotation angle `∫₀ᵗ ω dt` of the reference rotor, rad.
-    pub fn theta(&self, t: f64) -> f64 {
-        match *self {
-            SpeedProfile::Constant { .. } => self.omega(0.0) * t,
-            SpeedProfile::ConstantFrom { theta0, .. } => theta0 + self.omega(0.0) * t,
-            SpeedProfile::Ramp {
-                t0,
-                theta0,
-                from_rpm,
-                to_rpm,
-                ..
-            } => {
-                let k = std::f64::consts::TAU / 60.0;
-                let tr = self.ramp_time();
-                let s = (t - t0).clamp(0.0, tr);
-                let ramp = (from_rpm * s + 0.5 * (self.alpha(t0) / k) * s * s) * k;
-                let before = (t - t0).min(0.0) * from_rpm * k;
-                theta0 + before + ramp + to_rpm * k * (t - t0 - tr).max(0.0)
-            }
-            SpeedProfile::RunUp { duration, .. } => {
-                let w0 = self.omega(0.0);
-                let tr = t.min(duration);
-                let ramp = w0 * tr + 0.5 * self.alpha(0.0) * tr * tr;
-                ramp + self.omega(duration) * (t - tr).max(0.0)
-            }
-        }
-    }
-
-    /// The largest speed it reaches, rpm.
-    pub fn max_rpm(&self) -> f64 {
-        match *self {
-            SpeedProfile::Constant { rpm } | SpeedProfile::ConstantFrom { rpm, .. } => rpm,
-            SpeedProfile::RunUp {
-                from_rpm, to_rpm, ..
-            }
-            | SpeedProfile::Ramp {
-                from_rpm, to_rpm, ..
-            } => from_rpm.max(to_rpm),
-        }
-    }
-
-    /// Duration of a `Ramp`'s ramp, s (0 for other profiles or a zero rate).
-    fn ramp_time(&self) -> f64 {
-        match *self {
-            SpeedProfile::Ramp {
-                from_rpm,
-                to_rpm,
-                rate,
-                ..
-            } if rate > 0.0 => (to_rpm - from_rpm).abs() / rate,
-            _ => 0.0,
-        }
-    }
-
-    /// A `Ramp`'s speed at `t`, rpm.
-    fn ramp_rpm(&self, t: f64) -> f64 {
-        match *self {
-            SpeedProfile::Ramp {
-                t0,
-                from_rpm,
-                to_rpm,
-                rate,
-                ..
-            } => {
-                let s = (t - t0).clamp(0.0, self.ramp_time());
-                from_rpm + (to_rpm - from_rpm).signum() * rate * s
-            }
-            _ => 0.0,
-        }
-    }
-}
 
 /// A run that could not go on.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -247,16 +86,6 @@ pub enum SolverError {
         /// Rotor name.
         rotor: String,
     },
-}
-
-/// Unbalance of one disk.
-#[derive(Debug, Clone, Copy)]
-struct Unbalance {
-    dof: usize,
-    ratio: f64,
-    me: f64,
-    cos_phase: f64,
-    sin_phase: f64,
 }
 
 /// One rotor's diagonal block of `K̂`, inverted, and its one-step propagator.
@@ -349,17 +178,6 @@ pub struct Integrator {
     history_len: usize,
 }
 
-fn spmv_add(m: &CsrMatrix<f64>, x: &DVector<f64>, y: &mut DVector<f64>, alpha: f64) {
-    let (offs, cols, vals) = (m.row_offsets(), m.col_indices(), m.values());
-    for (yi, w) in y.iter_mut().zip(offs.windows(2)) {
-        let mut s = 0.0;
-        for (&c, &v) in cols[w[0]..w[1]].iter().zip(&vals[w[0]..w[1]]) {
-            s += v * x[c];
-        }
-        *yi += alpha * s;
-    }
-}
-
 impl Integrator {
     /// Prepares a run of `model` under `profile`, starting at rest (q = q̇ = 0) at t = 0.
     pub fn new(model: &Model, profile: SpeedProfile) -> Result<Self, SolverError> {
@@ -434,28 +252,8 @@ impl Integrator {
         }
         let nr = 2 * elements.len();
 
-        let mut unbalance = Vec::new();
-        for r in &model.rotors {
-            for d in &r.disks {
-                if d.eccentricity > 0.0 {
-                    unbalance.push(Unbalance {
-                        dof: (r.first_node + d.node) * DOF_PER_NODE,
-                        ratio: r.speed_ratio,
-                        me: d.body.mass * d.eccentricity,
-                        cos_phase: d.phase.cos(),
-                        sin_phase: d.phase.sin(),
-                    });
-                }
-            }
-        }
-        let mut gravity = DVector::zeros(n);
-        if let Some(g) = model.gravity {
-            let mut accel = DVector::zeros(n);
-            for i in (1..n).step_by(DOF_PER_NODE) {
-                accel[i] = -g;
-            }
-            spmv_add(&sys.m, &accel, &mut gravity, 1.0);
-        }
+        let unbalance = unbalances(model);
+        let gravity = gravity_load(model, &sys.m);
 
         let mut me = Self {
             n,
@@ -1029,7 +827,8 @@ impl Integrator {
     }
 
     /// Continues a run under a changed `model` (same mesh) and `profile`: the new integrator
-    /// starts at time `t` (s) from displacements `q` (m, rad) and velocities `v`.
+    /// starts at time `t` (s) from displacements `q` (m, rad) and velocities `v`. A change of
+    /// speed alone needs no new model: [`Integrator::set_profile`] refactors in place.
     pub fn resume(
         model: &Model,
         profile: SpeedProfile,
@@ -1046,18 +845,69 @@ impl Integrator {
         }
         me.t = t;
         me.step = (t / me.dt).round() as u64;
-        if (me.profile.omega(t) - me.omega_factored).abs() > 1e-12 {
-            me.factor(me.profile.omega(t))?;
+        me.q.copy_from(q);
+        me.v.copy_from(v);
+        me.set_profile(profile).map(|()| me)
+    }
+
+    /// Goes on from the current time and state under a new speed `profile` (a live speed
+    /// change): `K̂` is refactored at the new speed from the matrices assembled once in
+    /// [`Integrator::new`] (no reassembly), and the acceleration follows from the equations of
+    /// motion. The profile should be continuous with the old one at the current time.
+    pub fn set_profile(&mut self, profile: SpeedProfile) -> Result<(), SolverError> {
+        self.profile = profile;
+        let omega = profile.omega(self.t);
+        if (omega - self.omega_factored).abs() > 1e-12 || self.omega_factored.is_nan() {
+            self.factor(omega)?;
         }
-        me.set_state(q, v)?;
-        Ok(me)
+        self.update_acceleration()
+    }
+
+    /// Starts a new run at t = 0 under `profile` on the same model, from `state` (q in m and
+    /// rad, q̇ in m/s and rad/s) or from rest: what [`Integrator::new`] followed by
+    /// [`Integrator::set_state`] would give, to the last bit, without reassembling the model.
+    /// The sweep steps its speed this way.
+    pub fn restart(
+        &mut self,
+        profile: SpeedProfile,
+        state: Option<(&DVector<f64>, &DVector<f64>)>,
+    ) -> Result<(), SolverError> {
+        self.profile = profile;
+        self.t = 0.0;
+        self.step = 0;
+        self.iterations = 0;
+        self.history_len = 0;
+        self.factor(profile.omega(0.0))?;
+        match state {
+            Some((q, v)) => self.set_state(q, v),
+            None => {
+                self.q.fill(0.0);
+                self.v.fill(0.0);
+                self.phi.fill(0.0);
+                self.evals.fill(NlEval::default());
+                self.cage.fill((0.0, 1.0));
+                self.initial_acceleration()
+            }
+        }
     }
 
     /// Sets the state (m, m/s) at the current time, e.g. to start from a previous run's end;
     /// the acceleration is recomputed from the equations of motion.
     pub fn set_state(&mut self, q: &DVector<f64>, v: &DVector<f64>) -> Result<(), SolverError> {
+        if q.len() != self.n || v.len() != self.n {
+            return Err(SolverError::StateSize {
+                state: q.len().max(v.len()),
+                model: self.n,
+            });
+        }
         self.q.copy_from(q);
         self.v.copy_from(v);
+        self.update_acceleration()
+    }
+
+    /// Recomputes the acceleration from the equations of motion at the current time and
+    /// state (and the elements' forces and cage angles with it); forgets the Newton history.
+    fn update_acceleration(&mut self) -> Result<(), SolverError> {
         let mut f = DVector::zeros(self.n);
         add_forcing(
             &self.profile,
@@ -1102,40 +952,4 @@ impl Integrator {
 
 fn amax(a: &[f64]) -> f64 {
     a.iter().fold(0.0, |m, x| m.max(x.abs()))
-}
-
-/// Adds unbalance and gravity at time t to `f`.
-fn add_forcing(
-    profile: &SpeedProfile,
-    unbalance: &[Unbalance],
-    gravity: &DVector<f64>,
-    t: f64,
-    f: &mut DVector<f64>,
-) {
-    add_unbalance(profile, unbalance, t, f);
-    *f += gravity;
-}
-
-/// Adds the unbalance forces (centrifugal and, in a run-up, tangential) at time t to `f`.
-fn add_unbalance(profile: &SpeedProfile, unbalance: &[Unbalance], t: f64, f: &mut DVector<f64>) {
-    let w = profile.omega(t);
-    let al = profile.alpha(t);
-    let th = profile.theta(t);
-    // Disks are grouped by rotor: each rotor's angle costs one sin_cos.
-    let mut last = (f64::NAN, 0.0, 1.0);
-    for u in unbalance {
-        let (wr, ar) = (u.ratio * w, u.ratio * al);
-        if u.ratio != last.0 {
-            let (s, c) = (u.ratio * th).sin_cos();
-            last = (u.ratio, s, c);
-        }
-        let (s0, c0) = (last.1, last.2);
-        // cos(θ+φ), sin(θ+φ)
-        let c = c0 * u.cos_phase - s0 * u.sin_phase;
-        let s = s0 * u.cos_phase + c0 * u.sin_phase;
-        let cent = u.me * wr * wr;
-        let tang = u.me * ar;
-        f[u.dof] += cent * c - tang * s;
-        f[u.dof + 1] += cent * s + tang * c;
-    }
 }

@@ -129,7 +129,7 @@ impl NlElement {
 
 /// The joint's excess moment over `kθ1·Δθ` and its tangent, at relative rotations `d`.
 pub fn joint_excess(j: &BoltedJoint, d: [f64; 2]) -> NlEval {
-    let phi = (d[0] * d[0] + d[1] * d[1]).sqrt();
+    let phi = crate::model::joint_angle(d);
     if phi <= j.phi0 {
         return NlEval {
             phi,

@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use crossbeam_channel::{Receiver, bounded};
+use crossbeam_channel::{Receiver, TryRecvError, bounded};
 use egui::{Color32, Key, RichText};
 use winit::application::ApplicationHandler;
 use winit::event::WindowEvent;
@@ -21,11 +21,13 @@ use winit::window::{Window, WindowId};
 
 use crate::analysis::campbell::{Campbell, campbell};
 use crate::model::{GlobalNode, Model, presets};
-use crate::render::export::{ExportError, Offscreen, write_png};
 use crate::render::gpu::{AdapterSummary, GpuError, request_device, summary};
 use crate::render::{Camera, Layout, Overlay, Rect, Renderer, Target};
+use crate::render::{Offscreen, RenderError, gpu};
+use crate::report::{ReportError, write_png};
+use crate::scene::Fed;
 use crate::scene::{Drawing, Scene, SceneError, SceneOptions};
-use crate::sim::{Command, Delivery, SimConfig, SimError, SimHandle, SimMessage, spawn};
+use crate::sim::{Command, Delivery, SimConfig, SimError, SimHandle, spawn};
 use crate::solver::assembly::{AssemblyOptions, System};
 use crate::solver::newmark::SpeedProfile;
 use state::{Action, PaceChoice, ViewerState, pace_steps};
@@ -51,9 +53,12 @@ pub enum ViewerError {
     /// The simulation could not start.
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// A frame could not be drawn offscreen or read back.
+    #[error(transparent)]
+    Render(#[from] RenderError),
     /// A frame could not be written.
     #[error(transparent)]
-    Export(#[from] ExportError),
+    Report(#[from] ReportError),
 }
 
 /// How the viewer starts.
@@ -144,7 +149,6 @@ struct App {
     scene: Scene,
     drawing: Drawing,
     camera: Camera,
-    generation: u64,
     frames: u64,
     started: Instant,
     fps: f64,
@@ -154,8 +158,7 @@ struct App {
     report: ViewerReport,
     error: Option<ViewerError>,
     sim_error: Option<String>,
-    campbell: Option<Campbell>,
-    campbell_rx: Option<Receiver<Result<Campbell, String>>>,
+    campbell: CampbellState,
     screenshot: bool,
     recording: Option<(PathBuf, u64)>,
     help: bool,
@@ -223,9 +226,18 @@ pub const SHORTCUTS: &[(&str, &str)] = &[
     ("Esc", "quit"),
 ];
 
-fn compute_campbell(model: Model, max_rpm: f64) -> Receiver<Result<Campbell, String>> {
+/// The viewer's Campbell diagram: being computed on its worker, ready, or failed (the panel
+/// says why).
+enum CampbellState {
+    Computing(Receiver<Result<Campbell, String>>),
+    Ready(Campbell),
+    Failed(String),
+}
+
+/// Starts computing the Campbell diagram of `model` up to `max_rpm` on a worker thread.
+fn compute_campbell(model: Model, max_rpm: f64) -> CampbellState {
     let (tx, rx) = bounded(1);
-    let _ = std::thread::Builder::new()
+    let started = std::thread::Builder::new()
         .name("rotorscope-campbell".into())
         .spawn(move || {
             let r = System::assemble(&model, AssemblyOptions::LINEAR)
@@ -235,9 +247,13 @@ fn compute_campbell(model: Model, max_rpm: f64) -> Receiver<Result<Campbell, Str
                     let rpm: Vec<f64> = (0..=n).map(|i| max_rpm * i as f64 / n as f64).collect();
                     campbell(&model, &sys, &rpm, 6).map_err(|e| e.to_string())
                 });
+            // The viewer may have moved on to another model and dropped the receiver.
             let _ = tx.send(r);
         });
-    rx
+    match started {
+        Ok(_) => CampbellState::Computing(rx),
+        Err(e) => CampbellState::Failed(format!("cannot start the Campbell worker: {e}")),
+    }
 }
 
 /// A node picker; `true` when the choice changed.
@@ -290,7 +306,7 @@ impl App {
             },
         )?;
         let max_rpm = (opts.rpm * 2.5).max(3000.0);
-        let campbell_rx = Some(compute_campbell(opts.model.clone(), max_rpm));
+        let campbell = compute_campbell(opts.model.clone(), max_rpm);
         let ctx = egui::Context::default();
         let orbit_choice = opts.scene.orbit_nodes.clone();
         let spectrum_choice = opts.scene.spectrum_node;
@@ -298,7 +314,6 @@ impl App {
         Ok(Self {
             drawing: Drawing::default(),
             camera: Camera::default(),
-            generation: 0,
             frames: 0,
             started: Instant::now(),
             fps: 0.0,
@@ -308,8 +323,7 @@ impl App {
             report: ViewerReport::default(),
             error: None,
             sim_error: None,
-            campbell: None,
-            campbell_rx,
+            campbell,
             screenshot: false,
             recording: None,
             help: false,
@@ -340,22 +354,13 @@ impl App {
             el.create_window(attrs)
                 .map_err(|e| ViewerError::NoWindow(e.to_string()))?,
         );
-        let mut desc =
-            wgpu::InstanceDescriptor::new_with_display_handle(Box::new(el.owned_display_handle()));
-        desc.backends = wgpu::Backends::all();
-        let desc = desc.with_env();
-        let backends = format!("{:?}", desc.backends);
-        let instance = wgpu::Instance::new(desc);
+        let (instance, backends) = gpu::instance(
+            wgpu::InstanceDescriptor::new_with_display_handle(Box::new(el.owned_display_handle())),
+        );
         let surface = instance
             .create_surface(window.clone())
             .map_err(|e| ViewerError::Surface(e.to_string()))?;
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            force_fallback_adapter: false,
-            compatible_surface: Some(&surface),
-            apply_limit_buckets: false,
-        }))
-        .map_err(|source| GpuError::NoAdapter { backends, source })?;
+        let adapter = gpu::request_adapter(&instance, &backends, Some(&surface))?;
         let (device, queue) = request_device(&adapter)?;
         let size = window.inner_size();
         let caps = surface.get_capabilities(&adapter);
@@ -427,7 +432,7 @@ impl App {
         }
         if o.recompute_campbell {
             let max_rpm = (self.state.target_rpm * 2.5).max(3000.0);
-            self.campbell_rx = Some(compute_campbell(self.state.model.clone(), max_rpm));
+            self.campbell = compute_campbell(self.state.model.clone(), max_rpm);
         }
     }
 
@@ -466,27 +471,16 @@ impl App {
             let o = self.state.apply(Action::ApplyPace);
             self.send_outcome(o);
         }
-        let mut n = 0;
-        while let Some(m) = self.sim.try_recv() {
-            match m {
-                SimMessage::Frame(f) => {
-                    if f.generation != self.generation {
-                        self.generation = f.generation;
-                        self.scene.clear_history();
-                    }
-                    self.scene.push(&f);
-                    self.sim.recycle(f);
-                }
-                SimMessage::Finished(_) => {}
-                SimMessage::Failed(e) => {
+        // At most this many messages a redraw, so that a flood cannot starve the window.
+        for _ in 0..=4096 {
+            match self.scene.feed(&self.sim, false) {
+                Fed::Empty => break,
+                Fed::Frame(_) | Fed::Finished(_) => {}
+                Fed::Failed(e) => {
                     self.sim_error = Some(format!(
                         "the simulation stopped: {e}. Change a setting and press Restart."
                     ));
                 }
-            }
-            n += 1;
-            if n > 4096 {
-                break;
             }
         }
     }
@@ -842,19 +836,31 @@ impl App {
     /// The small Campbell diagram, with the current speed and the critical speeds.
     fn campbell_panel(&mut self, ui: &mut egui::Ui) {
         use egui_plot::{Line, Plot, Points, VLine};
-        if let Some(rx) = &self.campbell_rx
-            && let Ok(r) = rx.try_recv()
-        {
-            match r {
-                Ok(c) => self.campbell = Some(c),
-                Err(e) => self.state.message = Some((format!("Campbell diagram: {e}"), true)),
+        if let CampbellState::Computing(rx) = &self.campbell {
+            match rx.try_recv() {
+                Ok(Ok(c)) => self.campbell = CampbellState::Ready(c),
+                Ok(Err(e)) => self.campbell = CampbellState::Failed(e),
+                Err(TryRecvError::Disconnected) => {
+                    self.campbell =
+                        CampbellState::Failed("the Campbell worker ended without a result".into())
+                }
+                Err(TryRecvError::Empty) => {}
             }
-            self.campbell_rx = None;
         }
         ui.label(RichText::new("Campbell diagram").strong());
-        let Some(c) = &self.campbell else {
-            ui.label("computing…");
-            return;
+        let c = match &self.campbell {
+            CampbellState::Ready(c) => c,
+            CampbellState::Computing(_) => {
+                ui.label("computing…");
+                return;
+            }
+            CampbellState::Failed(e) => {
+                ui.colored_label(
+                    Color32::from_rgb(230, 90, 80),
+                    format!("not available: {e}"),
+                );
+                return;
+            }
         };
         let current = self.scene.reference_rpm().unwrap_or(self.state.target_rpm);
         let rpm_max = c.rpm.last().copied().unwrap_or(1.0);
@@ -879,7 +885,7 @@ impl App {
                     );
                 }
                 for e in &c.excitations {
-                    let pts = vec![[0.0, 0.0], [rpm_max, e.slope * rpm_max]];
+                    let pts = vec![[0.0, 0.0], [rpm_max, e.hz_per_rev_s * rpm_max / 60.0]];
                     p.line(
                         Line::new(e.label.clone(), pts)
                             .color(Color32::from_rgb(120, 160, 255))

@@ -78,7 +78,7 @@ pub mod whirl {
         Frame {
             index: k,
             generation: 0,
-            time: t_end,
+            time_s: t_end,
             angle: model
                 .rotors
                 .iter()
@@ -86,8 +86,6 @@ pub mod whirl {
                 .collect(),
             speed: model.rotors.iter().map(|r| r.speed_ratio * w).collect(),
             q: q(model, w, t_end),
-            bearing_force: vec![],
-            joint_phi: 0.0,
             joint_k: model
                 .first_joint()
                 .map(|(_, _, j)| j.k_theta1)

@@ -10,7 +10,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use super::output::write_atomic;
+use super::write_atomic;
 
 /// A figure that could not be drawn or written.
 #[derive(Debug, thiserror::Error)]

@@ -1,8 +1,6 @@
 //! The viewer's controls, driven without a window: a control changes what the simulation
 //! receives, and invalid values are refused with a message naming the field and value.
 
-#![cfg(feature = "gui")]
-
 use rotorscope::model::presets;
 use rotorscope::sim::{Command, Pace};
 use rotorscope::ui::state::{Action, PaceChoice, ViewerState};

@@ -1,16 +1,17 @@
-//! `rotorscope render`: headless export of an orbit animation to a PNG sequence and a GIF.
+//! `rotorscope render`: the headless export of an orbit animation to a PNG sequence and an
+//! animated GIF; and the flags of what the picture shows, shared with `view`.
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 
+use rotorscope::export::{ExportError, ExportSpec, export};
 use rotorscope::model::Model;
-use rotorscope::render::export::{ExportSpec, export};
 use rotorscope::scene::SceneOptions;
 use rotorscope::solver::newmark::SpeedProfile;
 
-use super::{Source, progress_bar};
+use super::{Source, parse_node, parse_size, progress_bar, speed_profile};
 
 /// Options of `render`.
 #[derive(Args, Clone)]
@@ -92,46 +93,6 @@ impl Default for SceneArgs {
     }
 }
 
-/// Parses `WIDTHxHEIGHT`.
-pub fn parse_size(s: &str) -> Result<[u32; 2]> {
-    let (w, h) = s
-        .split_once(['x', 'X'])
-        .with_context(|| format!("--size {s}: write WIDTHxHEIGHT in pixels, e.g. 1280x720"))?;
-    let p = |v: &str| -> Result<u32> {
-        let n: u32 = v
-            .trim()
-            .parse()
-            .with_context(|| format!("--size {s}: '{v}' is not a whole number of pixels"))?;
-        if !(16..=8192).contains(&n) {
-            bail!("--size {s}: {n} px is outside 16 to 8192");
-        }
-        Ok(n)
-    };
-    Ok([p(w)?, p(h)?])
-}
-
-/// Parses `FROM:TO:SECONDS`.
-pub fn parse_ramp(s: &str) -> Result<(f64, f64, f64)> {
-    let parts: Vec<&str> = s.split(':').collect();
-    if parts.len() != 3 {
-        bail!("--run-up {s}: write FROM:TO:SECONDS (rpm, rpm, simulated s), e.g. 1200:2200:10");
-    }
-    let mut v = [0.0f64; 3];
-    for (i, p) in parts.iter().enumerate() {
-        v[i] = p
-            .trim()
-            .parse()
-            .with_context(|| format!("--run-up {s}: '{p}' is not a number"))?;
-        if !v[i].is_finite() || v[i] < 0.0 {
-            bail!("--run-up {s}: '{p}' must be 0 or more");
-        }
-    }
-    if v[2] <= 0.0 {
-        bail!("--run-up {s}: the ramp needs a duration above 0 s");
-    }
-    Ok((v[0], v[1], v[2]))
-}
-
 /// The scene options the flags ask for.
 pub fn scene_options(args: &SceneArgs, model: &Model, max_rpm: f64) -> Result<SceneOptions> {
     let mut o = SceneOptions::defaults(model, max_rpm);
@@ -139,11 +100,7 @@ pub fn scene_options(args: &SceneArgs, model: &Model, max_rpm: f64) -> Result<Sc
         o.orbit_nodes = args
             .orbits
             .iter()
-            .map(|s| {
-                model
-                    .parse_node(s)
-                    .map_err(|e| anyhow::anyhow!("--orbit {e}"))
-            })
+            .map(|s| parse_node(model, "--orbit", s))
             .collect::<Result<_>>()?;
         if o.orbit_nodes.len() > 6 {
             bail!(
@@ -153,9 +110,7 @@ pub fn scene_options(args: &SceneArgs, model: &Model, max_rpm: f64) -> Result<Sc
         }
     }
     if let Some(s) = &args.spectrum_node {
-        o.spectrum_node = model
-            .parse_node(s)
-            .map_err(|e| anyhow::anyhow!("--spectrum-node {e}"))?;
+        o.spectrum_node = parse_node(model, "--spectrum-node", s)?;
     }
     o.full_spectrum = args.full_spectrum;
     o.waterfall = args.waterfall;
@@ -172,43 +127,16 @@ pub fn scene_options(args: &SceneArgs, model: &Model, max_rpm: f64) -> Result<Sc
     Ok(o)
 }
 
-/// The speed profile the flags ask for.
-pub fn profile(args: &RenderArgs, model: &Model) -> Result<SpeedProfile> {
-    Ok(match (&args.run_up, args.rpm) {
-        (Some(r), _) => {
-            let (from_rpm, to_rpm, duration) = parse_ramp(r)?;
-            SpeedProfile::RunUp {
-                from_rpm,
-                to_rpm,
-                duration,
-            }
-        }
-        (None, Some(r)) => {
-            if !(r.is_finite() && r >= 0.0) {
-                bail!("--rpm {r}: give the reference speed in rpm, 0 or more");
-            }
-            SpeedProfile::Constant { rpm: r }
-        }
-        (None, None) => SpeedProfile::Constant { rpm: model.rpm },
-    })
-}
-
 /// The `render` command.
-pub fn cmd_render(args: &RenderArgs) -> Result<()> {
+pub fn run(args: &RenderArgs) -> Result<()> {
     let loaded = args.source.load_full()?;
     let model = &loaded.model;
     let size = parse_size(&args.size)?;
     if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= 240.0) {
         bail!("--fps {}: give 1 to 240 frames per second", args.fps);
     }
-    let profile = profile(args, model)?;
-    if let Err(m) = model.check_time_step(profile.max_rpm()) {
-        bail!(
-            "{}: integrator.dt = {}: {m}",
-            loaded.origin,
-            model.integrator.dt
-        );
-    }
+    let profile = speed_profile(args.rpm, args.run_up.as_deref(), true, 0.0, model)?;
+    loaded.check_time_step(profile.max_rpm())?;
     let ramp = matches!(profile, SpeedProfile::RunUp { .. });
     let frames = args.frames.unwrap_or(if ramp {
         (12.0 * args.fps).round() as u64
@@ -266,12 +194,10 @@ pub fn cmd_render(args: &RenderArgs) -> Result<()> {
     });
     pb.finish_and_clear();
     let report = report.map_err(|e| match &e {
-        rotorscope::render::export::ExportError::Solver { .. } => {
-            anyhow::Error::new(e).context(format!(
-                "render stopped; the frames written are kept in {}",
-                args.out.display()
-            ))
-        }
+        ExportError::Solver { .. } => anyhow::Error::new(e).context(format!(
+            "render stopped; the frames written are kept in {}",
+            args.out.display()
+        )),
         _ => anyhow::Error::new(e),
     })?;
     let mut wrote = Vec::new();
@@ -299,61 +225,4 @@ pub fn cmd_render(args: &RenderArgs) -> Result<()> {
         report.fps
     );
     Ok(())
-}
-
-/// Headless export speed, for `bench`.
-#[derive(serde::Serialize)]
-pub struct RenderBench {
-    adapter: String,
-    scenario: String,
-    width: u32,
-    height: u32,
-    frames: u64,
-    steps_per_frame: usize,
-    /// Render + readback (and the simulation feeding it), frames/s.
-    render_readback_fps: f64,
-    /// Render + readback + PNG encode (fast, 2 writer threads) + write, frames/s.
-    export_png_fps: f64,
-}
-
-/// Times the headless export of paper-study at `size`: once without writing (render and
-/// readback), once writing PNGs to a temporary folder.
-pub fn bench_render(size: [u32; 2], frames: u64) -> Result<RenderBench> {
-    let model = rotorscope::model::presets::load(rotorscope::model::presets::DEFAULT, &[])?;
-    let profile = SpeedProfile::Constant { rpm: model.rpm };
-    let f_fast = model
-        .rotors
-        .iter()
-        .map(|r| (r.speed_ratio * model.rpm / 60.0).abs())
-        .fold(0.0, f64::max);
-    let dir = std::env::temp_dir().join(format!("rotorscope-bench-{}", std::process::id()));
-    let mut spec = ExportSpec {
-        profile,
-        frames,
-        fps: 30.0,
-        sim_time_per_frame: 1.0 / (1.6 * f_fast * 30.0),
-        settle: 1.0,
-        size,
-        out_dir: None,
-        gif: None,
-        scene: SceneOptions::defaults(&model, model.rpm),
-        labels: false,
-        info: vec![],
-    };
-    let mut adapter = String::new();
-    let bare = export(&model, &spec, &mut |_| {}, &mut |a| adapter = a.to_string())?;
-    spec.out_dir = Some(dir.clone());
-    let png = export(&model, &spec, &mut |_| {}, &mut |_| {});
-    let _ = std::fs::remove_dir_all(&dir);
-    let png = png?;
-    Ok(RenderBench {
-        adapter,
-        scenario: model.name.clone(),
-        width: size[0],
-        height: size[1],
-        frames,
-        steps_per_frame: bare.steps_per_frame,
-        render_readback_fps: bare.fps,
-        export_png_fps: png.fps,
-    })
 }

@@ -2,7 +2,7 @@
 //! bounded memory and counted drops when lossy with a fast producer, clean shutdown, and a
 //! failing run's error reaching the consumer.
 
-mod common;
+use crate::common;
 
 use std::time::Duration;
 
@@ -166,12 +166,12 @@ fn a_paced_simulation_never_runs_ahead_of_the_wall_clock() {
         // Simulated time may not pass wall time / 20 by more than one frame (8 steps).
         let allowed = start.elapsed().as_secs_f64() / 20.0 + 8.0 * 6.25e-5 + 1e-9;
         assert!(
-            f.time <= allowed,
+            f.time_s <= allowed,
             "t = {} s after {:?}",
-            f.time,
+            f.time_s,
             start.elapsed()
         );
-        last = f.time;
+        last = f.time_s;
         sim.recycle(f);
     }
     assert!(last > 0.0, "it ran");
@@ -196,7 +196,7 @@ fn pause_stops_the_frames_and_step_advances_exactly_one() {
     let before = sim.dropped();
     assert!(sim.send(Command::Step));
     let f = next_frame(&sim);
-    let t = f.time;
+    let t = f.time_s;
     sim.recycle(f);
     std::thread::sleep(Duration::from_millis(100));
     assert!(sim.try_recv().is_none(), "one step gives one frame");
@@ -204,7 +204,7 @@ fn pause_stops_the_frames_and_step_advances_exactly_one() {
     assert!(sim.send(Command::Pause(false)));
     let f = next_frame(&sim);
     assert!(
-        (f.time - t - 8.0 * 6.25e-5).abs() < 1e-9,
+        (f.time_s - t - 8.0 * 6.25e-5).abs() < 1e-9,
         "resumes where it stopped"
     );
 }
@@ -227,13 +227,13 @@ fn a_speed_change_ramps_with_a_continuous_rotor_angle() {
     let mut reached = false;
     for _ in 0..200 {
         let g = next_frame(&sim);
-        let dt = g.time - prev.time;
+        let dt = g.time_s - prev.time_s;
         // The angle advances by the mean speed over the frame: no jump.
         let mean = 0.5 * (g.speed[1] + prev.speed[1]);
         assert!(
             (g.angle[1] - prev.angle[1] - mean * dt).abs() < 1e-6,
             "angle jumps at t = {}",
-            g.time
+            g.time_s
         );
         // The speed moves at 2000 rpm/s at most.
         assert!((hp(&g) - hp(&prev)).abs() <= 2000.0 * dt + 1e-6);
@@ -265,7 +265,7 @@ fn a_live_update_keeps_the_motion_and_a_restart_starts_from_rest() {
     }
     assert_eq!(g.generation, 1);
     assert!(
-        (g.time - f.time - 8.0 * 6.25e-5).abs() < 1e-9,
+        (g.time_s - f.time_s - 8.0 * 6.25e-5).abs() < 1e-9,
         "time goes on"
     );
     let jump =
@@ -289,9 +289,9 @@ fn a_live_update_keeps_the_motion_and_a_restart_starts_from_rest() {
     }
     assert_eq!(h.generation, 2);
     assert!(
-        (h.time - 8.0 * 6.25e-5).abs() < 1e-12,
+        (h.time_s - 8.0 * 6.25e-5).abs() < 1e-12,
         "restarted at t = {}",
-        h.time
+        h.time_s
     );
 }
 

@@ -4,17 +4,16 @@
 //! diff image in `target/golden-failures/`); the export writes N whole frames of the right
 //! size that are not blank and change where the rotor moves, and a GIF of N frames.
 
-#![cfg(feature = "render")]
-
-mod common;
+use crate::common;
 
 use std::f64::consts::TAU;
 use std::path::{Path, PathBuf};
 
 use common::whirl;
 use image::RgbaImage;
+use rotorscope::export::{ExportSpec, export};
 use rotorscope::model::presets;
-use rotorscope::render::export::{ExportSpec, Headless, export};
+use rotorscope::render::Headless;
 use rotorscope::render::{BACKGROUND, SHADERS};
 use rotorscope::scene::{Drawing, Scene, SceneOptions};
 use rotorscope::solver::newmark::SpeedProfile;

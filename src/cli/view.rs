@@ -5,10 +5,10 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 
-use rotorscope::ui::{ViewerOptions, run};
+use rotorscope::ui::{self, ViewerOptions};
 
-use super::Source;
-use super::render_cmd::{SceneArgs, parse_size};
+use super::render::{SceneArgs, scene_options};
+use super::{Source, parse_size, reference_rpm};
 
 /// Options of `view`.
 #[derive(Args, Clone, Default)]
@@ -43,20 +43,11 @@ pub struct ViewArgs {
 }
 
 /// The `view` command.
-pub fn cmd_view(args: &ViewArgs) -> Result<()> {
+pub fn run(args: &ViewArgs) -> Result<()> {
     let loaded = args.source.load_full()?;
+    let rpm = reference_rpm(args.rpm, &loaded.model)?;
+    loaded.check_time_step(rpm)?;
     let model = loaded.model;
-    let rpm = args.rpm.unwrap_or(model.rpm);
-    if !(rpm.is_finite() && rpm >= 0.0) {
-        bail!("--rpm {rpm}: give the reference speed in rpm, 0 or more");
-    }
-    if let Err(m) = model.check_time_step(rpm) {
-        bail!(
-            "{}: integrator.dt = {}: {m}",
-            loaded.origin,
-            model.integrator.dt
-        );
-    }
     if let Some(s) = args.bench
         && !(s.is_finite() && s > 0.0)
     {
@@ -66,7 +57,7 @@ pub fn cmd_view(args: &ViewArgs) -> Result<()> {
         bail!("--last-frame needs --exit-after N (which frame is the last)");
     }
     let size = parse_size(&args.size)?;
-    let scene = super::render_cmd::scene_options(&args.scene, &model, (rpm * 2.0).max(6000.0))?;
+    let scene = scene_options(&args.scene, &model, (rpm * 2.0).max(6000.0))?;
     let mut opts = ViewerOptions {
         model,
         origin: loaded.origin,
@@ -82,7 +73,7 @@ pub fn cmd_view(args: &ViewArgs) -> Result<()> {
         // The benchmark runs at real time.
         opts.exit_after = None;
     }
-    let report = run(opts)?;
+    let report = ui::run(opts)?;
     if args.bench.is_some() {
         if args.json {
             println!("{}", serde_json::to_string_pretty(&report)?);

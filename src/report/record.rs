@@ -1,43 +1,12 @@
-//! Writing results: CSV (with `#` comment lines of metadata, for spreadsheets and pandas'
-//! `read_csv(comment="#")`) and JSON, always atomically: the data goes to a temporary file in
-//! the same folder, which is renamed over the target only when complete, so a crash or Ctrl-C
-//! never leaves a half-written file.
+//! Time records (`simulate`): CSV with `#` comment lines of provenance (for spreadsheets and
+//! pandas' `read_csv(comment="#")`) or JSON, written atomically.
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::Serialize;
 
-use super::transient::Record;
-
-/// An output that could not be written.
-#[derive(Debug, thiserror::Error)]
-pub enum OutputError {
-    /// I/O failure.
-    #[error("cannot write {path}: {source}")]
-    Io {
-        /// Target path.
-        path: PathBuf,
-        /// Cause.
-        source: std::io::Error,
-    },
-    /// The extension is not one we write.
-    #[error("{path}: unknown output format '{ext}'; use .csv or .json")]
-    Format {
-        /// Target path.
-        path: PathBuf,
-        /// The extension given.
-        ext: String,
-    },
-    /// JSON serialisation failed.
-    #[error("cannot encode {path} as JSON: {source}")]
-    Json {
-        /// Target path.
-        path: PathBuf,
-        /// Cause.
-        source: serde_json::Error,
-    },
-}
+use super::{ReportError, write_atomic};
+use crate::analysis::transient::Record;
 
 /// What every output file says about where it came from.
 #[derive(Debug, Clone, Serialize, Default)]
@@ -56,34 +25,6 @@ pub struct Provenance {
     pub settings: Vec<(String, String)>,
     /// The scenario file's text.
     pub scenario_text: String,
-}
-
-/// Writes `bytes` to `path` atomically.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    let io = |source| OutputError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io)
 }
 
 /// Renders a record as CSV with a `#` metadata header.
@@ -149,19 +90,19 @@ pub fn record_json(record: &Record, prov: &Provenance) -> Result<String, serde_j
 }
 
 /// Writes a record to `path`, CSV or JSON by extension, atomically.
-pub fn write_record(path: &Path, record: &Record, prov: &Provenance) -> Result<(), OutputError> {
+pub fn write_record(path: &Path, record: &Record, prov: &Provenance) -> Result<(), ReportError> {
     let ext = path
         .extension()
         .map(|e| e.to_string_lossy().to_lowercase())
         .unwrap_or_default();
     let text = match ext.as_str() {
         "csv" => record_csv(record, prov),
-        "json" => record_json(record, prov).map_err(|source| OutputError::Json {
+        "json" => record_json(record, prov).map_err(|source| ReportError::Json {
             path: path.to_path_buf(),
             source,
         })?,
         _ => {
-            return Err(OutputError::Format {
+            return Err(ReportError::Format {
                 path: path.to_path_buf(),
                 ext,
             });

@@ -2,7 +2,7 @@
 //! convergence, the frequency-domain unbalance response, ball-pass frequencies, the joint's
 //! bilinear law, determinism, and clear failures.
 
-mod common;
+use crate::common;
 
 use nalgebra::{DMatrix, DVector};
 use num_complex::Complex64;

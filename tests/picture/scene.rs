@@ -3,7 +3,7 @@
 //! the traced sinusoid's amplitude and frequency, forward whirl at positive frequency in the
 //! full spectrum, and an automatic exaggeration that makes the largest deflection visible.
 
-mod common;
+use crate::common;
 
 use std::f64::consts::TAU;
 
@@ -110,7 +110,7 @@ fn spectrum_peak_is_the_traced_sinusoid() {
     let sp = &d.spectrum;
     assert!(sp.ready);
     let (i, a) = sp
-        .amplitude
+        .amplitude_um
         .iter()
         .enumerate()
         .max_by(|a, b| a.1.total_cmp(b.1))
@@ -119,9 +119,9 @@ fn spectrum_peak_is_the_traced_sinusoid() {
     let node = s.options().spectrum_node;
     let want = whirl::q(&model, 0.0, 0.0)[node.dof()] * 1e6;
     assert!(
-        (sp.freq[i] - 40.0).abs() < 0.51,
+        (sp.freq_hz[i] - 40.0).abs() < 0.51,
         "peak at {} Hz",
-        sp.freq[i]
+        sp.freq_hz[i]
     );
     assert!(
         ((*a as f64) - want).abs() < 0.01 * want,
@@ -137,9 +137,9 @@ fn full_spectrum_puts_forward_whirl_at_positive_frequency() {
     s.drawing(&mut d, &[]);
     let sp = &d.spectrum;
     let at = |f: f32| {
-        sp.freq
+        sp.freq_hz
             .iter()
-            .zip(&sp.amplitude)
+            .zip(&sp.amplitude_um)
             .min_by(|a, b| (a.0 - f).abs().total_cmp(&(b.0 - f).abs()))
             .map(|x| *x.1)
             .unwrap()
@@ -150,14 +150,14 @@ fn full_spectrum_puts_forward_whirl_at_positive_frequency() {
         fwd > 1000.0 * bwd.max(1e-12),
         "forward {fwd}, backward {bwd}"
     );
-    assert!(sp.f_range[0] < 0.0 && sp.f_range[1] > 0.0);
+    assert!(sp.f_range_hz[0] < 0.0 && sp.f_range_hz[1] > 0.0);
     // Backward whirl lines are marked at the spools' negative frequencies.
     let hp = sp
         .markers
         .iter()
         .find(|m| m.label == "−fH")
         .expect("−fH marked");
-    assert!((hp.freq + 40.0).abs() < 1e-3, "{}", hp.freq);
+    assert!((hp.freq_hz + 40.0).abs() < 1e-3, "{}", hp.freq_hz);
 }
 
 #[test]

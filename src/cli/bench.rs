@@ -1,0 +1,349 @@
+//! `rotorscope bench`: steps per second of the nonlinear integrator (paper-study at 3000 rpm,
+//! one thread), the paper's full sweep on every core, and the headless export's frames per
+//! second at 1280×720.
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use serde::Serialize;
+
+use rotorscope::analysis::sweep::{SweepSpec, run_sweep};
+use rotorscope::model::{Model, presets};
+use rotorscope::solver::newmark::SpeedProfile;
+
+use super::threads;
+
+/// Options of `bench`.
+#[derive(Args)]
+pub struct BenchArgs {
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+    /// Seconds of wall time per measurement.
+    #[arg(long, default_value_t = 3.0)]
+    seconds: f64,
+    /// Also time the paper's full sweep (900–6000 rpm, 10 rpm steps, default windows) on
+    /// all cores (about half a minute).
+    #[arg(long)]
+    sweep: bool,
+    /// Skip the headless render benchmark.
+    #[arg(long)]
+    no_render: bool,
+    /// Frames of the render benchmark (1280x720).
+    #[arg(long, default_value_t = 150)]
+    render_frames: u64,
+}
+
+#[cfg(feature = "render")]
+fn bench_render(frames: Option<u64>) -> Result<Option<serde_json::Value>> {
+    match frames {
+        Some(n) if n > 0 => Ok(Some(serde_json::to_value(render_bench::bench_render(
+            [1280, 720],
+            n,
+        )?)?)),
+        _ => Ok(None),
+    }
+}
+
+#[cfg(not(feature = "render"))]
+fn bench_render(_frames: Option<u64>) -> Result<Option<serde_json::Value>> {
+    Ok(None)
+}
+
+#[derive(Serialize)]
+struct BenchReport {
+    rotorscope_version: &'static str,
+    machine: String,
+    threads: usize,
+    newmark: NewmarkBench,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sweep: Option<SweepBench>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    render: Option<serde_json::Value>,
+}
+
+#[derive(Serialize)]
+struct SweepBench {
+    scenario: String,
+    speeds: usize,
+    from_rpm: f64,
+    to_rpm: f64,
+    step_rpm: f64,
+    settle_s: f64,
+    first_settle_s: f64,
+    record_s: f64,
+    threads: usize,
+    seconds: f64,
+    seconds_per_speed_per_thread: f64,
+    peak_rss_mib: f64,
+}
+
+fn peak_rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|v| v.parse::<f64>().ok())
+        })
+        .map(|kb| kb / 1024.0)
+        .unwrap_or(f64::NAN)
+}
+
+fn bench_sweep(model: &Model) -> Result<SweepBench> {
+    let speeds: Vec<f64> = (0..511).map(|i| 900.0 + 10.0 * i as f64).collect();
+    let threads = threads(None);
+    let (ri, n, _) = model.first_joint().context("paper-study has a joint")?;
+    let spec = SweepSpec {
+        speeds_rpm: speeds.clone(),
+        settle_s: 0.4,
+        first_settle_s: 3.0,
+        record_s: 1.0,
+        continuation: true,
+        output: model.node(ri, n),
+        fmax_hz: 500.0,
+        threads,
+    };
+    let count = std::sync::atomic::AtomicUsize::new(0);
+    let start = std::time::Instant::now();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    pool.install(|| {
+        run_sweep(
+            model,
+            &spec,
+            &std::sync::atomic::AtomicBool::new(false),
+            &|_| {
+                count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            },
+        )
+    });
+    let secs = start.elapsed().as_secs_f64();
+    Ok(SweepBench {
+        scenario: model.name.clone(),
+        speeds: count.into_inner(),
+        from_rpm: 900.0,
+        to_rpm: 6000.0,
+        step_rpm: 10.0,
+        settle_s: 0.4,
+        first_settle_s: 3.0,
+        record_s: 1.0,
+        threads,
+        seconds: secs,
+        seconds_per_speed_per_thread: secs * threads as f64 / speeds.len() as f64,
+        peak_rss_mib: peak_rss_mib(),
+    })
+}
+
+#[derive(Serialize)]
+struct NewmarkBench {
+    scenario: String,
+    hp_rpm: f64,
+    dt_s: f64,
+    dof: usize,
+    condensed_dof: usize,
+    steps: u64,
+    seconds: f64,
+    steps_per_second: f64,
+    microseconds_per_step: f64,
+    best_microseconds_per_step: f64,
+    worst_microseconds_per_step: f64,
+    real_time_factor: f64,
+    mean_newton_iterations: f64,
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    format!("{cpu}, {} cores", threads(None))
+}
+
+/// The `bench` command.
+pub fn run(args: &BenchArgs) -> Result<()> {
+    let (json, seconds, sweep) = (args.json, args.seconds, args.sweep);
+    let render = (!args.no_render).then_some(args.render_frames);
+    if !(seconds.is_finite() && seconds > 0.0) {
+        bail!("--seconds {seconds}: give a positive time");
+    }
+    let model = presets::load(presets::DEFAULT, &[])?;
+    let rpm = 3000.0;
+    let mut integ =
+        rotorscope::solver::newmark::Integrator::new(&model, SpeedProfile::Constant { rpm })?;
+    // Past the start transient, so that every bearing is in contact as in a real run.
+    for _ in 0..4000 {
+        integ.step()?;
+    }
+    // Windows of 2000 steps; the median window is reported (robust to other load on the
+    // machine), with the best and worst windows beside it.
+    let start = std::time::Instant::now();
+    let mut steps = 0u64;
+    let mut iters = 0u64;
+    let mut windows = Vec::new();
+    while start.elapsed().as_secs_f64() < seconds {
+        let w = std::time::Instant::now();
+        for _ in 0..2000 {
+            integ.step()?;
+            iters += integ.last_iterations() as u64;
+        }
+        windows.push(w.elapsed().as_secs_f64() / 2000.0);
+        steps += 2000;
+    }
+    let secs = start.elapsed().as_secs_f64();
+    windows.sort_by(f64::total_cmp);
+    let median = windows[windows.len() / 2];
+    let sps = 1.0 / median;
+    let sweep = if sweep {
+        Some(bench_sweep(&model)?)
+    } else {
+        None
+    };
+    let render = bench_render(render)?;
+    let report = BenchReport {
+        render,
+        rotorscope_version: env!("CARGO_PKG_VERSION"),
+        machine: machine(),
+        threads: 1,
+        sweep,
+        newmark: NewmarkBench {
+            scenario: model.name.clone(),
+            hp_rpm: rpm,
+            dt_s: model.integrator.dt,
+            dof: model.n_dof(),
+            condensed_dof: integ.n_condensed(),
+            steps,
+            seconds: secs,
+            steps_per_second: sps,
+            microseconds_per_step: 1e6 * median,
+            best_microseconds_per_step: 1e6 * windows[0],
+            worst_microseconds_per_step: 1e6 * windows[windows.len() - 1],
+            real_time_factor: sps * model.integrator.dt,
+            mean_newton_iterations: iters as f64 / steps as f64,
+        },
+    };
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        let n = &report.newmark;
+        println!("machine: {}", report.machine);
+        println!(
+            "newmark ({}, {} rpm, {} DOF, {} condensed, 1 thread): {:.0} steps/s (median of \
+             2000-step windows), {:.2} us/step (best {:.2}, worst {:.2}), {:.1}x real time, \
+             {:.2} Newton iterations/step",
+            n.scenario,
+            n.hp_rpm,
+            n.dof,
+            n.condensed_dof,
+            n.steps_per_second,
+            n.microseconds_per_step,
+            n.best_microseconds_per_step,
+            n.worst_microseconds_per_step,
+            n.real_time_factor,
+            n.mean_newton_iterations
+        );
+        if let Some(s) = &report.sweep {
+            println!(
+                "sweep ({}, {} speeds {}-{} rpm, settle {} s, record {} s, {} threads): {:.1} s, \
+                 {:.3} s per speed per thread, peak memory {:.0} MiB",
+                s.scenario,
+                s.speeds,
+                s.from_rpm,
+                s.to_rpm,
+                s.settle_s,
+                s.record_s,
+                s.threads,
+                s.seconds,
+                s.seconds_per_speed_per_thread,
+                s.peak_rss_mib
+            );
+        }
+        if let Some(r) = &report.render {
+            println!(
+                "render ({}, {}x{}, {} frames): {:.1} frames/s render + readback, {:.1} frames/s \
+                 with PNG encode and write (end to end, simulation included)",
+                r["adapter"].as_str().unwrap_or("?"),
+                r["width"],
+                r["height"],
+                r["frames"],
+                r["render_readback_fps"].as_f64().unwrap_or(0.0),
+                r["export_png_fps"].as_f64().unwrap_or(0.0)
+            );
+        }
+    }
+    Ok(())
+}
+
+#[cfg(feature = "render")]
+mod render_bench {
+    //! The headless export's speed.
+
+    use anyhow::Result;
+
+    use rotorscope::export::{ExportSpec, export};
+    use rotorscope::scene::SceneOptions;
+    use rotorscope::solver::newmark::SpeedProfile;
+
+    /// Headless export speed, for `bench`.
+    #[derive(serde::Serialize)]
+    pub struct RenderBench {
+        adapter: String,
+        scenario: String,
+        width: u32,
+        height: u32,
+        frames: u64,
+        steps_per_frame: usize,
+        /// Render + readback (and the simulation feeding it), frames/s.
+        render_readback_fps: f64,
+        /// Render + readback + PNG encode (fast, 2 writer threads) + write, frames/s.
+        export_png_fps: f64,
+    }
+
+    /// Times the headless export of paper-study at `size`: once without writing (render and
+    /// readback), once writing PNGs to a temporary folder.
+    pub fn bench_render(size: [u32; 2], frames: u64) -> Result<RenderBench> {
+        let model = rotorscope::model::presets::load(rotorscope::model::presets::DEFAULT, &[])?;
+        let profile = SpeedProfile::Constant { rpm: model.rpm };
+        let f_fast = model
+            .rotors
+            .iter()
+            .map(|r| (r.speed_ratio * model.rpm / 60.0).abs())
+            .fold(0.0, f64::max);
+        let dir = std::env::temp_dir().join(format!("rotorscope-bench-{}", std::process::id()));
+        let mut spec = ExportSpec {
+            profile,
+            frames,
+            fps: 30.0,
+            sim_time_per_frame: 1.0 / (1.6 * f_fast * 30.0),
+            settle: 1.0,
+            size,
+            out_dir: None,
+            gif: None,
+            scene: SceneOptions::defaults(&model, model.rpm),
+            labels: false,
+            info: vec![],
+        };
+        let mut adapter = String::new();
+        let bare = export(&model, &spec, &mut |_| {}, &mut |a| adapter = a.to_string())?;
+        spec.out_dir = Some(dir.clone());
+        let png = export(&model, &spec, &mut |_| {}, &mut |_| {});
+        let _ = std::fs::remove_dir_all(&dir);
+        let png = png?;
+        Ok(RenderBench {
+            adapter,
+            scenario: model.name.clone(),
+            width: size[0],
+            height: size[1],
+            frames,
+            steps_per_frame: bare.steps_per_frame,
+            render_readback_fps: bare.fps,
+            export_png_fps: png.fps,
+        })
+    }
+}

@@ -1,0 +1,74 @@
+//! `rotorscope campbell`: natural frequencies against speed, modes tracked by shape, the
+//! crossings with every excitation line; prints the critical speeds.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::Args;
+
+use rotorscope::analysis::campbell::campbell;
+use rotorscope::report::campbell::write_campbell;
+use rotorscope::solver::assembly::{AssemblyOptions, System};
+
+use super::Source;
+
+/// Options of `campbell`.
+#[derive(Args)]
+pub struct CampbellArgs {
+    #[command(flatten)]
+    source: Source,
+    /// Highest reference speed, rpm.
+    #[arg(long, default_value_t = 6000.0)]
+    to: f64,
+    /// Speed step, rpm.
+    #[arg(long, default_value_t = 50.0)]
+    step: f64,
+    /// Modes to track.
+    #[arg(long, default_value_t = 8)]
+    count: usize,
+    /// Output folder.
+    #[arg(long, default_value = "campbell")]
+    out: PathBuf,
+}
+
+/// The `campbell` command.
+pub fn run(a: &CampbellArgs) -> Result<()> {
+    let (to, step, count) = (a.to, a.step, a.count);
+    if !(to.is_finite() && to > 0.0 && step.is_finite() && step > 0.0) {
+        bail!("--to and --step must be positive speeds in rpm");
+    }
+    if count == 0 {
+        bail!("--count 0: track 1 mode or more");
+    }
+    let loaded = a.source.load_full()?;
+    let model = &loaded.model;
+    let sys = System::assemble(model, AssemblyOptions::LINEAR)?;
+    let n = (to / step).round() as usize + 1;
+    let rpm: Vec<f64> = (0..n).map(|i| step * i as f64).collect();
+    let c = campbell(model, &sys, &rpm, count)?;
+    write_campbell(&a.out, model, &loaded.provenance(Vec::new()), &rpm, &c, to)?;
+    println!(
+        "{} — critical speeds (crossings of the tracked modes with 1x lines):",
+        model.name
+    );
+    for x in c
+        .crossings
+        .iter()
+        .filter(|x| x.excitation.starts_with("1x"))
+    {
+        println!(
+            "  {:8.0} rpm (HP)  {:7.2} Hz  mode {:2} {:>8} on {:<3}  excited by {}",
+            x.rpm,
+            x.freq_hz,
+            x.branch,
+            format!("{:?}", x.whirl).to_lowercase(),
+            x.rotor,
+            x.excitation
+        );
+    }
+    println!(
+        "all crossings (2x and ball-pass lines too) are in {}/campbell.json; figure campbell.png/.svg",
+        a.out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,100 @@
+//! `rotorscope runup`: both spools accelerate linearly; every window is reduced as a sweep's
+//! speed is, against the speed reached, so the resonance crossings show as they happen.
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::Args;
+
+use rotorscope::analysis::runup::{RunupSpec, run_up};
+use rotorscope::analysis::sweep::curve_peaks;
+use rotorscope::report::points::{PointsMeta, write_points};
+
+use super::{Source, output_node, progress_bar};
+
+/// Options of `runup`.
+#[derive(Args)]
+pub struct RunupArgs {
+    #[command(flatten)]
+    source: Source,
+    /// Start reference (HP) speed, rpm.
+    #[arg(long, default_value_t = 900.0)]
+    from: f64,
+    /// End reference speed, rpm.
+    #[arg(long, default_value_t = 3000.0)]
+    to: f64,
+    /// Duration of the ramp, s.
+    #[arg(long, default_value_t = 20.0)]
+    duration: f64,
+    /// Analysis window, s.
+    #[arg(long, default_value_t = 0.25)]
+    window: f64,
+    /// Output node as ROTOR:NODE (default: the bolted joint's first node).
+    #[arg(long)]
+    node: Option<String>,
+    /// Output folder.
+    #[arg(long, default_value = "runup")]
+    out: PathBuf,
+}
+
+/// The `runup` command.
+pub fn run(a: &RunupArgs) -> Result<()> {
+    let (from, to, duration, window) = (a.from, a.to, a.duration, a.window);
+    for (name, v) in [("--from", from), ("--to", to)] {
+        if !(v.is_finite() && v >= 0.0) {
+            bail!("{name} {v}: give a speed in rpm, 0 or more");
+        }
+    }
+    if !(duration.is_finite() && duration > 0.0 && window.is_finite() && window > 0.0) {
+        bail!("--duration and --window must be positive times in seconds");
+    }
+    if window * 4.0 > duration {
+        bail!("--window {window} s: give at least four windows in --duration {duration} s");
+    }
+    let loaded = a.source.load_full()?;
+    let model = &loaded.model;
+    loaded.check_time_step(from.max(to))?;
+    let output = output_node(model, a.node.as_deref())?;
+    let spec = RunupSpec {
+        from_rpm: from,
+        to_rpm: to,
+        duration_s: duration,
+        output,
+        window_s: window,
+        fmax_hz: 500.0,
+    };
+    let total = (duration / model.integrator.dt).round() as u64;
+    let pb = progress_bar(total, "run-up");
+    let (pts, err) = run_up(model, &spec, |s, _| pb.set_position(s));
+    pb.finish_and_clear();
+    let meta = PointsMeta {
+        kind: "run-up",
+        x_label: "reference (HP) speed during the run-up, rpm",
+        settings: vec![
+            ("from_rpm".into(), from.into()),
+            ("to_rpm".into(), to.into()),
+            ("duration_s".into(), duration.into()),
+            ("window_s".into(), window.into()),
+            ("rate_rpm_per_s".into(), ((to - from) / duration).into()),
+        ],
+        complete: err.is_none(),
+    };
+    let peaks = curve_peaks(&pts);
+    let prov = loaded.provenance(Vec::new());
+    write_points(&a.out, "runup", model, &prov, output, &pts, &peaks, &meta)?;
+    for p in &peaks {
+        println!(
+            "resonance crossed at {:.0} rpm (HP): {:.2} µm half p-p",
+            p.rpm,
+            p.amplitude_m * 1e6
+        );
+    }
+    println!(
+        "wrote {}/runup.csv, runup.json, cascade.csv, amplitude, cascade, stiffness (.png, .svg)",
+        a.out.display()
+    );
+    if let Some(e) = err {
+        bail!("{e}\nthe {} windows before it are written", pts.len());
+    }
+    Ok(())
+}

@@ -1,0 +1,108 @@
+//! `rotorscope simulate`: integrates the nonlinear system in time and records the chosen
+//! nodes' displacements, the bearing forces, the joints' angle and stiffness, the speeds and
+//! the Newton iterations (CSV or JSON, with provenance).
+
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+use clap::Args;
+
+use rotorscope::analysis::transient::{RunSpec, simulate};
+use rotorscope::report::write_record;
+
+use super::{Source, progress_bar, speed_profile};
+
+/// Options of `simulate`.
+#[derive(Args)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    source: Source,
+    /// Constant reference (HP) speed, rpm; each rotor turns at its speed_ratio times it.
+    #[arg(long, conflicts_with = "run_up")]
+    rpm: Option<f64>,
+    /// Linear run-up of the reference speed over the duration, FROM:TO in rpm.
+    #[arg(long, value_name = "FROM:TO")]
+    run_up: Option<String>,
+    /// Simulated time, s (default: the scenario's integrator.duration).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Record every n-th step (default: the scenario's record.stride).
+    #[arg(long)]
+    stride: Option<usize>,
+    /// Output file: .csv or .json.
+    #[arg(long, default_value = "run.csv")]
+    out: PathBuf,
+}
+
+/// The `simulate` command.
+pub fn run(args: &SimulateArgs) -> Result<()> {
+    let out = &args.out;
+    let ext = out
+        .extension()
+        .map(|e| e.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    if ext != "csv" && ext != "json" {
+        bail!(
+            "--out {}: unknown output format '{ext}'; use .csv or .json",
+            out.display()
+        );
+    }
+    let loaded = args.source.load_full()?;
+    let model = &loaded.model;
+    let duration = args.duration.unwrap_or(model.integrator.duration);
+    if !(duration.is_finite() && duration > 0.0) {
+        bail!("--duration {duration}: give a simulated time in seconds, greater than 0");
+    }
+    let profile = speed_profile(args.rpm, args.run_up.as_deref(), false, duration, model)?;
+    loaded.check_time_step(profile.max_rpm())?;
+    if args.stride == Some(0) {
+        bail!("--stride 0: record every n-th step with n of 1 or more");
+    }
+    let mut spec = RunSpec::constant(model, profile.max_rpm());
+    spec.profile = profile;
+    spec.duration = duration;
+    if let Some(s) = args.stride {
+        spec.stride = s;
+    }
+    let total = (duration / model.integrator.dt).round() as u64;
+    let pb = progress_bar(total, "simulate");
+    // Only runs that take more than about a second of wall time show a bar.
+    if total < 250_000 {
+        pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let started = std::time::Instant::now();
+    let (record, error) = simulate(model, &spec, |s, _| pb.set_position(s));
+    pb.finish_and_clear();
+    let prov = loaded.provenance(vec![
+        ("speed".into(), format!("{profile:?}")),
+        ("dt_s".into(), model.integrator.dt.to_string()),
+        ("duration_s".into(), duration.to_string()),
+        ("stride".into(), spec.stride.to_string()),
+        (
+            "status".into(),
+            match &error {
+                None => "complete".into(),
+                Some(e) => format!("stopped: {e}"),
+            },
+        ),
+    ]);
+    write_record(out, &record, &prov)?;
+    let secs = started.elapsed().as_secs_f64();
+    match error {
+        None => {
+            eprintln!(
+                "wrote {} ({} samples, {} columns); {} steps in {secs:.2} s",
+                out.display(),
+                record.len(),
+                record.columns.len(),
+                total
+            );
+            Ok(())
+        }
+        Some(e) => bail!(
+            "{e}\nthe {} samples recorded before it are in {}",
+            record.len(),
+            out.display()
+        ),
+    }
+}

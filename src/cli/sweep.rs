@@ -1,0 +1,161 @@
+//! `rotorscope sweep`: the amplitude–frequency sweep over reference speeds, on every core;
+//! writes the curve, the cascade, the joint's stiffness range and the resonance peaks.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+
+use anyhow::{Result, bail};
+use clap::Args;
+
+use rotorscope::analysis::sweep::{SpeedPoint, SweepSpec, curve_peaks, run_sweep};
+use rotorscope::report::points::{PointsMeta, write_points};
+
+use super::{Source, output_node, progress_bar, threads};
+
+/// Options of `sweep`.
+#[derive(Args)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    source: Source,
+    /// First reference (HP) speed, rpm.
+    #[arg(long, default_value_t = 900.0)]
+    from: f64,
+    /// Last reference speed, rpm.
+    #[arg(long, default_value_t = 6000.0)]
+    to: f64,
+    /// Speed step, rpm.
+    #[arg(long, default_value_t = 10.0)]
+    step: f64,
+    /// Settle time at each speed before recording, s.
+    #[arg(long, default_value_t = 0.4)]
+    settle: f64,
+    /// Settle time at the first speed of each worker (from rest), s.
+    #[arg(long, default_value_t = 3.0)]
+    first_settle: f64,
+    /// Record window at each speed, s (1 s gives 1 Hz resolution).
+    #[arg(long, default_value_t = 1.0)]
+    record: f64,
+    /// Start every speed from rest instead of the previous speed's state.
+    #[arg(long)]
+    no_continuation: bool,
+    /// Output node as ROTOR:NODE (default: the bolted joint's first node).
+    #[arg(long)]
+    node: Option<String>,
+    /// Highest cascade frequency, Hz.
+    #[arg(long, default_value_t = 500.0)]
+    fmax: f64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Output folder.
+    #[arg(long, default_value = "sweep")]
+    out: PathBuf,
+}
+
+/// The `sweep` command.
+pub fn run(a: &SweepArgs) -> Result<()> {
+    for (name, v) in [
+        ("--from", a.from),
+        ("--to", a.to),
+        ("--step", a.step),
+        ("--record", a.record),
+        ("--fmax", a.fmax),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            bail!("{name} {v}: give a positive number");
+        }
+    }
+    if !(a.settle >= 0.0 && a.first_settle >= 0.0) {
+        bail!("--settle and --first-settle must be 0 s or more");
+    }
+    if a.to < a.from {
+        bail!("--to {} is below --from {}", a.to, a.from);
+    }
+    let loaded = a.source.load_full()?;
+    let model = &loaded.model;
+    loaded.check_time_step(a.to)?;
+    let output = output_node(model, a.node.as_deref())?;
+    let n = ((a.to - a.from) / a.step).round() as usize + 1;
+    let threads = threads(a.threads);
+    let spec = SweepSpec {
+        speeds_rpm: (0..n).map(|i| a.from + a.step * i as f64).collect(),
+        settle_s: a.settle,
+        first_settle_s: a.first_settle,
+        record_s: a.record,
+        continuation: !a.no_continuation,
+        output,
+        fmax_hz: a.fmax,
+        threads,
+    };
+    let cancel = Arc::new(AtomicBool::new(false));
+    {
+        let c = cancel.clone();
+        // A second Ctrl-C while the handler is installed is ignored; the first stops the sweep
+        // after the speeds in progress, and what finished is written. Without a handler
+        // (one was installed already) Ctrl-C ends the process as usual.
+        let _ = ctrlc::set_handler(move || c.store(true, Ordering::Relaxed));
+    }
+    let pb = progress_bar(n as u64, "sweep");
+    let points: Mutex<Vec<SpeedPoint>> = Mutex::new(Vec::with_capacity(n));
+    let started = std::time::Instant::now();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("sweep-{i}"))
+        .build()?;
+    pool.install(|| {
+        run_sweep(model, &spec, &cancel, &|p| {
+            pb.inc(1);
+            if let Ok(mut v) = points.lock() {
+                v.push(p);
+            }
+        })
+    });
+    pb.finish_and_clear();
+    let secs = started.elapsed().as_secs_f64();
+    let mut pts = points.into_inner().unwrap_or_default();
+    pts.sort_by(|a, b| a.rpm.total_cmp(&b.rpm));
+    let complete = pts.len() == n;
+    let meta = PointsMeta {
+        kind: "sweep",
+        x_label: "reference (HP) speed, rpm",
+        settings: vec![
+            ("settle_s".into(), a.settle.into()),
+            ("first_settle_s".into(), a.first_settle.into()),
+            ("record_s".into(), a.record.into()),
+            ("continuation".into(), (!a.no_continuation).into()),
+        ],
+        complete,
+    };
+    let peaks = curve_peaks(&pts);
+    let prov = loaded.provenance(Vec::new());
+    write_points(&a.out, "sweep", model, &prov, output, &pts, &peaks, &meta)?;
+    println!(
+        "{} speeds in {secs:.1} s ({:.3} s per speed per thread, {threads} threads){}",
+        pts.len(),
+        secs * threads as f64 / pts.len().max(1) as f64,
+        if complete {
+            ""
+        } else {
+            " — interrupted; the finished speeds are written"
+        }
+    );
+    for p in &peaks {
+        println!(
+            "peak at {:.0} rpm (HP): {:.2} µm half p-p",
+            p.rpm,
+            p.amplitude_m * 1e6
+        );
+    }
+    for p in pts.iter().filter(|p| p.error.is_some()) {
+        eprintln!("{} rpm: {}", p.rpm, p.error.as_deref().unwrap_or(""));
+    }
+    println!(
+        "wrote {}/sweep.csv, sweep.json, cascade.csv, amplitude.png/.svg, cascade.png/.svg, stiffness.png/.svg",
+        a.out.display()
+    );
+    if !complete {
+        bail!("sweep interrupted after {} of {n} speeds", pts.len());
+    }
+    Ok(())
+}

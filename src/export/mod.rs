@@ -1,0 +1,363 @@
+//! The headless export: runs the simulation, turns its stream into pictures and writes them
+//! as a PNG sequence and an animated GIF.
+//!
+//! The simulation thread streams frames losslessly (it waits for the export, so an export is
+//! deterministic); the main thread feeds them to the [`Scene`] ([`Scene::feed`]), renders and
+//! reads back ([`Headless`]); PNG encoding runs on writer threads in parallel (fast
+//! compression) and the GIF on its own thread. Every file is written by [`crate::report`]'s
+//! atomic writer, so a failed run leaves whole frames only.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+use crossbeam_channel::{Receiver, Sender, bounded};
+
+use crate::model::Model;
+use crate::render::{Headless, RenderError};
+use crate::report::{AtomicFile, ReportError, write_png};
+use crate::scene::{Drawing, Fed, Scene, SceneError, SceneOptions};
+use crate::sim::{Delivery, Pace, SimConfig, SimError, spawn};
+use crate::solver::newmark::{SolverError, SpeedProfile};
+
+/// Why an export failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// No device, or a frame could not be drawn.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    /// Bad scene options.
+    #[error(transparent)]
+    Scene(#[from] SceneError),
+    /// The simulation could not start.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    /// The simulation failed during the export.
+    #[error("the simulation failed after {written} frames were written: {source}")]
+    Solver {
+        /// Frames written before the failure (they are kept).
+        written: u64,
+        /// The solver's error.
+        source: SolverError,
+    },
+    /// A file could not be written.
+    #[error(transparent)]
+    Report(#[from] ReportError),
+    /// A writer thread could not be started.
+    #[error("cannot start the {what} thread: {source}")]
+    Thread {
+        /// Which writer.
+        what: &'static str,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Bad request.
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// What to export.
+#[derive(Debug, Clone)]
+pub struct ExportSpec {
+    /// Speed profile.
+    pub profile: SpeedProfile,
+    /// Frames to write.
+    pub frames: u64,
+    /// Video frame rate, frames/s (sets the GIF's delay).
+    pub fps: f64,
+    /// Simulated time per video frame, s (rounded to whole integration steps).
+    pub sim_time_per_frame: f64,
+    /// Simulated time run before the first written frame, s (lets the start-up transient
+    /// die out and fills the spectrum's window).
+    pub settle: f64,
+    /// Image size, px.
+    pub size: [u32; 2],
+    /// Folder for `frame_00001.png`, ...; `None` writes no PNG.
+    pub out_dir: Option<PathBuf>,
+    /// Animated GIF to write, at half the frame size.
+    pub gif: Option<PathBuf>,
+    /// What the scene shows.
+    pub scene: SceneOptions,
+    /// Name the parts (teaching labels).
+    pub labels: bool,
+    /// Extra overlay lines (e.g. the preset name).
+    pub info: Vec<String>,
+}
+
+/// What an export did.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ExportReport {
+    /// Frames written.
+    pub frames: u64,
+    /// Adapter used.
+    pub adapter: String,
+    /// Integration steps per frame.
+    pub steps_per_frame: usize,
+    /// Slow-motion factor: video time over simulated time.
+    pub slow_motion: f64,
+    /// Wall time of the written frames (render, readback, encode, write), s.
+    pub seconds: f64,
+    /// Frames per second end to end after the first frame (which compiles the pipelines).
+    pub fps: f64,
+    /// Wall time of the first frame, s.
+    pub first_frame_seconds: f64,
+    /// Wall time of the settling run, s.
+    pub settle_seconds: f64,
+}
+
+/// A frame for a PNG writer: where it goes and its RGBA bytes.
+type Job = (PathBuf, Arc<Vec<u8>>);
+
+/// The PNG writers: their job queue, their results, their threads.
+type Writers = (
+    Sender<Job>,
+    Receiver<Result<(), ExportError>>,
+    Vec<std::thread::JoinHandle<()>>,
+);
+
+/// The GIF writer: its frame queue (`None` ends the file) and its thread.
+type GifWriter = (
+    Sender<Option<Arc<Vec<u8>>>>,
+    std::thread::JoinHandle<Result<(), ExportError>>,
+);
+
+/// Starts `n` PNG writer threads for frames of `size` px; an export whose writers cannot
+/// start fails.
+fn writers(n: usize, size: [u32; 2]) -> Result<Writers, ExportError> {
+    let (tx, rx) = bounded::<Job>(2 * n);
+    let (etx, erx) = bounded::<Result<(), ExportError>>(1024);
+    let mut handles = Vec::new();
+    for i in 0..n {
+        let rx = rx.clone();
+        let etx = etx.clone();
+        let h = std::thread::Builder::new()
+            .name(format!("rotorscope-png-{i}"))
+            .spawn(move || {
+                // The queue closing (the sender dropped) ends the writer.
+                while let Ok((path, data)) = rx.recv() {
+                    let r = write_png(&path, &data, size).map_err(ExportError::from);
+                    if etx.send(r).is_err() {
+                        return;
+                    }
+                }
+            })
+            .map_err(|source| ExportError::Thread {
+                what: "PNG writer",
+                source,
+            })?;
+        handles.push(h);
+    }
+    Ok((tx, erx, handles))
+}
+
+/// Starts the GIF writer of `path`: frames of `size` px arrive on its queue and are written at
+/// half size, `fps` frames per second; `None` ends and commits the file.
+fn gif_writer(path: PathBuf, size: [u32; 2], fps: f64) -> Result<GifWriter, ExportError> {
+    let (tx, rx) = bounded::<Option<Arc<Vec<u8>>>>(4);
+    let mut file = AtomicFile::create(&path)?;
+    let h = std::thread::Builder::new()
+        .name("rotorscope-gif".into())
+        .spawn(move || {
+            let img_err = |source| ReportError::Image {
+                path: path.clone(),
+                source,
+            };
+            {
+                let mut enc = image::codecs::gif::GifEncoder::new_with_speed(file.writer(), 20);
+                enc.set_repeat(image::codecs::gif::Repeat::Infinite)
+                    .map_err(img_err)?;
+                let delay = image::Delay::from_numer_denom_ms(1000, fps.round().max(1.0) as u32);
+                let (gw, gh) = ((size[0] / 2).max(1), (size[1] / 2).max(1));
+                while let Ok(Some(data)) = rx.recv() {
+                    let Some(img) = image::RgbaImage::from_raw(size[0], size[1], data.to_vec())
+                    else {
+                        continue;
+                    };
+                    let small = image::imageops::resize(
+                        &img,
+                        gw,
+                        gh,
+                        image::imageops::FilterType::Triangle,
+                    );
+                    enc.encode_frame(image::Frame::from_parts(small, 0, 0, delay))
+                        .map_err(img_err)?;
+                }
+            }
+            file.writer().flush().map_err(|e| file.error(e))?;
+            Ok(file.commit(false)?)
+        })
+        .map_err(|source| ExportError::Thread {
+            what: "GIF writer",
+            source,
+        })?;
+    Ok((tx, h))
+}
+
+/// Runs the simulation of `model` and writes `spec.frames` frames. `progress` is called
+/// after each written frame with the count so far. The frames written before a failure stay.
+pub fn export(
+    model: &Model,
+    spec: &ExportSpec,
+    progress: &mut dyn FnMut(u64),
+    adapter: &mut dyn FnMut(&str),
+) -> Result<ExportReport, ExportError> {
+    let dt = model.integrator.dt;
+    if !spec.fps.is_finite() || spec.fps <= 0.0 {
+        return Err(ExportError::Invalid(format!(
+            "fps {}: must be a positive number",
+            spec.fps
+        )));
+    }
+    if spec.sim_time_per_frame.is_nan()
+        || spec.sim_time_per_frame <= 0.0
+        || spec.sim_time_per_frame.is_infinite()
+    {
+        return Err(ExportError::Invalid(format!(
+            "simulated time per frame {} s: must be > 0",
+            spec.sim_time_per_frame
+        )));
+    }
+    if !spec.settle.is_finite() || spec.settle < 0.0 {
+        return Err(ExportError::Invalid(format!(
+            "settle {} s: must be ≥ 0",
+            spec.settle
+        )));
+    }
+    let steps = ((spec.sim_time_per_frame / dt).round() as usize).max(1);
+    let frame_time = steps as f64 * dt;
+    let settle_frames = (spec.settle / frame_time).ceil() as u64;
+    let mut scene = Scene::new(model, spec.scene.clone())?;
+    let mut hl = Headless::new(spec.size)?;
+    hl.renderer.style.labels = spec.labels;
+    adapter(&hl.gpu.summary.to_string());
+    if let Some(dir) = &spec.out_dir {
+        std::fs::create_dir_all(dir).map_err(|source| ReportError::Io {
+            path: dir.clone(),
+            source,
+        })?;
+    }
+    let sim = spawn(
+        model.clone(),
+        SimConfig {
+            profile: spec.profile,
+            steps_per_frame: steps,
+            frames: Some(settle_frames + spec.frames),
+            capacity: 16,
+            delivery: Delivery::Lossless,
+            trace_dofs: scene.trace_dofs().to_vec(),
+            pace: Pace::Max,
+        },
+    )?;
+    let slow_motion = 1.0 / (spec.fps * frame_time);
+    let mut info = spec.info.clone();
+    info.push(format!("slow motion ×{:.0}", slow_motion));
+    let (png_tx, png_err, png_threads) = writers(2, spec.size)?;
+    let mut gif = match &spec.gif {
+        Some(p) => Some(gif_writer(p.clone(), spec.size, spec.fps)?),
+        None => None,
+    };
+    let mut drawing = Drawing::default();
+    let mut rgba = Vec::new();
+    let mut written = 0u64;
+    let t_start = Instant::now();
+    let mut t_first = None;
+    let mut t_second = None;
+    let mut failure = None;
+    loop {
+        match scene.feed(&sim, true) {
+            Fed::Frame(index) => {
+                if index < settle_frames {
+                    continue;
+                }
+                if t_first.is_none() {
+                    t_first = Some(Instant::now());
+                }
+                scene.drawing(&mut drawing, &info);
+                if let Err(e) = hl.render(&drawing, &mut rgba) {
+                    failure = Some(e.into());
+                    break;
+                }
+                let data = Arc::new(std::mem::take(&mut rgba));
+                written += 1;
+                if let Some(dir) = &spec.out_dir {
+                    let path = dir.join(format!("frame_{written:05}.png"));
+                    if png_tx.send((path, data.clone())).is_err() {
+                        break;
+                    }
+                }
+                if let Some((tx, _)) = &gif
+                    && tx.send(Some(data)).is_err()
+                {
+                    // The GIF writer ended early: its error is collected below.
+                    break;
+                }
+                while let Ok(r) = png_err.try_recv() {
+                    if let Err(e) = r {
+                        failure = Some(e);
+                    }
+                }
+                if failure.is_some() {
+                    break;
+                }
+                if written == 1 {
+                    t_second = Some(Instant::now());
+                }
+                progress(written);
+            }
+            Fed::Empty | Fed::Finished(_) => break,
+            Fed::Failed(e) => {
+                failure = Some(ExportError::Solver { written, source: e });
+                break;
+            }
+        }
+    }
+    // Finish what was written.
+    drop(png_tx);
+    for h in png_threads {
+        if h.join().is_err() && failure.is_none() {
+            failure = Some(ExportError::Invalid("a PNG writer thread panicked".into()));
+        }
+    }
+    while let Ok(r) = png_err.try_recv() {
+        if let Err(e) = r
+            && failure.is_none()
+        {
+            failure = Some(e);
+        }
+    }
+    if let Some((tx, h)) = gif.take() {
+        // A writer that already ended has nothing to be told.
+        let _ = tx.send(None);
+        match h.join() {
+            Ok(Err(e)) if failure.is_none() => failure = Some(e),
+            Err(_) if failure.is_none() => {
+                failure = Some(ExportError::Invalid(
+                    "the GIF writer thread panicked".into(),
+                ));
+            }
+            _ => {}
+        }
+    }
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let t0 = t_first.unwrap_or(t_start);
+    let t1 = t_second.unwrap_or(t0);
+    let seconds = t0.elapsed().as_secs_f64();
+    let steady = t1.elapsed().as_secs_f64();
+    Ok(ExportReport {
+        frames: written,
+        adapter: hl.gpu.summary.to_string(),
+        steps_per_frame: steps,
+        slow_motion,
+        seconds,
+        fps: if written > 1 {
+            (written - 1) as f64 / steady.max(1e-9)
+        } else {
+            1.0 / seconds.max(1e-9)
+        },
+        first_frame_seconds: (t1 - t0).as_secs_f64(),
+        settle_seconds: (t0 - t_start).as_secs_f64(),
+    })
+}

@@ -1,0 +1,169 @@
+//! Every file rotorscope writes goes through here: the analyses return data, and this module
+//! turns it into CSV and JSON with provenance headers, figures (PNG and SVG), and image files
+//! (the export's frames, its GIF). Every file is written atomically ([`AtomicFile`]): the
+//! bytes go to a temporary file in the same folder, renamed over the target only when
+//! complete, so a crash, a full disk or Ctrl-C never leaves a half-written file under its
+//! final name.
+
+pub mod campbell;
+pub mod plot;
+pub mod points;
+pub mod record;
+pub mod run_figures;
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+pub use record::{Provenance, write_record};
+
+/// An output that could not be written or read back.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// I/O failure.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// Target path.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// The extension is not one we write.
+    #[error("{path}: unknown output format '{ext}'; use .csv or .json")]
+    Format {
+        /// Target path.
+        path: PathBuf,
+        /// The extension given.
+        ext: String,
+    },
+    /// JSON serialisation failed.
+    #[error("cannot encode {path} as JSON: {source}")]
+    Json {
+        /// Target path.
+        path: PathBuf,
+        /// Cause.
+        source: serde_json::Error,
+    },
+    /// An image could not be encoded.
+    #[error("cannot encode {path}: {source}")]
+    Image {
+        /// Target path.
+        path: PathBuf,
+        /// Cause.
+        source: image::ImageError,
+    },
+    /// A figure could not be drawn.
+    #[error(transparent)]
+    Plot(#[from] plot::PlotError),
+    /// An input file (a `simulate` CSV, a sweep folder) could not be read.
+    #[error("{path}: {message}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
+}
+
+/// A file being written under a temporary name beside its target; [`AtomicFile::commit`]
+/// renames it over the target, and dropping it uncommitted removes the temporary.
+#[derive(Debug)]
+pub struct AtomicFile {
+    path: PathBuf,
+    tmp: PathBuf,
+    writer: BufWriter<File>,
+    committed: bool,
+}
+
+impl AtomicFile {
+    /// Starts writing `path` (its folder is created if missing).
+    pub fn create(path: &Path) -> Result<Self, ReportError> {
+        let io = |source| ReportError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
+        let dir = path
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        std::fs::create_dir_all(dir).map_err(io)?;
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "out".into());
+        let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+        let file = File::create(&tmp).map_err(io)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            tmp,
+            writer: BufWriter::new(file),
+            committed: false,
+        })
+    }
+
+    /// The target path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Where to write the bytes.
+    pub fn writer(&mut self) -> &mut BufWriter<File> {
+        &mut self.writer
+    }
+
+    /// An I/O error about the target.
+    pub fn error(&self, source: std::io::Error) -> ReportError {
+        ReportError::Io {
+            path: self.path.clone(),
+            source,
+        }
+    }
+
+    /// Flushes (and with `durable`, syncs to disk) and renames the file over its target.
+    pub fn commit(mut self, durable: bool) -> Result<(), ReportError> {
+        let result = (|| {
+            self.writer.flush()?;
+            if durable {
+                self.writer.get_ref().sync_all()?;
+            }
+            std::fs::rename(&self.tmp, &self.path)
+        })();
+        result.map_err(|source| self.error(source))?;
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if !self.committed {
+            // Not committed: the temporary goes (nothing more can be done if it cannot).
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Writes `bytes` to `path` atomically and durably.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), ReportError> {
+    let mut f = AtomicFile::create(path)?;
+    f.writer().write_all(bytes).map_err(|e| f.error(e))?;
+    f.commit(true)
+}
+
+/// Writes an RGBA image (`size` px, rows top to bottom) as PNG with fast compression,
+/// atomically (not synced: an export writes many frames).
+pub fn write_png(path: &Path, rgba: &[u8], size: [u32; 2]) -> Result<(), ReportError> {
+    use image::ImageEncoder;
+    let mut f = AtomicFile::create(path)?;
+    let enc = image::codecs::png::PngEncoder::new_with_quality(
+        f.writer(),
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Adaptive,
+    );
+    enc.write_image(rgba, size[0], size[1], image::ExtendedColorType::Rgba8)
+        .map_err(|source| ReportError::Image {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    f.commit(false)
+}

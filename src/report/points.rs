@@ -1,0 +1,253 @@
+//! The tables and figures of speed points, a sweep's or a run-up's: `STEM.csv` and
+//! `STEM.json` (half peak-to-peak and 1× amplitudes of each spool at the output node, the
+//! joint's secant-stiffness range, the resonance peaks), `cascade.csv` (the spectra, long
+//! form) and the figures `amplitude`, `cascade` and `stiffness` (PNG and SVG).
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::plot::{Chart, ColorMap, Mark, Series, color_map, line_chart};
+use super::{Provenance, ReportError, write_atomic};
+use crate::analysis::sweep::{Peak, SpeedPoint};
+use crate::model::{GlobalNode, Model};
+
+#[derive(Serialize)]
+struct SweepJson<'a> {
+    rotorscope_version: &'static str,
+    scenario: &'a str,
+    source: &'a str,
+    overrides: &'a [String],
+    output_node: String,
+    amplitude_measure: &'static str,
+    kind: &'static str,
+    settings: serde_json::Map<String, serde_json::Value>,
+    spectral_resolution_hz: f64,
+    complete: bool,
+    peaks: Vec<Peak>,
+    rows: Vec<SweepRow>,
+}
+
+#[derive(Serialize)]
+struct SweepRow {
+    reference_rpm: f64,
+    rotor_rpm: Vec<f64>,
+    half_pp_m: f64,
+    one_x_m: Vec<f64>,
+    joint_k_secant_min_nm_per_rad: f64,
+    joint_k_secant_max_nm_per_rad: f64,
+    joint_phi_max_rad: f64,
+    error: Option<String>,
+}
+
+/// What a speed-point file says about how it was made.
+pub struct PointsMeta {
+    /// `sweep` or `run-up`.
+    pub kind: &'static str,
+    /// The speed axis' label.
+    pub x_label: &'static str,
+    /// The run's settings, for the headers.
+    pub settings: Vec<(String, serde_json::Value)>,
+    /// Whether every speed asked for is there.
+    pub complete: bool,
+}
+
+/// Writes `STEM.csv`, `STEM.json`, `cascade.csv` and the figures `amplitude`, `cascade`,
+/// `stiffness` for the speed points `pts` of a sweep or run-up of `model` at node `output`,
+/// with their resonance `peaks`; `prov` says where the model came from.
+#[allow(clippy::too_many_arguments)] // each is one distinct part of the report
+pub fn write_points(
+    out: &Path,
+    stem: &str,
+    model: &Model,
+    prov: &Provenance,
+    output: GlobalNode,
+    pts: &[SpeedPoint],
+    peaks: &[Peak],
+    meta: &PointsMeta,
+) -> Result<(), ReportError> {
+    std::fs::create_dir_all(out).map_err(|source| ReportError::Io {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let label = model.node_label(output);
+    let rpm: Vec<f64> = pts.iter().map(|p| p.rpm).collect();
+    // sweep.csv
+    let mut csv = format!(
+        "# rotorscope {}\n# {}: {} ({})\n# output node: {label} x\n# amplitude: half peak-to-peak over each window; 1x: Hann-windowed DFT at each rotor's speed\n# settings: {}\n",
+        env!("CARGO_PKG_VERSION"),
+        meta.kind,
+        model.name,
+        prov.source,
+        meta.settings
+            .iter()
+            .map(|(k, v)| format!("{k} = {v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if !prov.overrides.is_empty() {
+        csv.push_str(&format!("# overrides: {}\n", prov.overrides.join("; ")));
+    }
+    let mut header = vec!["reference_rpm".to_string()];
+    header.extend(model.rotors.iter().map(|r| format!("{}_rpm", r.name)));
+    header.push(format!("{label}_x_half_pp_m"));
+    header.extend(
+        model
+            .rotors
+            .iter()
+            .map(|r| format!("{label}_x_1x_{}_m", r.name)),
+    );
+    header.extend([
+        "joint_k_secant_min_Nm_per_rad".into(),
+        "joint_k_secant_max_Nm_per_rad".into(),
+        "joint_phi_max_rad".into(),
+    ]);
+    csv.push_str(&header.join(","));
+    csv.push('\n');
+    let mut rows = Vec::new();
+    for p in pts {
+        let rr: Vec<f64> = model.rotors.iter().map(|r| r.speed_ratio * p.rpm).collect();
+        let mut line = vec![format!("{}", p.rpm)];
+        line.extend(rr.iter().map(|x| format!("{x}")));
+        line.push(format!("{:e}", p.half_pp));
+        line.extend(p.one_x.iter().map(|x| format!("{x:e}")));
+        line.extend(
+            [p.k_joint_min, p.k_joint_max, p.phi_max]
+                .iter()
+                .map(|x| format!("{x:e}")),
+        );
+        csv.push_str(&line.join(","));
+        csv.push('\n');
+        rows.push(SweepRow {
+            reference_rpm: p.rpm,
+            rotor_rpm: rr,
+            half_pp_m: p.half_pp,
+            one_x_m: p.one_x.clone(),
+            joint_k_secant_min_nm_per_rad: p.k_joint_min,
+            joint_k_secant_max_nm_per_rad: p.k_joint_max,
+            joint_phi_max_rad: p.phi_max,
+            error: p.error.clone(),
+        });
+    }
+    write_atomic(&out.join(format!("{stem}.csv")), csv.as_bytes())?;
+    let df = pts
+        .iter()
+        .map(|p| p.df_hz)
+        .find(|d| *d > 0.0)
+        .unwrap_or(0.0);
+    let js = SweepJson {
+        rotorscope_version: env!("CARGO_PKG_VERSION"),
+        scenario: &model.name,
+        source: &prov.source,
+        overrides: &prov.overrides,
+        output_node: format!("{label} x"),
+        amplitude_measure: "half peak-to-peak of x over each window, m",
+        kind: meta.kind,
+        settings: meta.settings.iter().cloned().collect(),
+        spectral_resolution_hz: df,
+        complete: meta.complete,
+        peaks: peaks.to_vec(),
+        rows,
+    };
+    write_atomic(
+        &out.join(format!("{stem}.json")),
+        serde_json::to_string_pretty(&js)
+            .map_err(|source| ReportError::Json {
+                path: out.join(format!("{stem}.json")),
+                source,
+            })?
+            .as_bytes(),
+    )?;
+    // cascade.csv (long form)
+    let mut cas = format!(
+        "# rotorscope {}\n# {}: {} ({})\n# amplitude spectrum of {label} x: Hann window, amplitude-corrected\nreference_rpm,freq_hz,amplitude_m\n",
+        env!("CARGO_PKG_VERSION"),
+        meta.kind,
+        model.name,
+        prov.source
+    );
+    for p in pts {
+        for (k, v) in p.spectrum.iter().enumerate() {
+            cas.push_str(&format!("{},{},{:e}\n", p.rpm, k as f64 * p.df_hz, v));
+        }
+    }
+    write_atomic(&out.join("cascade.csv"), cas.as_bytes())?;
+    // Figures.
+    let mut chart = Chart::new(
+        &format!("{}: amplitude-frequency curve at {label} (x)", model.name),
+        meta.x_label,
+        "half peak-to-peak amplitude, µm",
+    );
+    chart.series.push(Series::line(
+        "half p-p",
+        pts.iter().map(|p| (p.rpm, p.half_pp * 1e6)).collect(),
+        0,
+    ));
+    for (ri, r) in model.rotors.iter().enumerate() {
+        chart.series.push(Series {
+            name: format!("1x {}", r.name),
+            points: pts.iter().map(|p| (p.rpm, p.one_x[ri] * 1e6)).collect(),
+            mark: Mark::Dashed,
+            color: ri as i32 + 1,
+        });
+    }
+    chart.series.push(Series {
+        name: "peaks".into(),
+        points: peaks.iter().map(|p| (p.rpm, p.amplitude_m * 1e6)).collect(),
+        mark: Mark::Dots,
+        color: 3,
+    });
+    line_chart(&out.join("amplitude"), &chart)?;
+    let ny = pts.iter().map(|p| p.spectrum.len()).max().unwrap_or(0);
+    if ny > 1 && pts.len() > 1 {
+        let mut overlay = Vec::new();
+        for (ri, r) in model.rotors.iter().enumerate() {
+            for k in [1.0, 2.0] {
+                overlay.push(Series {
+                    name: format!("{k}x {}", r.name),
+                    points: vec![
+                        (rpm[0], k * r.speed_ratio * rpm[0] / 60.0),
+                        (
+                            rpm[rpm.len() - 1],
+                            k * r.speed_ratio * rpm[rpm.len() - 1] / 60.0,
+                        ),
+                    ],
+                    mark: Mark::Dashed,
+                    color: ri as i32 + 1,
+                });
+            }
+        }
+        let map = ColorMap {
+            title: format!("{}: cascade of {label} x", model.name),
+            x_label: "reference (HP) speed, rpm".into(),
+            y_label: "frequency, Hz".into(),
+            z_label: "amplitude, dB re max".into(),
+            x: rpm.clone(),
+            y: (0..ny).map(|k| k as f64 * df).collect(),
+            z: pts.iter().map(|p| p.spectrum.clone()).collect(),
+            range_db: 80.0,
+            overlay,
+        };
+        color_map(&out.join("cascade"), &map, (1000, 620))?;
+    }
+    let mut kc = Chart::new(
+        &format!(
+            "{}: bolted-joint secant bending stiffness range",
+            model.name
+        ),
+        meta.x_label,
+        "secant bending stiffness, N·m/rad",
+    );
+    kc.series.push(Series::line(
+        "max",
+        pts.iter().map(|p| (p.rpm, p.k_joint_max)).collect(),
+        0,
+    ));
+    kc.series.push(Series::line(
+        "min",
+        pts.iter().map(|p| (p.rpm, p.k_joint_min)).collect(),
+        1,
+    ));
+    line_chart(&out.join("stiffness"), &kc)?;
+    Ok(())
+}

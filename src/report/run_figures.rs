@@ -1,0 +1,241 @@
+//! Figures of finished runs read back from their files: `plot` (orbits, time histories,
+//! spectra and the joint's stiffness history of a `simulate` CSV) and `compare` (the
+//! amplitude curves of several sweeps in one figure).
+
+use std::path::{Path, PathBuf};
+
+use super::ReportError;
+use super::plot::{Chart, Series, line_chart};
+use crate::analysis::spectrum::{amplitude_spectrum, full_spectrum};
+
+fn read_err(path: &Path, message: String) -> ReportError {
+    ReportError::Read {
+        path: path.to_path_buf(),
+        message,
+    }
+}
+
+/// Reads a `simulate` CSV: header names and columns.
+pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), ReportError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| read_err(path, format!("cannot read it: {e}")))?;
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<String> = lines
+        .next()
+        .ok_or_else(|| read_err(path, "no header line".into()))?
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let mut cols = vec![Vec::new(); header.len()];
+    for (i, l) in lines.enumerate() {
+        for (j, v) in l.split(',').enumerate() {
+            let x: f64 = v.trim().parse().map_err(|_| {
+                read_err(
+                    path,
+                    format!(
+                        "data line {}: column {} '{v}' is not a number",
+                        i + 1,
+                        j + 1
+                    ),
+                )
+            })?;
+            if let Some(c) = cols.get_mut(j) {
+                c.push(x);
+            }
+        }
+    }
+    Ok((header, cols))
+}
+
+/// Draws the figures of the `simulate` CSV `input` into the folder `out`: orbits, time
+/// histories, the spectrum and full spectrum of the joint node (else the first), and each
+/// joint's bending-stiffness history, over the last `last` seconds (default: the last half).
+/// Returns the files written.
+pub fn plot_run(input: &Path, out: &Path, last: Option<f64>) -> Result<Vec<PathBuf>, ReportError> {
+    let (header, cols) = read_csv(input)?;
+    let col = |name: &str| header.iter().position(|h| h == name).map(|i| &cols[i]);
+    let t =
+        col("t_s").ok_or_else(|| read_err(input, "no t_s column; is it a simulate CSV?".into()))?;
+    if t.len() < 16 {
+        return Err(read_err(
+            input,
+            format!("only {} samples; simulate longer", t.len()),
+        ));
+    }
+    let dt = t[1] - t[0];
+    let t_end = t[t.len() - 1];
+    let keep_from = match last {
+        Some(s) if s > 0.0 => t_end - s,
+        Some(s) => {
+            return Err(read_err(
+                input,
+                format!("--last {s}: give a positive time in seconds"),
+            ));
+        }
+        None => t[0] + 0.5 * (t_end - t[0]),
+    };
+    let i0 = t.iter().position(|&x| x >= keep_from).unwrap_or(0);
+    std::fs::create_dir_all(out).map_err(|source| ReportError::Io {
+        path: out.to_path_buf(),
+        source,
+    })?;
+    let title = input
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let nodes: Vec<String> = header
+        .iter()
+        .filter_map(|h| h.strip_suffix("_x_m").map(str::to_string))
+        .collect();
+    let mut written = Vec::new();
+    // Orbits.
+    let mut orbit = Chart::new(&format!("{title}: orbits"), "x, µm", "y, µm");
+    orbit.equal_aspect = true;
+    orbit.size = (760, 700);
+    for (i, n) in nodes.iter().enumerate() {
+        if let (Some(x), Some(y)) = (col(&format!("{n}_x_m")), col(&format!("{n}_y_m"))) {
+            orbit.series.push(Series::line(
+                n.clone(),
+                x[i0..]
+                    .iter()
+                    .zip(&y[i0..])
+                    .map(|(a, b)| (a * 1e6, b * 1e6))
+                    .collect(),
+                i as i32,
+            ));
+        }
+    }
+    written.extend(line_chart(&out.join("orbit"), &orbit)?);
+    // Time histories of x.
+    let mut th = Chart::new(
+        &format!("{title}: time histories"),
+        "time, s",
+        "x displacement, µm",
+    );
+    for (i, n) in nodes.iter().enumerate() {
+        if let Some(x) = col(&format!("{n}_x_m")) {
+            th.series.push(Series::line(
+                format!("{n} x"),
+                t[i0..]
+                    .iter()
+                    .zip(&x[i0..])
+                    .map(|(a, b)| (*a, b * 1e6))
+                    .collect(),
+                i as i32,
+            ));
+        }
+    }
+    written.extend(line_chart(&out.join("time"), &th)?);
+    // Spectrum and full spectrum of the first node (the joint's, when recorded).
+    let main = nodes
+        .iter()
+        .find(|n| n.starts_with("HP:3"))
+        .or(nodes.first())
+        .cloned()
+        .ok_or_else(|| read_err(input, "no node columns to plot".into()))?;
+    if let (Some(x), Some(y)) = (col(&format!("{main}_x_m")), col(&format!("{main}_y_m"))) {
+        let s = amplitude_spectrum(&x[i0..], dt);
+        let mut sc = Chart::new(
+            &format!("{title}: spectrum of {main} x"),
+            "frequency, Hz",
+            "amplitude, µm",
+        );
+        sc.x_range = Some((0.0, 500.0_f64.min(0.5 / dt)));
+        sc.series.push(Series::line(
+            format!("{main} x"),
+            s.freq_hz
+                .iter()
+                .zip(&s.amplitude)
+                .map(|(f, a)| (*f, a * 1e6))
+                .collect(),
+            0,
+        ));
+        written.extend(line_chart(&out.join("spectrum"), &sc)?);
+        let fs = full_spectrum(&x[i0..], &y[i0..], dt);
+        let mut fc = Chart::new(
+            &format!("{title}: full spectrum of {main} (forward > 0, backward < 0)"),
+            "frequency, Hz",
+            "whirl radius, µm",
+        );
+        let lim = 300.0_f64.min(0.5 / dt);
+        fc.x_range = Some((-lim, lim));
+        fc.series.push(Series::line(
+            format!("{main} x + j y"),
+            fs.freq_hz
+                .iter()
+                .zip(&fs.amplitude)
+                .map(|(f, a)| (*f, a * 1e6))
+                .collect(),
+            4,
+        ));
+        written.extend(line_chart(&out.join("full_spectrum"), &fc)?);
+    }
+    // Joint stiffness history.
+    for h in header
+        .iter()
+        .filter(|h| h.ends_with("_k_secant_Nm_per_rad"))
+    {
+        if let Some(k) = col(h) {
+            let name = h.trim_end_matches("_k_secant_Nm_per_rad");
+            let mut kc = Chart::new(
+                &format!("{title}: bending stiffness of {name}"),
+                "time, s",
+                "secant bending stiffness, N·m/rad",
+            );
+            kc.series.push(Series::line(
+                "k secant (eq. 16)",
+                t[i0..]
+                    .iter()
+                    .zip(&k[i0..])
+                    .map(|(a, b)| (*a, *b))
+                    .collect(),
+                1,
+            ));
+            written.extend(line_chart(&out.join("stiffness"), &kc)?);
+        }
+    }
+    Ok(written)
+}
+
+/// Overlays the amplitude–frequency curves of the sweep folders `dirs` (each with a
+/// `sweep.csv`) between `from` and `to` rpm in the figure `out` (PNG and SVG); returns the
+/// files written.
+pub fn compare_sweeps(
+    dirs: &[PathBuf],
+    out: &Path,
+    from: Option<f64>,
+    to: Option<f64>,
+) -> Result<Vec<PathBuf>, ReportError> {
+    let mut chart = Chart::new(
+        "amplitude-frequency curves",
+        "reference (HP) speed, rpm",
+        "half peak-to-peak amplitude, µm",
+    );
+    let mut node = String::new();
+    for (i, d) in dirs.iter().enumerate() {
+        let (header, cols) = read_csv(&d.join("sweep.csv"))?;
+        let rpm = &cols[0];
+        let j = header
+            .iter()
+            .position(|h| h.ends_with("_x_half_pp_m"))
+            .ok_or_else(|| read_err(&d.join("sweep.csv"), "no amplitude column".into()))?;
+        node = header[j].trim_end_matches("_x_half_pp_m").to_string();
+        let name = d
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let lo = from.unwrap_or(f64::NEG_INFINITY);
+        let hi = to.unwrap_or(f64::INFINITY);
+        chart.series.push(Series::line(
+            name,
+            rpm.iter()
+                .zip(&cols[j])
+                .filter(|(r, _)| **r >= lo && **r <= hi)
+                .map(|(r, a)| (*r, a * 1e6))
+                .collect(),
+            i as i32,
+        ));
+    }
+    chart.title = format!("amplitude-frequency curves at {node} (x)");
+    Ok(line_chart(out, &chart)?)
+}

@@ -1,0 +1,13 @@
+//! The physics and the analyses: beam theory, Friswell's example, the dual-rotor coupling,
+//! the nonlinear integrator, sweeps and Campbell diagrams, scenario errors, the simulation
+//! stream. One test binary (linking is what a 2-core build spends its time on).
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod analyses;
+mod friswell;
+mod linear_model;
+mod scenario_errors;
+mod sim;
+mod transient;

@@ -1,0 +1,11 @@
+//! What the picture shows: the scene's geometry (no GPU), and with the renderer the shaders,
+//! the golden images and the export; with the viewer its state machine. One test binary.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+#[cfg(feature = "render")]
+mod render;
+mod scene;
+#[cfg(feature = "gui")]
+mod viewer_state;
