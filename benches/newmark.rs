@@ -1,6 +1,9 @@
 //! Criterion benchmark of one nonlinear Newmark step of `paper-study` at 3000 rpm (all four
 //! Hertz bearings and the bolted joint active). `rotorscope bench` prints the same figure.
 
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use criterion::{Criterion, criterion_group, criterion_main};
 use rotorscope::model::presets;
 use rotorscope::solver::newmark::{Integrator, SpeedProfile};

@@ -1,5 +1,8 @@
 //! The command line as a user meets it: outputs, clear errors, partial results on failure.
 
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::process::Command;
 
 fn rotorscope(args: &[&str]) -> std::process::Output {

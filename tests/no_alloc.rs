@@ -1,6 +1,9 @@
 //! The time-stepping loop does not touch the heap: every buffer is sized when the integrator
 //! is built (counted with allocation-counter's global allocator).
 
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use rotorscope::model::presets;
 use rotorscope::solver::newmark::{Integrator, SpeedProfile};
 

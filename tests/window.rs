@@ -3,6 +3,8 @@
 //! the window's size, is not blank, shows the rotor, and matches coarse regions of the same
 //! frame rendered offscreen. Without a display the viewer says so and points at `render`.
 
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
 #![cfg(feature = "gui")]
 
 use std::path::{Path, PathBuf};

@@ -2,6 +2,9 @@
 //! the nonlinear integrator, sweeps and Campbell diagrams, scenario errors, the simulation
 //! stream. One test binary (linking is what a 2-core build spends its time on).
 
+// Test code: a failed unwrap is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 #[path = "../common/mod.rs"]
 mod common;
 
