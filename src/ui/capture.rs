@@ -1,0 +1,247 @@
+//! A redraw: egui's panels around the 3D view, the shared [`Renderer`] into the window's
+//! surface, and what is captured from it — screenshots, PNG recording, the last frame for
+//! tests (read back from the surface where it allows, else from an offscreen twin).
+
+use super::*;
+
+/// The offscreen target in `slot`, made anew only when the size changed.
+fn offscreen<'a>(
+    slot: &'a mut Option<Offscreen>,
+    device: &wgpu::Device,
+    size: [u32; 2],
+    format: wgpu::TextureFormat,
+) -> &'a Offscreen {
+    if slot.as_ref().is_none_or(|o| o.size() != size) {
+        *slot = Some(Offscreen::with_format(device, size, format));
+    }
+    slot.get_or_insert_with(|| Offscreen::with_format(device, size, format))
+}
+
+impl App {
+    pub(super) fn toggle_recording(&mut self) {
+        if let Some((dir, n)) = self.recording.take() {
+            self.state.message = Some((format!("recorded {n} frames in {}", dir.display()), false));
+        } else {
+            let stamp = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs())
+                .unwrap_or(0);
+            let dir = PathBuf::from(format!("rotorscope-recording-{stamp}"));
+            match std::fs::create_dir_all(&dir) {
+                Ok(()) => {
+                    self.state.message = Some((format!("recording into {}", dir.display()), false));
+                    self.recording = Some((dir, 0));
+                }
+                Err(e) => {
+                    self.state.message =
+                        Some((format!("cannot record: {}: {e}", dir.display()), true))
+                }
+            }
+        }
+    }
+
+    pub(super) fn redraw(&mut self) -> Result<(), ViewerError> {
+        self.drain();
+        let Some(mut gfx) = self.gfx.take() else {
+            return Ok(());
+        };
+        let result = self.redraw_with(&mut gfx);
+        self.gfx = Some(gfx);
+        result
+    }
+
+    pub(super) fn redraw_with(&mut self, gfx: &mut Gfx) -> Result<(), ViewerError> {
+        let raw = gfx.egui_state.take_egui_input(&gfx.window);
+        let ctx = self.ctx.clone();
+        let mut scene_rect = egui::Rect::NOTHING;
+        let mut layout = None;
+        let dropped = self.sim.dropped();
+        let info = vec![
+            self.state.origin.clone(),
+            format!(
+                "{}  {:.0} frames/s  sim {:.2}× real time  dropped {}",
+                if self.state.paused {
+                    "paused"
+                } else {
+                    "running"
+                },
+                self.fps,
+                self.rt_factor,
+                dropped
+            ),
+        ];
+        self.scene.drawing(&mut self.drawing, &info);
+        gfx.renderer.style.labels = self.opts.teaching;
+        let ppp = ctx.pixels_per_point();
+        let full = ctx.run_ui(raw, |ui| {
+            // The panel is not filled: the cleared background shows through, which spares a
+            // software rasteriser a large blended fill.
+            egui::Panel::left("controls")
+                .frame(egui::Frame::side_top_panel(ui.style()).fill(Color32::TRANSPARENT))
+                .resizable(true)
+                .default_size(300.0)
+                .show(ui, |ui| self.controls(ui));
+            egui::CentralPanel::no_frame().show(ui, |ui| {
+                scene_rect = ui.max_rect();
+                let resp = ui.allocate_rect(scene_rect, egui::Sense::click_and_drag());
+                let d = resp.drag_delta();
+                self.camera.yaw -= 0.008 * d.x;
+                self.camera.pitch = (self.camera.pitch + 0.008 * d.y).clamp(-1.4, 1.4);
+                if resp.hovered() {
+                    let s = ui.input(|i| i.smooth_scroll_delta.y);
+                    self.camera.zoom = (self.camera.zoom * (1.0 + 0.002 * s)).clamp(0.2, 20.0);
+                }
+                if resp.double_clicked() {
+                    self.camera = Camera::default();
+                }
+                let px = |v: f32| v * ppp;
+                let l = Layout::new(
+                    Rect::new(
+                        px(scene_rect.min.x),
+                        px(scene_rect.min.y),
+                        px(scene_rect.width()),
+                        px(scene_rect.height()),
+                    ),
+                    self.drawing.orbits.len(),
+                    ppp,
+                );
+                gfx.renderer
+                    .paint_text(ui.painter(), &self.drawing, &l, &self.camera, ppp);
+                layout = Some(l);
+            });
+            if self.help {
+                egui::Window::new("Keyboard shortcuts")
+                    .collapsible(false)
+                    .show(ui.ctx(), |ui| {
+                        egui::Grid::new("keys").show(ui, |ui| {
+                            for (k, what) in SHORTCUTS {
+                                ui.label(RichText::new(*k).strong());
+                                ui.label(*what);
+                                ui.end_row();
+                            }
+                        });
+                    });
+            }
+            if self.opts.teaching {
+                egui::Window::new("What is on screen")
+                    .default_width(340.0)
+                    .default_pos(egui::pos2(
+                        scene_rect.right() - 360.0,
+                        scene_rect.top() + 10.0,
+                    ))
+                    .show(ui.ctx(), |ui| {
+                        for (title, text) in EXPLANATIONS {
+                            ui.label(RichText::new(*title).strong());
+                            ui.label(*text);
+                        }
+                    });
+            }
+        });
+        self.handle_keys();
+        gfx.egui_state
+            .handle_platform_output(&gfx.window, full.platform_output);
+        let prims = ctx.tessellate(full.shapes, full.pixels_per_point);
+        let Some(layout) = layout else {
+            return Ok(());
+        };
+        let frame = match gfx.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(f)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                gfx.surface.configure(&gfx.device, &gfx.config);
+                return Ok(());
+            }
+            _ => return Ok(()),
+        };
+        let view = frame.texture.create_view(&Default::default());
+        let size = [gfx.config.width, gfx.config.height];
+        let mut encoder = gfx.device.create_command_encoder(&Default::default());
+        let overlay = Overlay {
+            primitives: &prims,
+            textures: &full.textures_delta,
+            pixels_per_point: full.pixels_per_point,
+        };
+        gfx.renderer.render(
+            &gfx.device,
+            &gfx.queue,
+            &mut encoder,
+            Target { view: &view, size },
+            &layout,
+            &self.drawing,
+            &self.camera,
+            overlay,
+        );
+        let last = self.opts.exit_after.is_some_and(|n| self.frames + 1 >= n);
+        let capture =
+            self.screenshot || self.recording.is_some() || (last && self.opts.last_frame.is_some());
+        let from_surface = capture && gfx.copy_src;
+        if from_surface {
+            let off = offscreen(&mut gfx.capture, &gfx.device, size, gfx.config.format);
+            off.copy_from(&mut encoder, &frame.texture);
+        }
+        gfx.queue.submit([encoder.finish()]);
+        gfx.window.pre_present_notify();
+        let mut rgba = Vec::new();
+        if let (true, Some(off)) = (from_surface, &gfx.capture) {
+            off.read(&gfx.device, &mut rgba)?;
+        }
+        gfx.queue.present(frame);
+        if capture {
+            // The same frame drawn offscreen: the capture where the surface cannot be read,
+            // and, for the last frame, the comparison the window test makes.
+            let want_twin = !from_surface || (last && self.opts.last_frame.is_some());
+            let mut twin = Vec::new();
+            if want_twin {
+                let off = offscreen(&mut gfx.twin, &gfx.device, size, gfx.config.format);
+                let mut enc = gfx.device.create_command_encoder(&Default::default());
+                // Textures were uploaded in the first pass; an empty delta now.
+                let none = egui::TexturesDelta::default();
+                gfx.renderer.render(
+                    &gfx.device,
+                    &gfx.queue,
+                    &mut enc,
+                    Target {
+                        view: off.view(),
+                        size,
+                    },
+                    &layout,
+                    &self.drawing,
+                    &self.camera,
+                    Overlay {
+                        primitives: &prims,
+                        textures: &none,
+                        pixels_per_point: full.pixels_per_point,
+                    },
+                );
+                off.copy(&mut enc);
+                gfx.queue.submit([enc.finish()]);
+                off.read(&gfx.device, &mut twin)?;
+                if !from_surface {
+                    rgba.clone_from(&twin);
+                }
+            }
+            if self.screenshot {
+                self.screenshot = false;
+                let stamp = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map(|d| d.as_millis())
+                    .unwrap_or(0);
+                let path = PathBuf::from(format!("rotorscope-{stamp}.png"));
+                write_png(&path, &rgba, size)?;
+                self.state.message = Some((format!("saved {}", path.display()), false));
+            }
+            if let Some((dir, n)) = &mut self.recording {
+                *n += 1;
+                write_png(&dir.join(format!("frame_{:05}.png", *n)), &rgba, size)?;
+            }
+            if last && let Some(p) = &self.opts.last_frame {
+                write_png(p, &rgba, size)?;
+                write_png(&p.with_extension("offscreen.png"), &twin, size)?;
+                self.report.captured_from_surface = from_surface;
+            }
+        }
+        self.frames += 1;
+        self.meter();
+        Ok(())
+    }
+}
