@@ -71,7 +71,23 @@ pub fn write_points(
         source,
     })?;
     let label = model.node_label(output);
-    let rpm: Vec<f64> = pts.iter().map(|p| p.rpm).collect();
+    write_tables(out, stem, model, prov, &label, pts, peaks, meta)?;
+    write_cascade_csv(out, model, prov, &label, pts, meta)?;
+    write_figures(out, model, &label, pts, peaks, meta)
+}
+
+/// `STEM.csv` and `STEM.json`.
+#[allow(clippy::too_many_arguments)] // each is one distinct part of the report
+fn write_tables(
+    out: &Path,
+    stem: &str,
+    model: &Model,
+    prov: &Provenance,
+    label: &str,
+    pts: &[SpeedPoint],
+    peaks: &[Peak],
+    meta: &PointsMeta,
+) -> Result<(), ReportError> {
     // sweep.csv
     let mut csv = format!(
         "# rotorscope {}\n# {}: {} ({})\n# output node: {label} x\n# amplitude: half peak-to-peak over each window; 1x: Hann-windowed DFT at each rotor's speed\n# settings: {}\n",
@@ -158,6 +174,18 @@ pub fn write_points(
             })?
             .as_bytes(),
     )?;
+    Ok(())
+}
+
+/// `cascade.csv`, the spectra in long form.
+fn write_cascade_csv(
+    out: &Path,
+    model: &Model,
+    prov: &Provenance,
+    label: &str,
+    pts: &[SpeedPoint],
+    meta: &PointsMeta,
+) -> Result<(), ReportError> {
     // cascade.csv (long form)
     let mut cas = format!(
         "# rotorscope {}\n# {}: {} ({})\n# amplitude spectrum of {label} x: Hann window, amplitude-corrected\nreference_rpm,freq_hz,amplitude_m\n",
@@ -172,6 +200,24 @@ pub fn write_points(
         }
     }
     write_atomic(&out.join("cascade.csv"), cas.as_bytes())?;
+    Ok(())
+}
+
+/// The figures `amplitude`, `cascade` and `stiffness` (PNG and SVG).
+fn write_figures(
+    out: &Path,
+    model: &Model,
+    label: &str,
+    pts: &[SpeedPoint],
+    peaks: &[Peak],
+    meta: &PointsMeta,
+) -> Result<(), ReportError> {
+    let rpm: Vec<f64> = pts.iter().map(|p| p.rpm).collect();
+    let df = pts
+        .iter()
+        .map(|p| p.df_hz)
+        .find(|d| *d > 0.0)
+        .unwrap_or(0.0);
     // Figures.
     let mut chart = Chart::new(
         &format!("{}: amplitude-frequency curve at {label} (x)", model.name),

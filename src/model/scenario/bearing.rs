@@ -1,0 +1,193 @@
+//! A `[[bearing]]` table: the nodes it joins (to ground, or an intershaft bearing to another
+//! rotor), its kind (Hertzian ball bearing with clearance, or linear coefficients), damping
+//! and mass; each value checked, with the field and the line named.
+
+use super::schema::{BearingKindSpec, BearingSpec};
+use super::{Ctx, ScenarioError, find_node, finite, non_negative, positive, required};
+use crate::model::elements::Coeffs2;
+use crate::model::{Bearing, BearingKind, HertzBearing, Rotor};
+
+/// Builds a bearing from `bs` on `rotors`; `before` are the bearings already built (names are
+/// unique).
+pub(super) fn build_bearing(
+    ctx: &Ctx,
+    bs: &toml::Spanned<BearingSpec>,
+    rotors: &[Rotor],
+    before: &[Bearing],
+) -> Result<Bearing, ScenarioError> {
+    let span = bs.span();
+    let b = bs.get_ref();
+    let f = format!("bearing[{}]", b.name);
+    if before.iter().any(|o: &Bearing| o.name == b.name) {
+        return Err(ctx.err(
+            Some(span),
+            format!("{f}.name"),
+            &b.name,
+            "bearing names must be unique",
+        ));
+    }
+    let inner = find_node(ctx, rotors, &span, &format!("{f}.node"), &b.rotor, b.node)?;
+    let outer = match (&b.outer_rotor, b.outer_node) {
+        (None, None) => None,
+        (Some(r), Some(n)) => {
+            let o = find_node(ctx, rotors, &span, &format!("{f}.outer_node"), r, n)?;
+            if o.rotor == inner.rotor {
+                return Err(ctx.err(
+                    Some(span),
+                    format!("{f}.outer_rotor"),
+                    format!("\"{r}\""),
+                    "a bearing between nodes joins two different rotors",
+                ));
+            }
+            Some(o)
+        }
+        _ => {
+            return Err(ctx.err(
+                Some(span),
+                format!("{f}.outer_rotor"),
+                "",
+                "give both outer_rotor and outer_node, or neither (a bearing to ground)",
+            ));
+        }
+    };
+    let opt = |name: &str, v: Option<f64>| -> Result<f64, ScenarioError> {
+        finite(ctx, &span, &format!("{f}.{name}"), v.unwrap_or(0.0))
+    };
+    let damping = Coeffs2 {
+        xx: non_negative(ctx, &span, &format!("{f}.cxx"), b.cxx.unwrap_or(0.0))?,
+        xy: opt("cxy", b.cxy)?,
+        yx: opt("cyx", b.cyx)?,
+        yy: non_negative(ctx, &span, &format!("{f}.cyy"), b.cyy.unwrap_or(0.0))?,
+    };
+    let mass = non_negative(ctx, &span, &format!("{f}.mass"), b.mass.unwrap_or(0.0))?;
+    let hertz_fields = [
+        ("n_balls", b.n_balls.is_some()),
+        ("outer_race_radius", b.outer_race_radius.is_some()),
+        ("inner_race_radius", b.inner_race_radius.is_some()),
+        ("kc", b.kc.is_some()),
+        ("clearance", b.clearance.is_some()),
+        ("linearize_at", b.linearize_at.is_some()),
+    ];
+    let kind = match b.kind {
+        BearingKindSpec::Linear => {
+            if let Some((name, _)) = hertz_fields.iter().find(|(_, p)| *p) {
+                return Err(ctx.err(
+                    Some(span),
+                    format!("{f}.{name}"),
+                    "",
+                    "only a kind = \"hertz\" bearing takes this field",
+                ));
+            }
+            let kxx = required(
+                ctx,
+                &span,
+                &format!("{f}.kxx"),
+                b.kxx,
+                "for a linear bearing (N/m)",
+            )?;
+            let kyy = required(
+                ctx,
+                &span,
+                &format!("{f}.kyy"),
+                b.kyy,
+                "for a linear bearing (N/m)",
+            )?;
+            BearingKind::Linear {
+                stiffness: Coeffs2 {
+                    xx: non_negative(ctx, &span, &format!("{f}.kxx"), kxx)?,
+                    xy: opt("kxy", b.kxy)?,
+                    yx: opt("kyx", b.kyx)?,
+                    yy: non_negative(ctx, &span, &format!("{f}.kyy"), kyy)?,
+                },
+            }
+        }
+        BearingKindSpec::Hertz => {
+            for (name, v) in [
+                ("kxx", b.kxx),
+                ("kyy", b.kyy),
+                ("kxy", b.kxy),
+                ("kyx", b.kyx),
+            ] {
+                if v.is_some() {
+                    return Err(ctx.err(
+                        Some(span.clone()),
+                        format!("{f}.{name}"),
+                        "",
+                        "a Hertz bearing's stiffness follows from kc, the balls and the clearance",
+                    ));
+                }
+            }
+            let nb = required(
+                ctx,
+                &span,
+                &format!("{f}.n_balls"),
+                b.n_balls,
+                "for a Hertz bearing",
+            )?;
+            if nb < 3 {
+                return Err(ctx.err(
+                    Some(span),
+                    format!("{f}.n_balls"),
+                    nb,
+                    "needs at least 3 balls",
+                ));
+            }
+            let ro = required(
+                ctx,
+                &span,
+                &format!("{f}.outer_race_radius"),
+                b.outer_race_radius,
+                "(m)",
+            )?;
+            let ro = positive(ctx, &span, &format!("{f}.outer_race_radius"), ro)?;
+            let ri = required(
+                ctx,
+                &span,
+                &format!("{f}.inner_race_radius"),
+                b.inner_race_radius,
+                "(m)",
+            )?;
+            let ri = positive(ctx, &span, &format!("{f}.inner_race_radius"), ri)?;
+            if ri >= ro {
+                return Err(ctx.err(
+                    Some(span),
+                    format!("{f}.inner_race_radius"),
+                    ri,
+                    format!("must be below the outer race radius ({ro} m)"),
+                ));
+            }
+            let kc = required(ctx, &span, &format!("{f}.kc"), b.kc, "(N/m^1.5)")?;
+            let kc = positive(ctx, &span, &format!("{f}.kc"), kc)?;
+            let gap = required(ctx, &span, &format!("{f}.clearance"), b.clearance, "(m)")?;
+            let gap = non_negative(ctx, &span, &format!("{f}.clearance"), gap)?;
+            let lin = b.linearize_at.unwrap_or(2.0 * gap + 1e-6);
+            let lin = positive(ctx, &span, &format!("{f}.linearize_at"), lin)?;
+            if lin <= gap {
+                return Err(ctx.err(
+                    Some(span),
+                    format!("{f}.linearize_at"),
+                    lin,
+                    format!(
+                        "must exceed the clearance ({gap} m), or the bearing has no stiffness there"
+                    ),
+                ));
+            }
+            BearingKind::Hertz(HertzBearing {
+                n_balls: nb,
+                outer_race_radius: ro,
+                inner_race_radius: ri,
+                kc,
+                clearance: gap,
+                linearize_at: lin,
+            })
+        }
+    };
+    Ok(Bearing {
+        name: b.name.clone(),
+        inner,
+        outer,
+        kind,
+        damping,
+        mass,
+    })
+}
