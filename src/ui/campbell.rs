@@ -35,7 +35,7 @@ pub(super) fn compute_campbell(model: Model, max_rpm: f64) -> CampbellState {
 
 impl App {
     /// The small Campbell diagram, with the current speed and the critical speeds.
-    pub(super) fn campbell_panel(&mut self, ui: &mut egui::Ui) {
+    pub(super) fn campbell_ui(&mut self, ui: &mut egui::Ui) {
         use egui_plot::{Line, Plot, Points, VLine};
         if let CampbellState::Computing(rx) = &self.campbell {
             match rx.try_recv() {

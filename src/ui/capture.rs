@@ -80,7 +80,7 @@ impl App {
                 .frame(egui::Frame::side_top_panel(ui.style()).fill(Color32::TRANSPARENT))
                 .resizable(true)
                 .default_size(300.0)
-                .show(ui, |ui| self.controls(ui));
+                .show(ui, |ui| self.controls_ui(ui));
             egui::CentralPanel::no_frame().show(ui, |ui| {
                 scene_rect = ui.max_rect();
                 let resp = ui.allocate_rect(scene_rect, egui::Sense::click_and_drag());

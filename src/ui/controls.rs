@@ -5,7 +5,7 @@
 use super::*;
 
 /// A node picker; `true` when the choice changed.
-pub(super) fn node_combo(
+pub(super) fn node_combo_ui(
     ui: &mut egui::Ui,
     id: (&str, usize),
     what: &str,
@@ -40,7 +40,7 @@ impl App {
     }
 
     /// The controls panel.
-    pub(super) fn controls(&mut self, ui: &mut egui::Ui) {
+    pub(super) fn controls_ui(&mut self, ui: &mut egui::Ui) {
         let mut actions: Vec<Action> = Vec::new();
         let model_rotors: Vec<String> = self
             .state
@@ -209,7 +209,7 @@ impl App {
                 .collect();
             let mut rebuild = false;
             for (k, slot) in self.orbit_choice.iter_mut().enumerate() {
-                rebuild |= node_combo(
+                rebuild |= node_combo_ui(
                     ui,
                     ("orbit", k),
                     &format!("orbit {}", k + 1),
@@ -218,7 +218,7 @@ impl App {
                     model,
                 );
             }
-            rebuild |= node_combo(
+            rebuild |= node_combo_ui(
                 ui,
                 ("spectrum", 0),
                 "spectrum",
@@ -270,7 +270,7 @@ impl App {
                 }
             });
             ui.separator();
-            self.campbell_panel(ui);
+            self.campbell_ui(ui);
             ui.separator();
             ui.label(format!(
                 "frame {}   {:.0} frames/s   sim {:.2}× real time   dropped {}",
