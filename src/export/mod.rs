@@ -194,15 +194,95 @@ fn gif_writer(path: PathBuf, size: [u32; 2], fps: f64) -> Result<GifWriter, Expo
     Ok((tx, h))
 }
 
-/// Runs the simulation of `model` and writes `spec.frames` frames. `progress` is called
-/// after each written frame with the count so far. The frames written before a failure stay.
-pub fn export(
-    model: &Model,
-    spec: &ExportSpec,
-    progress: &mut dyn FnMut(u64),
-    adapter: &mut dyn FnMut(&str),
-) -> Result<ExportReport, ExportError> {
-    let dt = model.integrator.dt;
+/// The export's files: the PNG writers' queue and threads, and the GIF writer.
+struct Outputs {
+    out_dir: Option<PathBuf>,
+    png: Option<Writers>,
+    gif: Option<GifWriter>,
+}
+
+impl Outputs {
+    /// Starts the writers `spec` asks for.
+    fn start(spec: &ExportSpec) -> Result<Self, ExportError> {
+        if let Some(dir) = &spec.out_dir {
+            std::fs::create_dir_all(dir).map_err(|source| ReportError::Io {
+                path: dir.clone(),
+                source,
+            })?;
+        }
+        let png = Some(writers(2, spec.size)?);
+        let gif = match &spec.gif {
+            Some(p) => Some(gif_writer(p.clone(), spec.size, spec.fps)?),
+            None => None,
+        };
+        Ok(Self {
+            out_dir: spec.out_dir.clone(),
+            png,
+            gif,
+        })
+    }
+
+    /// Hands frame number `n` (from 1) to the writers. An error a writer reported so far
+    /// stops the export; so does a writer that ended early (`Ok(false)`: its error is
+    /// collected by [`Outputs::finish`]).
+    fn write(&mut self, n: u64, data: Arc<Vec<u8>>) -> Result<bool, ExportError> {
+        if let (Some(dir), Some((tx, _, _))) = (&self.out_dir, &self.png) {
+            let path = dir.join(format!("frame_{n:05}.png"));
+            if tx.send((path, data.clone())).is_err() {
+                return Ok(false);
+            }
+        }
+        if let Some((tx, _)) = &self.gif
+            && tx.send(Some(data)).is_err()
+        {
+            return Ok(false);
+        }
+        if let Some((_, errors, _)) = &self.png {
+            while let Ok(r) = errors.try_recv() {
+                r?;
+            }
+        }
+        Ok(true)
+    }
+
+    /// Lets the writers finish what was handed to them; the first error wins (`failure`'s,
+    /// then the writers' in the order they report).
+    fn finish(mut self, mut failure: Option<ExportError>) -> Result<(), ExportError> {
+        if let Some((tx, errors, threads)) = self.png.take() {
+            drop(tx);
+            for h in threads {
+                if h.join().is_err() && failure.is_none() {
+                    failure = Some(ExportError::Invalid("a PNG writer thread panicked".into()));
+                }
+            }
+            while let Ok(r) = errors.try_recv() {
+                if let Err(e) = r
+                    && failure.is_none()
+                {
+                    failure = Some(e);
+                }
+            }
+        }
+        if let Some((tx, h)) = self.gif.take() {
+            // A writer that already ended has nothing to be told.
+            let _ = tx.send(None);
+            match h.join() {
+                Ok(Err(e)) if failure.is_none() => failure = Some(e),
+                Err(_) if failure.is_none() => {
+                    failure = Some(ExportError::Invalid(
+                        "the GIF writer thread panicked".into(),
+                    ));
+                }
+                _ => {}
+            }
+        }
+        failure.map_or(Ok(()), Err)
+    }
+}
+
+/// Refuses a spec whose frame rate, simulated time per frame or settling time is not a
+/// positive (settling: non-negative) finite number.
+fn check(spec: &ExportSpec) -> Result<(), ExportError> {
     if !spec.fps.is_finite() || spec.fps <= 0.0 {
         return Err(ExportError::Invalid(format!(
             "fps {}: must be a positive number",
@@ -224,6 +304,19 @@ pub fn export(
             spec.settle
         )));
     }
+    Ok(())
+}
+
+/// Runs the simulation of `model` and writes `spec.frames` frames. `progress` is called
+/// after each written frame with the count so far. The frames written before a failure stay.
+pub fn export(
+    model: &Model,
+    spec: &ExportSpec,
+    progress: &mut dyn FnMut(u64),
+    adapter: &mut dyn FnMut(&str),
+) -> Result<ExportReport, ExportError> {
+    check(spec)?;
+    let dt = model.integrator.dt;
     let steps = ((spec.sim_time_per_frame / dt).round() as usize).max(1);
     let frame_time = steps as f64 * dt;
     let settle_frames = (spec.settle / frame_time).ceil() as u64;
@@ -231,12 +324,7 @@ pub fn export(
     let mut hl = Headless::new(spec.size)?;
     hl.renderer.style.labels = spec.labels;
     adapter(&hl.gpu.summary.to_string());
-    if let Some(dir) = &spec.out_dir {
-        std::fs::create_dir_all(dir).map_err(|source| ReportError::Io {
-            path: dir.clone(),
-            source,
-        })?;
-    }
+    let mut outputs = Outputs::start(spec)?;
     let sim = spawn(
         model.clone(),
         SimConfig {
@@ -252,11 +340,6 @@ pub fn export(
     let slow_motion = 1.0 / (spec.fps * frame_time);
     let mut info = spec.info.clone();
     info.push(format!("slow motion ×{:.0}", slow_motion));
-    let (png_tx, png_err, png_threads) = writers(2, spec.size)?;
-    let mut gif = match &spec.gif {
-        Some(p) => Some(gif_writer(p.clone(), spec.size, spec.fps)?),
-        None => None,
-    };
     let mut drawing = Drawing::default();
     let mut rgba = Vec::new();
     let mut written = 0u64;
@@ -266,39 +349,22 @@ pub fn export(
     let mut failure = None;
     loop {
         match scene.feed(&sim, true) {
-            Fed::Frame(index) => {
-                if index < settle_frames {
-                    continue;
-                }
-                if t_first.is_none() {
-                    t_first = Some(Instant::now());
-                }
+            Fed::Frame(index) if index < settle_frames => {}
+            Fed::Frame(_) => {
+                t_first.get_or_insert_with(Instant::now);
                 scene.drawing(&mut drawing, &info);
                 if let Err(e) = hl.render(&drawing, &mut rgba) {
                     failure = Some(e.into());
                     break;
                 }
-                let data = Arc::new(std::mem::take(&mut rgba));
                 written += 1;
-                if let Some(dir) = &spec.out_dir {
-                    let path = dir.join(format!("frame_{written:05}.png"));
-                    if png_tx.send((path, data.clone())).is_err() {
+                match outputs.write(written, Arc::new(std::mem::take(&mut rgba))) {
+                    Ok(true) => {}
+                    Ok(false) => break,
+                    Err(e) => {
+                        failure = Some(e);
                         break;
                     }
-                }
-                if let Some((tx, _)) = &gif
-                    && tx.send(Some(data)).is_err()
-                {
-                    // The GIF writer ended early: its error is collected below.
-                    break;
-                }
-                while let Ok(r) = png_err.try_recv() {
-                    if let Err(e) = r {
-                        failure = Some(e);
-                    }
-                }
-                if failure.is_some() {
-                    break;
                 }
                 if written == 1 {
                     t_second = Some(Instant::now());
@@ -312,36 +378,7 @@ pub fn export(
             }
         }
     }
-    // Finish what was written.
-    drop(png_tx);
-    for h in png_threads {
-        if h.join().is_err() && failure.is_none() {
-            failure = Some(ExportError::Invalid("a PNG writer thread panicked".into()));
-        }
-    }
-    while let Ok(r) = png_err.try_recv() {
-        if let Err(e) = r
-            && failure.is_none()
-        {
-            failure = Some(e);
-        }
-    }
-    if let Some((tx, h)) = gif.take() {
-        // A writer that already ended has nothing to be told.
-        let _ = tx.send(None);
-        match h.join() {
-            Ok(Err(e)) if failure.is_none() => failure = Some(e),
-            Err(_) if failure.is_none() => {
-                failure = Some(ExportError::Invalid(
-                    "the GIF writer thread panicked".into(),
-                ));
-            }
-            _ => {}
-        }
-    }
-    if let Some(e) = failure {
-        return Err(e);
-    }
+    outputs.finish(failure)?;
     let t0 = t_first.unwrap_or(t_start);
     let t1 = t_second.unwrap_or(t0);
     let seconds = t0.elapsed().as_secs_f64();

@@ -47,148 +47,208 @@ pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), ReportError
     Ok((header, cols))
 }
 
+/// A `simulate` CSV read back, cut to the part shown.
+struct RunTable {
+    header: Vec<String>,
+    cols: Vec<Vec<f64>>,
+    /// First row shown.
+    i0: usize,
+    /// Sample interval, s.
+    dt: f64,
+    /// Figure title prefix (the file's stem).
+    title: String,
+    /// Nodes with an `x` column.
+    nodes: Vec<String>,
+}
+
+impl RunTable {
+    /// Reads `input` and keeps the last `last` seconds (default: the last half).
+    fn read(input: &Path, last: Option<f64>) -> Result<Self, ReportError> {
+        let (header, cols) = read_csv(input)?;
+        let ti = header
+            .iter()
+            .position(|h| h == "t_s")
+            .ok_or_else(|| read_err(input, "no t_s column; is it a simulate CSV?".into()))?;
+        let t = &cols[ti];
+        if t.len() < 16 {
+            return Err(read_err(
+                input,
+                format!("only {} samples; simulate longer", t.len()),
+            ));
+        }
+        let dt = t[1] - t[0];
+        let t_end = t[t.len() - 1];
+        let keep_from = match last {
+            Some(s) if s > 0.0 => t_end - s,
+            Some(s) => {
+                return Err(read_err(
+                    input,
+                    format!("--last {s}: give a positive time in seconds"),
+                ));
+            }
+            None => t[0] + 0.5 * (t_end - t[0]),
+        };
+        let i0 = t.iter().position(|&x| x >= keep_from).unwrap_or(0);
+        let title = input
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let nodes = header
+            .iter()
+            .filter_map(|h| h.strip_suffix("_x_m").map(str::to_string))
+            .collect();
+        Ok(Self {
+            header,
+            cols,
+            i0,
+            dt,
+            title,
+            nodes,
+        })
+    }
+
+    /// The shown part of column `name`.
+    fn col(&self, name: &str) -> Option<&[f64]> {
+        self.header
+            .iter()
+            .position(|h| h == name)
+            .map(|i| &self.cols[i][self.i0..])
+    }
+
+    /// The shown times, s.
+    fn t(&self) -> &[f64] {
+        self.col("t_s").unwrap_or(&[])
+    }
+}
+
 /// Draws the figures of the `simulate` CSV `input` into the folder `out`: orbits, time
 /// histories, the spectrum and full spectrum of the joint node (else the first), and each
 /// joint's bending-stiffness history, over the last `last` seconds (default: the last half).
 /// Returns the files written.
 pub fn plot_run(input: &Path, out: &Path, last: Option<f64>) -> Result<Vec<PathBuf>, ReportError> {
-    let (header, cols) = read_csv(input)?;
-    let col = |name: &str| header.iter().position(|h| h == name).map(|i| &cols[i]);
-    let t =
-        col("t_s").ok_or_else(|| read_err(input, "no t_s column; is it a simulate CSV?".into()))?;
-    if t.len() < 16 {
-        return Err(read_err(
-            input,
-            format!("only {} samples; simulate longer", t.len()),
-        ));
-    }
-    let dt = t[1] - t[0];
-    let t_end = t[t.len() - 1];
-    let keep_from = match last {
-        Some(s) if s > 0.0 => t_end - s,
-        Some(s) => {
-            return Err(read_err(
-                input,
-                format!("--last {s}: give a positive time in seconds"),
-            ));
-        }
-        None => t[0] + 0.5 * (t_end - t[0]),
-    };
-    let i0 = t.iter().position(|&x| x >= keep_from).unwrap_or(0);
+    let run = RunTable::read(input, last)?;
     std::fs::create_dir_all(out).map_err(|source| ReportError::Io {
         path: out.to_path_buf(),
         source,
     })?;
-    let title = input
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let nodes: Vec<String> = header
-        .iter()
-        .filter_map(|h| h.strip_suffix("_x_m").map(str::to_string))
-        .collect();
     let mut written = Vec::new();
-    // Orbits.
-    let mut orbit = Chart::new(&format!("{title}: orbits"), "x, µm", "y, µm");
+    written.extend(orbit_figure(&run, out)?);
+    written.extend(time_figure(&run, out)?);
+    // Spectrum and full spectrum of the first node (the joint's, when recorded).
+    let main = run
+        .nodes
+        .iter()
+        .find(|n| n.starts_with("HP:3"))
+        .or(run.nodes.first())
+        .cloned()
+        .ok_or_else(|| read_err(input, "no node columns to plot".into()))?;
+    written.extend(spectrum_figures(&run, &main, out)?);
+    written.extend(stiffness_figures(&run, out)?);
+    Ok(written)
+}
+
+/// Every node's orbit, µm.
+fn orbit_figure(run: &RunTable, out: &Path) -> Result<Vec<PathBuf>, ReportError> {
+    let mut orbit = Chart::new(&format!("{}: orbits", run.title), "x, µm", "y, µm");
     orbit.equal_aspect = true;
     orbit.size = (760, 700);
-    for (i, n) in nodes.iter().enumerate() {
-        if let (Some(x), Some(y)) = (col(&format!("{n}_x_m")), col(&format!("{n}_y_m"))) {
+    for (i, n) in run.nodes.iter().enumerate() {
+        if let (Some(x), Some(y)) = (run.col(&format!("{n}_x_m")), run.col(&format!("{n}_y_m"))) {
             orbit.series.push(Series::line(
                 n.clone(),
-                x[i0..]
-                    .iter()
-                    .zip(&y[i0..])
-                    .map(|(a, b)| (a * 1e6, b * 1e6))
-                    .collect(),
+                x.iter().zip(y).map(|(a, b)| (a * 1e6, b * 1e6)).collect(),
                 i as i32,
             ));
         }
     }
-    written.extend(line_chart(&out.join("orbit"), &orbit)?);
-    // Time histories of x.
+    Ok(line_chart(&out.join("orbit"), &orbit)?)
+}
+
+/// Every node's x against time, µm.
+fn time_figure(run: &RunTable, out: &Path) -> Result<Vec<PathBuf>, ReportError> {
     let mut th = Chart::new(
-        &format!("{title}: time histories"),
+        &format!("{}: time histories", run.title),
         "time, s",
         "x displacement, µm",
     );
-    for (i, n) in nodes.iter().enumerate() {
-        if let Some(x) = col(&format!("{n}_x_m")) {
+    for (i, n) in run.nodes.iter().enumerate() {
+        if let Some(x) = run.col(&format!("{n}_x_m")) {
             th.series.push(Series::line(
                 format!("{n} x"),
-                t[i0..]
-                    .iter()
-                    .zip(&x[i0..])
-                    .map(|(a, b)| (*a, b * 1e6))
-                    .collect(),
+                run.t().iter().zip(x).map(|(a, b)| (*a, b * 1e6)).collect(),
                 i as i32,
             ));
         }
     }
-    written.extend(line_chart(&out.join("time"), &th)?);
-    // Spectrum and full spectrum of the first node (the joint's, when recorded).
-    let main = nodes
-        .iter()
-        .find(|n| n.starts_with("HP:3"))
-        .or(nodes.first())
-        .cloned()
-        .ok_or_else(|| read_err(input, "no node columns to plot".into()))?;
-    if let (Some(x), Some(y)) = (col(&format!("{main}_x_m")), col(&format!("{main}_y_m"))) {
-        let s = amplitude_spectrum(&x[i0..], dt);
-        let mut sc = Chart::new(
-            &format!("{title}: spectrum of {main} x"),
-            "frequency, Hz",
-            "amplitude, µm",
-        );
-        sc.x_range = Some((0.0, 500.0_f64.min(0.5 / dt)));
-        sc.series.push(Series::line(
-            format!("{main} x"),
-            s.freq_hz
-                .iter()
-                .zip(&s.amplitude)
-                .map(|(f, a)| (*f, a * 1e6))
-                .collect(),
-            0,
-        ));
-        written.extend(line_chart(&out.join("spectrum"), &sc)?);
-        let fs = full_spectrum(&x[i0..], &y[i0..], dt);
-        let mut fc = Chart::new(
-            &format!("{title}: full spectrum of {main} (forward > 0, backward < 0)"),
-            "frequency, Hz",
-            "whirl radius, µm",
-        );
-        let lim = 300.0_f64.min(0.5 / dt);
-        fc.x_range = Some((-lim, lim));
-        fc.series.push(Series::line(
-            format!("{main} x + j y"),
-            fs.freq_hz
-                .iter()
-                .zip(&fs.amplitude)
-                .map(|(f, a)| (*f, a * 1e6))
-                .collect(),
-            4,
-        ));
-        written.extend(line_chart(&out.join("full_spectrum"), &fc)?);
-    }
-    // Joint stiffness history.
-    for h in header
+    Ok(line_chart(&out.join("time"), &th)?)
+}
+
+/// The spectrum of node `main`'s x and the full spectrum of its orbit.
+fn spectrum_figures(run: &RunTable, main: &str, out: &Path) -> Result<Vec<PathBuf>, ReportError> {
+    let (Some(x), Some(y)) = (
+        run.col(&format!("{main}_x_m")),
+        run.col(&format!("{main}_y_m")),
+    ) else {
+        return Ok(Vec::new());
+    };
+    let (dt, title) = (run.dt, &run.title);
+    let mut written = Vec::new();
+    let s = amplitude_spectrum(x, dt);
+    let mut sc = Chart::new(
+        &format!("{title}: spectrum of {main} x"),
+        "frequency, Hz",
+        "amplitude, µm",
+    );
+    sc.x_range = Some((0.0, 500.0_f64.min(0.5 / dt)));
+    sc.series.push(Series::line(
+        format!("{main} x"),
+        s.freq_hz
+            .iter()
+            .zip(&s.amplitude)
+            .map(|(f, a)| (*f, a * 1e6))
+            .collect(),
+        0,
+    ));
+    written.extend(line_chart(&out.join("spectrum"), &sc)?);
+    let fs = full_spectrum(x, y, dt);
+    let mut fc = Chart::new(
+        &format!("{title}: full spectrum of {main} (forward > 0, backward < 0)"),
+        "frequency, Hz",
+        "whirl radius, µm",
+    );
+    let lim = 300.0_f64.min(0.5 / dt);
+    fc.x_range = Some((-lim, lim));
+    fc.series.push(Series::line(
+        format!("{main} x + j y"),
+        fs.freq_hz
+            .iter()
+            .zip(&fs.amplitude)
+            .map(|(f, a)| (*f, a * 1e6))
+            .collect(),
+        4,
+    ));
+    written.extend(line_chart(&out.join("full_spectrum"), &fc)?);
+    Ok(written)
+}
+
+/// Each joint's secant bending stiffness against time.
+fn stiffness_figures(run: &RunTable, out: &Path) -> Result<Vec<PathBuf>, ReportError> {
+    let mut written = Vec::new();
+    for h in run
+        .header
         .iter()
         .filter(|h| h.ends_with("_k_secant_Nm_per_rad"))
     {
-        if let Some(k) = col(h) {
+        if let Some(k) = run.col(h) {
             let name = h.trim_end_matches("_k_secant_Nm_per_rad");
             let mut kc = Chart::new(
-                &format!("{title}: bending stiffness of {name}"),
+                &format!("{}: bending stiffness of {name}", run.title),
                 "time, s",
                 "secant bending stiffness, N·m/rad",
             );
             kc.series.push(Series::line(
                 "k secant (eq. 16)",
-                t[i0..]
-                    .iter()
-                    .zip(&k[i0..])
-                    .map(|(a, b)| (*a, *b))
-                    .collect(),
+                run.t().iter().zip(k).map(|(a, b)| (*a, *b)).collect(),
                 1,
             ));
             written.extend(line_chart(&out.join("stiffness"), &kc)?);

@@ -255,7 +255,7 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
             n_dof: model.n_dof(),
         });
     }
-    let mut integ = Integrator::new(&model, config.profile)?;
+    let integ = Integrator::new(&model, config.profile)?;
     let capacity = config.capacity.max(1);
     let (tx, rx) = bounded::<SimMessage>(capacity + 1);
     let (back, pool) = bounded::<Box<Frame>>(capacity);
@@ -270,179 +270,38 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
             trace: Vec::with_capacity(steps * width),
             ..Frame::default()
         };
-        // The queue was made for `capacity` frames.
+        // The queue was made for `capacity` frames, so there is room for each.
         let _ = back.try_send(Box::new(f));
     }
     let stop = Arc::new(AtomicBool::new(false));
     let dropped = Arc::new(AtomicU64::new(0));
-    let (stop_t, dropped_t) = (stop.clone(), dropped.clone());
     let (control, commands) = bounded::<Command>(64);
+    let runner = Runner {
+        wall0: Instant::now(),
+        sim0: integ.time(),
+        trace_time: Vec::with_capacity(TRACE_BACKLOG + steps),
+        trace: Vec::with_capacity((TRACE_BACKLOG + steps) * width),
+        width,
+        trace_dofs: config.trace_dofs,
+        model,
+        integ,
+        index: 0,
+        generation: 0,
+        steps,
+        pace: config.pace,
+        paused: false,
+        step_once: false,
+        frames: config.frames,
+        delivery: config.delivery,
+        tx,
+        pool,
+        commands,
+        stop: stop.clone(),
+        dropped: dropped.clone(),
+    };
     let thread = std::thread::Builder::new()
         .name("rotorscope-sim".into())
-        .spawn(move || {
-            let mut model = model;
-            let mut index = 0u64;
-            let mut generation = 0u64;
-            let mut steps = steps;
-            let mut trace_dofs = config.trace_dofs;
-            let mut width = trace_dofs.len() + model.rotors.len();
-            let mut pace = config.pace;
-            let mut paused = false;
-            let mut step_once = false;
-            // Wall clock and simulated time at the last change of pace.
-            let mut wall0 = Instant::now();
-            let mut sim0 = integ.time();
-            // Sub-frame samples go here first, then into whichever frame is free.
-            let mut trace_time = Vec::with_capacity(TRACE_BACKLOG + steps);
-            let mut trace = Vec::with_capacity((TRACE_BACKLOG + steps) * width);
-            loop {
-                if stop_t.load(Ordering::Relaxed) || config.frames.is_some_and(|n| index >= n) {
-                    let _ = tx.send(SimMessage::Finished(index));
-                    return;
-                }
-                while let Ok(c) = commands.try_recv() {
-                    let result = match c {
-                        Command::Pause(p) => {
-                            paused = p;
-                            Ok(())
-                        }
-                        Command::Step => {
-                            step_once = true;
-                            Ok(())
-                        }
-                        Command::Pace(p, n) => {
-                            pace = p;
-                            steps = n.max(1);
-                            Ok(())
-                        }
-                        Command::Speed { .. } | Command::Hold => {
-                            let t = integ.time();
-                            let p = integ.profile();
-                            let now = p.omega(t) * 60.0 / std::f64::consts::TAU;
-                            let (to_rpm, rate) = match c {
-                                Command::Speed { to_rpm, rate } => (to_rpm, rate),
-                                _ => (now, 0.0),
-                            };
-                            let from = if rate > 0.0 { now } else { to_rpm };
-                            let profile = SpeedProfile::Ramp {
-                                t0: t,
-                                theta0: p.theta(t),
-                                from_rpm: from,
-                                to_rpm,
-                                rate: rate.max(0.0),
-                            };
-                            integ.set_profile(profile)
-                        }
-                        Command::Update(m) => {
-                            let t = integ.time();
-                            let (q, v) = (integ.q().clone(), integ.v().clone());
-                            let profile = *integ.profile();
-                            Integrator::resume(&m, profile, t, &q, &v).map(|i| {
-                                integ = i;
-                                model = *m;
-                                generation += 1;
-                            })
-                        }
-                        Command::Restart(m, profile) => Integrator::new(&m, profile).map(|i| {
-                            integ = i;
-                            model = *m;
-                            generation += 1;
-                            if trace_dofs.iter().any(|&d| d >= model.n_dof()) {
-                                trace_dofs.clear();
-                            }
-                        }),
-                        Command::Trace(d) => {
-                            if d.iter().all(|&x| x < model.n_dof()) {
-                                trace_dofs = d;
-                                generation += 1;
-                            }
-                            Ok(())
-                        }
-                    };
-                    if let Err(e) = result {
-                        let _ = tx.send(SimMessage::Failed(e));
-                        return;
-                    }
-                    width = trace_dofs.len() + model.rotors.len();
-                    // Samples of another model or width cannot join the new ones.
-                    trace_time.clear();
-                    trace.clear();
-                    wall0 = Instant::now();
-                    sim0 = integ.time();
-                }
-                if paused && !step_once {
-                    std::thread::sleep(Duration::from_millis(2));
-                    wall0 = Instant::now();
-                    sim0 = integ.time();
-                    continue;
-                }
-                if let Pace::SlowMotion(f) = pace
-                    && !step_once
-                {
-                    let target = sim0 + wall0.elapsed().as_secs_f64() / f.max(1e-6);
-                    let ahead = integ.time() - target;
-                    if ahead > 0.0 {
-                        let wait = (ahead * f).min(0.002);
-                        std::thread::sleep(Duration::from_secs_f64(wait.max(1e-4)));
-                        continue;
-                    }
-                    // Far behind (the machine cannot keep up): do not try to catch up.
-                    if -ahead > 0.25 {
-                        wall0 = Instant::now();
-                        sim0 = integ.time();
-                    }
-                }
-                step_once = false;
-                // Keep the backlog bounded: forget its oldest steps.
-                if trace_time.len() + steps > TRACE_BACKLOG {
-                    let k = (trace_time.len() + steps - TRACE_BACKLOG).min(trace_time.len());
-                    trace_time.drain(..k);
-                    trace.drain(..k * width);
-                }
-                for _ in 0..steps {
-                    if let Err(e) = integ.step() {
-                        let _ = tx.send(SimMessage::Failed(e));
-                        return;
-                    }
-                    let t = integ.time();
-                    trace_time.push(t);
-                    let q = integ.q();
-                    trace.extend(trace_dofs.iter().map(|&d| q[d]));
-                    let theta = integ.profile().theta(t);
-                    trace.extend(model.rotors.iter().map(|r| r.speed_ratio * theta));
-                }
-                debug_assert_eq!(trace.len(), trace_time.len() * width);
-                let frame = match config.delivery {
-                    Delivery::Lossy => pool.try_recv().ok(),
-                    Delivery::Lossless => loop {
-                        match pool.recv_timeout(Duration::from_millis(50)) {
-                            Ok(f) => break Some(f),
-                            Err(_) if stop_t.load(Ordering::Relaxed) => break None,
-                            Err(_) => continue,
-                        }
-                    },
-                };
-                match frame {
-                    Some(mut f) => {
-                        fill(&mut f, &integ, &model, index, generation);
-                        f.trace_time.clear();
-                        f.trace_time.extend_from_slice(&trace_time);
-                        f.trace.clear();
-                        f.trace.extend_from_slice(&trace);
-                        trace_time.clear();
-                        trace.clear();
-                        if tx.send(SimMessage::Frame(f)).is_err() {
-                            return;
-                        }
-                    }
-                    None if config.delivery == Delivery::Lossy => {
-                        dropped_t.fetch_add(1, Ordering::Relaxed);
-                    }
-                    None => {}
-                }
-                index += 1;
-            }
-        })
+        .spawn(move || runner.run())
         .map_err(SimError::Thread)?;
     Ok(SimHandle {
         rx,
@@ -452,4 +311,227 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
         dropped,
         thread: Some(thread),
     })
+}
+
+/// The simulation thread's state: the integrator and its model, the pace, the sub-frame
+/// samples not yet delivered, and its ends of the queues.
+struct Runner {
+    model: Model,
+    integ: Integrator,
+    index: u64,
+    generation: u64,
+    steps: usize,
+    trace_dofs: Vec<usize>,
+    width: usize,
+    pace: Pace,
+    paused: bool,
+    step_once: bool,
+    /// Wall clock and simulated time at the last change of pace.
+    wall0: Instant,
+    sim0: f64,
+    /// Sub-frame samples go here first, then into whichever frame is free.
+    trace_time: Vec<f64>,
+    trace: Vec<f64>,
+    frames: Option<u64>,
+    delivery: Delivery,
+    tx: Sender<SimMessage>,
+    pool: Receiver<Box<Frame>>,
+    commands: Receiver<Command>,
+    stop: Arc<AtomicBool>,
+    dropped: Arc<AtomicU64>,
+}
+
+/// What the pacing asks of the loop.
+enum PaceWait {
+    /// Go on and step.
+    Step,
+    /// Ahead of the clock (or paused): check again.
+    Again,
+}
+
+impl Runner {
+    /// The thread's loop: commands, pace, a frame's steps, delivery; until stopped, the
+    /// frames asked for are made, the consumer is gone, or the solver fails.
+    fn run(mut self) {
+        loop {
+            if self.stop.load(Ordering::Relaxed) || self.frames.is_some_and(|n| self.index >= n) {
+                // The consumer may have gone already.
+                let _ = self.tx.send(SimMessage::Finished(self.index));
+                return;
+            }
+            if let Err(e) = self.commands() {
+                let _ = self.tx.send(SimMessage::Failed(e));
+                return;
+            }
+            if let PaceWait::Again = self.pace_wait() {
+                continue;
+            }
+            if let Err(e) = self.advance() {
+                let _ = self.tx.send(SimMessage::Failed(e));
+                return;
+            }
+            if !self.deliver() {
+                return;
+            }
+            self.index += 1;
+        }
+    }
+
+    /// Carries out the commands waiting.
+    fn commands(&mut self) -> Result<(), SolverError> {
+        while let Ok(c) = self.commands.try_recv() {
+            self.command(c)?;
+            self.width = self.trace_dofs.len() + self.model.rotors.len();
+            // Samples of another model or width cannot join the new ones.
+            self.trace_time.clear();
+            self.trace.clear();
+            self.wall0 = Instant::now();
+            self.sim0 = self.integ.time();
+        }
+        Ok(())
+    }
+
+    /// Carries out one command.
+    fn command(&mut self, c: Command) -> Result<(), SolverError> {
+        match c {
+            Command::Pause(p) => self.paused = p,
+            Command::Step => self.step_once = true,
+            Command::Pace(p, n) => {
+                self.pace = p;
+                self.steps = n.max(1);
+            }
+            Command::Speed { .. } | Command::Hold => {
+                let t = self.integ.time();
+                let p = self.integ.profile();
+                let now = p.omega(t) * 60.0 / std::f64::consts::TAU;
+                let (to_rpm, rate) = match c {
+                    Command::Speed { to_rpm, rate } => (to_rpm, rate),
+                    _ => (now, 0.0),
+                };
+                let from = if rate > 0.0 { now } else { to_rpm };
+                let profile = SpeedProfile::Ramp {
+                    t0: t,
+                    theta0: p.theta(t),
+                    from_rpm: from,
+                    to_rpm,
+                    rate: rate.max(0.0),
+                };
+                self.integ.set_profile(profile)?;
+            }
+            Command::Update(m) => {
+                let t = self.integ.time();
+                let (q, v) = (self.integ.q().clone(), self.integ.v().clone());
+                let profile = *self.integ.profile();
+                self.integ = Integrator::resume(&m, profile, t, &q, &v)?;
+                self.model = *m;
+                self.generation += 1;
+            }
+            Command::Restart(m, profile) => {
+                self.integ = Integrator::new(&m, profile)?;
+                self.model = *m;
+                self.generation += 1;
+                if self.trace_dofs.iter().any(|&d| d >= self.model.n_dof()) {
+                    self.trace_dofs.clear();
+                }
+            }
+            Command::Trace(d) => {
+                if d.iter().all(|&x| x < self.model.n_dof()) {
+                    self.trace_dofs = d;
+                    self.generation += 1;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Waits while paused or ahead of the pace's clock.
+    fn pace_wait(&mut self) -> PaceWait {
+        if self.paused && !self.step_once {
+            std::thread::sleep(Duration::from_millis(2));
+            self.wall0 = Instant::now();
+            self.sim0 = self.integ.time();
+            return PaceWait::Again;
+        }
+        if let Pace::SlowMotion(f) = self.pace
+            && !self.step_once
+        {
+            let target = self.sim0 + self.wall0.elapsed().as_secs_f64() / f.max(1e-6);
+            let ahead = self.integ.time() - target;
+            if ahead > 0.0 {
+                let wait = (ahead * f).min(0.002);
+                std::thread::sleep(Duration::from_secs_f64(wait.max(1e-4)));
+                return PaceWait::Again;
+            }
+            // Far behind (the machine cannot keep up): do not try to catch up.
+            if -ahead > 0.25 {
+                self.wall0 = Instant::now();
+                self.sim0 = self.integ.time();
+            }
+        }
+        self.step_once = false;
+        PaceWait::Step
+    }
+
+    /// Steps one frame, sampling the traced DOF and the rotor angles at every step.
+    fn advance(&mut self) -> Result<(), SolverError> {
+        let (steps, width) = (self.steps, self.width);
+        // Keep the backlog bounded: forget its oldest steps.
+        if self.trace_time.len() + steps > TRACE_BACKLOG {
+            let k = (self.trace_time.len() + steps - TRACE_BACKLOG).min(self.trace_time.len());
+            self.trace_time.drain(..k);
+            self.trace.drain(..k * width);
+        }
+        for _ in 0..steps {
+            self.integ.step()?;
+            let t = self.integ.time();
+            self.trace_time.push(t);
+            let q = self.integ.q();
+            self.trace.extend(self.trace_dofs.iter().map(|&d| q[d]));
+            let theta = self.integ.profile().theta(t);
+            self.trace
+                .extend(self.model.rotors.iter().map(|r| r.speed_ratio * theta));
+        }
+        debug_assert_eq!(self.trace.len(), self.trace_time.len() * width);
+        Ok(())
+    }
+
+    /// Delivers the frame (lossy: drops and counts it when no frame is free); `false` when
+    /// the consumer is gone.
+    fn deliver(&mut self) -> bool {
+        let frame = match self.delivery {
+            Delivery::Lossy => self.pool.try_recv().ok(),
+            Delivery::Lossless => loop {
+                match self.pool.recv_timeout(Duration::from_millis(50)) {
+                    Ok(f) => break Some(f),
+                    Err(_) if self.stop.load(Ordering::Relaxed) => break None,
+                    Err(_) => continue,
+                }
+            },
+        };
+        match frame {
+            Some(mut f) => {
+                fill(
+                    &mut f,
+                    &self.integ,
+                    &self.model,
+                    self.index,
+                    self.generation,
+                );
+                f.trace_time.clear();
+                f.trace_time.extend_from_slice(&self.trace_time);
+                f.trace.clear();
+                f.trace.extend_from_slice(&self.trace);
+                self.trace_time.clear();
+                self.trace.clear();
+                if self.tx.send(SimMessage::Frame(f)).is_err() {
+                    return false;
+                }
+            }
+            None if self.delivery == Delivery::Lossy => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+            None => {}
+        }
+        true
+    }
 }

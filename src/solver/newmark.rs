@@ -178,6 +178,63 @@ pub struct Integrator {
     history_len: usize,
 }
 
+/// The nonlinear elements of `model`, each acting on a 2-vector relative coordinate: every
+/// Hertz bearing, every linear bearing between two rotors, and every bolted joint that is not
+/// linear.
+fn nonlinear_elements(model: &Model) -> Vec<NlElement> {
+    let mut elements = Vec::new();
+    for b in &model.bearings {
+        let pair = |d: usize| [d, d + 1];
+        let kind = match (&b.kind, b.outer) {
+            (BearingKind::Hertz(h), _) => {
+                let ri = model.rotors[b.inner.rotor].speed_ratio;
+                let ro = b
+                    .outer
+                    .map(|o| model.rotors[o.rotor].speed_ratio)
+                    .unwrap_or(0.0);
+                NlKind::Hertz {
+                    bearing: *h,
+                    cage_ratio: h.cage_speed(ri, ro),
+                    pitch_sc: (std::f64::consts::TAU / h.n_balls as f64).sin_cos(),
+                    // Damping of a Hertz bearing to ground is in C already.
+                    c: if b.outer.is_some() {
+                        b.damping
+                    } else {
+                        Default::default()
+                    },
+                }
+            }
+            (BearingKind::Linear { stiffness }, Some(_)) => NlKind::Linear {
+                k: *stiffness,
+                c: b.damping,
+            },
+            (BearingKind::Linear { .. }, None) => continue,
+        };
+        elements.push(NlElement {
+            name: b.name.clone(),
+            kind,
+            a: pair(b.inner.dof()),
+            b: b.outer.map(|o| pair(o.dof())),
+        });
+    }
+    for (ri, r) in model.rotors.iter().enumerate() {
+        for (node, j) in r.joints() {
+            if j.is_linear() {
+                continue;
+            }
+            let a = model.node(ri, node).dof();
+            let b = model.node(ri, node + 1).dof();
+            elements.push(NlElement {
+                name: format!("bolted joint {}:{}-{}", r.name, node + 1, node + 2),
+                kind: NlKind::Joint { joint: *j },
+                a: [a + 2, a + 3],
+                b: Some([b + 2, b + 3]),
+            });
+        }
+    }
+    elements
+}
+
 impl Integrator {
     /// Prepares a run of `model` under `profile`, starting at rest (q = q̇ = 0) at t = 0.
     pub fn new(model: &Model, profile: SpeedProfile) -> Result<Self, SolverError> {
@@ -200,56 +257,7 @@ impl Integrator {
             g_ref = &g_ref + &(g * r.speed_ratio);
         }
 
-        let mut elements = Vec::new();
-        for b in &model.bearings {
-            let pair = |d: usize| [d, d + 1];
-            let kind = match (&b.kind, b.outer) {
-                (BearingKind::Hertz(h), _) => {
-                    let ri = model.rotors[b.inner.rotor].speed_ratio;
-                    let ro = b
-                        .outer
-                        .map(|o| model.rotors[o.rotor].speed_ratio)
-                        .unwrap_or(0.0);
-                    NlKind::Hertz {
-                        bearing: *h,
-                        cage_ratio: h.cage_speed(ri, ro),
-                        pitch_sc: (std::f64::consts::TAU / h.n_balls as f64).sin_cos(),
-                        // Damping of a Hertz bearing to ground is in C already.
-                        c: if b.outer.is_some() {
-                            b.damping
-                        } else {
-                            Default::default()
-                        },
-                    }
-                }
-                (BearingKind::Linear { stiffness }, Some(_)) => NlKind::Linear {
-                    k: *stiffness,
-                    c: b.damping,
-                },
-                (BearingKind::Linear { .. }, None) => continue,
-            };
-            elements.push(NlElement {
-                name: b.name.clone(),
-                kind,
-                a: pair(b.inner.dof()),
-                b: b.outer.map(|o| pair(o.dof())),
-            });
-        }
-        for (ri, r) in model.rotors.iter().enumerate() {
-            for (node, j) in r.joints() {
-                if j.is_linear() {
-                    continue;
-                }
-                let a = model.node(ri, node).dof();
-                let b = model.node(ri, node + 1).dof();
-                elements.push(NlElement {
-                    name: format!("bolted joint {}:{}-{}", r.name, node + 1, node + 2),
-                    kind: NlKind::Joint { joint: *j },
-                    a: [a + 2, a + 3],
-                    b: Some([b + 2, b + 3]),
-                });
-            }
-        }
+        let elements = nonlinear_elements(model);
         let nr = 2 * elements.len();
 
         let unbalance = unbalances(model);

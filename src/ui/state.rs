@@ -270,6 +270,94 @@ impl ViewerState {
         }
     }
 
+    /// A new speed ratio ωL/ωH from the field: a live model update.
+    fn apply_ratio(&mut self) -> Result<Outcome, String> {
+        let c = &self.controls;
+        let r = parse_field("ωL/ωH", &c.ratio, "", -10.0..=10.0)?;
+        if r == 0.0 {
+            return Err("ωL/ωH: 0 would stop the LP rotor; give a nonzero ratio".into());
+        }
+        let mut b = self.base.clone();
+        if b.rotors.len() < 2 {
+            return Err("ωL/ωH: this model has one rotor".into());
+        }
+        b.rotors[0].speed_ratio = r * b.rotors[1].speed_ratio;
+        b.check_time_step(self.target_rpm)
+            .map_err(|e| format!("ωL/ωH: {r}: {e}"))?;
+        let m = b.refined(self.mesh);
+        self.base = b;
+        self.model = m.clone();
+        self.ok(format!("ωL/ωH = {r} (live)"));
+        Ok(Outcome {
+            commands: vec![Command::Update(Box::new(m))],
+            recompute_campbell: true,
+            ..Outcome::default()
+        })
+    }
+
+    /// Disk 1's unbalance, the joint and the damping from the fields: a live model update.
+    fn apply_physics(&mut self) -> Result<Outcome, String> {
+        let c = &self.controls;
+        let e = parse_field(
+            "disk 1 eccentricity",
+            &c.eccentricity_um,
+            "µm",
+            0.0..=10_000.0,
+        )?;
+        let ph = parse_field("disk 1 phase", &c.phase_deg, "°", -360.0..=360.0)?;
+        let phi0 = parse_field("joint Φ0", &c.phi0_urad, "µrad", 0.0..=1e6)?;
+        let k1 = parse_field("joint kθ1", &c.k_theta1, "N·m/rad", 0.0..=1e12)?;
+        let k2 = parse_field("joint kθ2", &c.k_theta2, "N·m/rad", 0.0..=1e12)?;
+        let xi1 = parse_field("ξ1", &c.xi1, "", 0.0..=0.5)?;
+        let xi2 = parse_field("ξ2", &c.xi2, "", 0.0..=0.5)?;
+        if k2 > k1 {
+            return Err(format!(
+                "joint kθ2: {k2} N·m/rad is above kθ1 = {k1}: the second stage is the softer one"
+            ));
+        }
+        let mut m = self.base.clone();
+        if let Some(d) = m.rotors.first_mut().and_then(|r| r.disks.first_mut()) {
+            d.eccentricity = e * 1e-6;
+            d.phase = ph.to_radians();
+        }
+        for r in &mut m.rotors {
+            for s in &mut r.segments {
+                if let Segment::Joint { joint, .. } = s {
+                    joint.phi0 = phi0 * 1e-6;
+                    joint.k_theta1 = k1;
+                    joint.k_theta2 = k2;
+                }
+            }
+            if matches!(r.damping, DampingModel::Modal { .. }) {
+                r.damping = DampingModel::Modal { xi1, xi2 };
+            }
+        }
+        self.base = m;
+        self.model = self.base.refined(self.mesh);
+        self.ok("physics updated (live, the motion goes on)".into());
+        Ok(Outcome {
+            commands: vec![Command::Update(Box::new(self.model.clone()))],
+            recompute_campbell: true,
+            ..Outcome::default()
+        })
+    }
+
+    /// Loads the scenario file named in the field: a restart from rest.
+    fn open_file(&mut self) -> Result<Outcome, String> {
+        let c = &self.controls;
+        let path = c.file.trim().to_string();
+        if path.is_empty() {
+            return Err("scenario file: type a path to a .toml file".into());
+        }
+        let text =
+            std::fs::read_to_string(&path).map_err(|e| format!("scenario file {path}: {e}"))?;
+        let m = scenario::parse(&path, &text).map_err(|e| e.to_string())?;
+        self.origin = path.clone();
+        self.target_rpm = m.rpm;
+        self.mesh = 1;
+        Ok(self.restart_with(m, path))
+    }
+
     fn try_apply(&mut self, a: Action) -> Result<Outcome, String> {
         let c = &self.controls;
         match a {
@@ -306,72 +394,8 @@ impl ViewerState {
                     ..Outcome::default()
                 })
             }
-            Action::ApplyRatio => {
-                let r = parse_field("ωL/ωH", &c.ratio, "", -10.0..=10.0)?;
-                if r == 0.0 {
-                    return Err("ωL/ωH: 0 would stop the LP rotor; give a nonzero ratio".into());
-                }
-                let mut b = self.base.clone();
-                if b.rotors.len() < 2 {
-                    return Err("ωL/ωH: this model has one rotor".into());
-                }
-                b.rotors[0].speed_ratio = r * b.rotors[1].speed_ratio;
-                b.check_time_step(self.target_rpm)
-                    .map_err(|e| format!("ωL/ωH: {r}: {e}"))?;
-                let m = b.refined(self.mesh);
-                self.base = b;
-                self.model = m.clone();
-                self.ok(format!("ωL/ωH = {r} (live)"));
-                Ok(Outcome {
-                    commands: vec![Command::Update(Box::new(m))],
-                    recompute_campbell: true,
-                    ..Outcome::default()
-                })
-            }
-            Action::ApplyPhysics => {
-                let e = parse_field(
-                    "disk 1 eccentricity",
-                    &c.eccentricity_um,
-                    "µm",
-                    0.0..=10_000.0,
-                )?;
-                let ph = parse_field("disk 1 phase", &c.phase_deg, "°", -360.0..=360.0)?;
-                let phi0 = parse_field("joint Φ0", &c.phi0_urad, "µrad", 0.0..=1e6)?;
-                let k1 = parse_field("joint kθ1", &c.k_theta1, "N·m/rad", 0.0..=1e12)?;
-                let k2 = parse_field("joint kθ2", &c.k_theta2, "N·m/rad", 0.0..=1e12)?;
-                let xi1 = parse_field("ξ1", &c.xi1, "", 0.0..=0.5)?;
-                let xi2 = parse_field("ξ2", &c.xi2, "", 0.0..=0.5)?;
-                if k2 > k1 {
-                    return Err(format!(
-                        "joint kθ2: {k2} N·m/rad is above kθ1 = {k1}: the second stage is the softer one"
-                    ));
-                }
-                let mut m = self.base.clone();
-                if let Some(d) = m.rotors.first_mut().and_then(|r| r.disks.first_mut()) {
-                    d.eccentricity = e * 1e-6;
-                    d.phase = ph.to_radians();
-                }
-                for r in &mut m.rotors {
-                    for s in &mut r.segments {
-                        if let Segment::Joint { joint, .. } = s {
-                            joint.phi0 = phi0 * 1e-6;
-                            joint.k_theta1 = k1;
-                            joint.k_theta2 = k2;
-                        }
-                    }
-                    if matches!(r.damping, DampingModel::Modal { .. }) {
-                        r.damping = DampingModel::Modal { xi1, xi2 };
-                    }
-                }
-                self.base = m;
-                self.model = self.base.refined(self.mesh);
-                self.ok("physics updated (live, the motion goes on)".into());
-                Ok(Outcome {
-                    commands: vec![Command::Update(Box::new(self.model.clone()))],
-                    recompute_campbell: true,
-                    ..Outcome::default()
-                })
-            }
+            Action::ApplyRatio => self.apply_ratio(),
+            Action::ApplyPhysics => self.apply_physics(),
             Action::ApplyPace => {
                 let p = self.pace()?;
                 let steps = pace_steps(p, self.model.integrator.dt);
@@ -436,19 +460,7 @@ impl ViewerState {
                 self.mesh = 1;
                 Ok(self.restart_with(m, format!("preset {name}")))
             }
-            Action::OpenFile => {
-                let path = c.file.trim().to_string();
-                if path.is_empty() {
-                    return Err("scenario file: type a path to a .toml file".into());
-                }
-                let text = std::fs::read_to_string(&path)
-                    .map_err(|e| format!("scenario file {path}: {e}"))?;
-                let m = scenario::parse(&path, &text).map_err(|e| e.to_string())?;
-                self.origin = path.clone();
-                self.target_rpm = m.rpm;
-                self.mesh = 1;
-                Ok(self.restart_with(m, path))
-            }
+            Action::OpenFile => self.open_file(),
         }
     }
 }

@@ -50,9 +50,7 @@ pub(super) fn build_bearing(
             ));
         }
     };
-    let opt = |name: &str, v: Option<f64>| -> Result<f64, ScenarioError> {
-        finite(ctx, &span, &format!("{f}.{name}"), v.unwrap_or(0.0))
-    };
+    let opt = |name: &str, v: Option<f64>| optional(ctx, &span, &f, name, v);
     let damping = Coeffs2 {
         xx: non_negative(ctx, &span, &format!("{f}.cxx"), b.cxx.unwrap_or(0.0))?,
         xy: opt("cxy", b.cxy)?,
@@ -60,6 +58,28 @@ pub(super) fn build_bearing(
         yy: non_negative(ctx, &span, &format!("{f}.cyy"), b.cyy.unwrap_or(0.0))?,
     };
     let mass = non_negative(ctx, &span, &format!("{f}.mass"), b.mass.unwrap_or(0.0))?;
+    let kind = bearing_kind(ctx, &span, &f, b)?;
+    Ok(Bearing {
+        name: b.name.clone(),
+        inner,
+        outer,
+        kind,
+        damping,
+        mass,
+    })
+}
+
+/// The kind of bearing `b` (field prefix `f`, at `span`): Hertzian with its geometry, contact
+/// stiffness and clearance, or linear with its coefficients; the fields of the other kind are
+/// refused.
+fn bearing_kind(
+    ctx: &Ctx,
+    span: &std::ops::Range<usize>,
+    f: &str,
+    b: &BearingSpec,
+) -> Result<BearingKind, ScenarioError> {
+    let span = span.clone();
+    let opt = |name: &str, v: Option<f64>| optional(ctx, &span, f, name, v);
     let hertz_fields = [
         ("n_balls", b.n_balls.is_some()),
         ("outer_race_radius", b.outer_race_radius.is_some()),
@@ -68,7 +88,7 @@ pub(super) fn build_bearing(
         ("clearance", b.clearance.is_some()),
         ("linearize_at", b.linearize_at.is_some()),
     ];
-    let kind = match b.kind {
+    Ok(match b.kind {
         BearingKindSpec::Linear => {
             if let Some((name, _)) = hertz_fields.iter().find(|(_, p)| *p) {
                 return Err(ctx.err(
@@ -181,13 +201,16 @@ pub(super) fn build_bearing(
                 linearize_at: lin,
             })
         }
-    };
-    Ok(Bearing {
-        name: b.name.clone(),
-        inner,
-        outer,
-        kind,
-        damping,
-        mass,
     })
+}
+
+/// An optional coefficient `f.name` (0 when absent), which must be finite.
+fn optional(
+    ctx: &Ctx,
+    span: &std::ops::Range<usize>,
+    f: &str,
+    name: &str,
+    v: Option<f64>,
+) -> Result<f64, ScenarioError> {
+    finite(ctx, span, &format!("{f}.{name}"), v.unwrap_or(0.0))
 }

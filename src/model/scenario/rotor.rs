@@ -2,15 +2,13 @@
 //! bolted joints in order along the axis, and its disks; each value checked, with the field
 //! and the line named.
 
-use super::schema::{DampingSpec, ElementKind, MaterialSpec, RotorSpec};
+use super::schema::{DampingSpec, DiskSpec, ElementKind, ElementSpec, MaterialSpec, RotorSpec};
 use super::{Ctx, ScenarioError, finite, non_negative, positive, required};
 use crate::model::elements::{Material, RigidDisk, ShaftElement};
 use crate::model::{BoltedJoint, DampingModel, Disk, Rotor, Segment};
 
 /// Builds rotor `ri` of the file from `rs`; `before` are the rotors already built (names
 /// are unique) and `node_offset` the global index of its first node.
-// One pass over the rotor's fields in file order, each check beside the value it reads;
-// split further it would pass a dozen partial results between functions.
 pub(super) fn build_rotor(
     ctx: &Ctx,
     ri: usize,
@@ -44,129 +42,8 @@ pub(super) fn build_rotor(
     let mut segments = Vec::new();
     let mut z = vec![z_start];
     for (ei, es) in r.element.iter().enumerate() {
-        let espan = es.span();
-        let e = es.get_ref();
-        let f = format!("{rname}.element[{}]", ei + 1);
-        if e.repeat == 0 {
-            return Err(ctx.err(Some(espan), format!("{f}.repeat"), 0, "must be 1 or more"));
-        }
-        let seg = match e.kind {
-            ElementKind::Beam => {
-                for (name, v) in [
-                    ("ks", e.ks),
-                    ("k_theta1", e.k_theta1),
-                    ("k_theta2", e.k_theta2),
-                    ("phi0", e.phi0),
-                    ("cs", e.cs),
-                    ("c_theta", e.c_theta),
-                ] {
-                    if v.is_some() {
-                        return Err(ctx.err(
-                            Some(espan.clone()),
-                            format!("{f}.{name}"),
-                            "",
-                            "only a kind = \"bolted_joint\" element takes this field",
-                        ));
-                    }
-                }
-                let l = required(ctx, &espan, &format!("{f}.length"), e.length, "(m)")?;
-                let l = positive(ctx, &espan, &format!("{f}.length"), l)?;
-                let od = required(
-                    ctx,
-                    &espan,
-                    &format!("{f}.outer_diameter"),
-                    e.outer_diameter,
-                    "(m)",
-                )?;
-                let od = positive(ctx, &espan, &format!("{f}.outer_diameter"), od)?;
-                let id = non_negative(
-                    ctx,
-                    &espan,
-                    &format!("{f}.inner_diameter"),
-                    e.inner_diameter.unwrap_or(0.0),
-                )?;
-                if id >= od {
-                    return Err(ctx.err(
-                        Some(espan),
-                        format!("{f}.inner_diameter"),
-                        id,
-                        format!("must be below the outer diameter ({od} m)"),
-                    ));
-                }
-                let material = match &e.material {
-                    Some(m) => material(ctx, &espan, &format!("{f}.material"), m)?,
-                    None => mat,
-                };
-                Segment::Beam(ShaftElement {
-                    length: l,
-                    outer_diameter: od,
-                    inner_diameter: id,
-                    material,
-                    shear: true,
-                    rotary_inertia: true,
-                })
-            }
-            ElementKind::BoltedJoint => {
-                for (name, present) in [
-                    ("outer_diameter", e.outer_diameter.is_some()),
-                    ("inner_diameter", e.inner_diameter.is_some()),
-                    ("material", e.material.is_some()),
-                ] {
-                    if present {
-                        return Err(ctx.err(
-                            Some(espan.clone()),
-                            format!("{f}.{name}"),
-                            "",
-                            "a bolted joint has no section; describe the joined parts as disks",
-                        ));
-                    }
-                }
-                let gap =
-                    non_negative(ctx, &espan, &format!("{f}.length"), e.length.unwrap_or(0.0))?;
-                let need = |name: &str, v: Option<f64>| -> Result<f64, ScenarioError> {
-                    let v = required(ctx, &espan, &format!("{f}.{name}"), v, "for a bolted joint")?;
-                    non_negative(ctx, &espan, &format!("{f}.{name}"), v)
-                };
-                let ks = need("ks", e.ks)?;
-                let k1 = need("k_theta1", e.k_theta1)?;
-                let k2 = need("k_theta2", e.k_theta2)?;
-                let phi0 = required(
-                    ctx,
-                    &espan,
-                    &format!("{f}.phi0"),
-                    e.phi0,
-                    "for a bolted joint (rad)",
-                )?;
-                let phi0 = positive(ctx, &espan, &format!("{f}.phi0"), phi0)?;
-                let cs = non_negative(ctx, &espan, &format!("{f}.cs"), e.cs.unwrap_or(0.0))?;
-                let ct = non_negative(
-                    ctx,
-                    &espan,
-                    &format!("{f}.c_theta"),
-                    e.c_theta.unwrap_or(0.0),
-                )?;
-                if e.repeat != 1 {
-                    return Err(ctx.err(
-                        Some(espan),
-                        format!("{f}.repeat"),
-                        e.repeat,
-                        "a bolted joint cannot be repeated",
-                    ));
-                }
-                Segment::Joint {
-                    gap,
-                    joint: BoltedJoint {
-                        ks,
-                        k_theta1: k1,
-                        k_theta2: k2,
-                        phi0,
-                        cs,
-                        c_theta: ct,
-                    },
-                }
-            }
-        };
-        for _ in 0..e.repeat {
+        let (seg, repeat) = element_segment(ctx, &rname, ei, es, mat)?;
+        for _ in 0..repeat {
             let last = *z.last().unwrap_or(&z_start);
             z.push(last + seg.length());
             segments.push(seg);
@@ -175,37 +52,7 @@ pub(super) fn build_rotor(
     let n_nodes = segments.len() + 1;
     let mut disks = Vec::new();
     for (di, ds) in r.disk.iter().enumerate() {
-        let dspan = ds.span();
-        let d = ds.get_ref();
-        let f = format!("{rname}.disk[{}]", d.name);
-        if d.node == 0 || d.node > n_nodes {
-            return Err(ctx.err(
-                Some(dspan),
-                format!("{f}.node"),
-                d.node,
-                format!("rotor {} has nodes 1 to {n_nodes}", r.name),
-            ));
-        }
-        if disks.iter().any(|o: &Disk| o.name == d.name) {
-            return Err(ctx.err(
-                Some(dspan),
-                format!("{rname}.disk[{}].name", di + 1),
-                &d.name,
-                "disk names must be unique within a rotor",
-            ));
-        }
-        let mass = positive(ctx, &dspan, &format!("{f}.mass"), d.mass)?;
-        let jd = non_negative(ctx, &dspan, &format!("{f}.jd"), d.jd)?;
-        let jp = non_negative(ctx, &dspan, &format!("{f}.jp"), d.jp)?;
-        let ecc = non_negative(ctx, &dspan, &format!("{f}.eccentricity"), d.eccentricity)?;
-        let phase = finite(ctx, &dspan, &format!("{f}.phase_deg"), d.phase_deg)?;
-        disks.push(Disk {
-            name: d.name.clone(),
-            node: d.node - 1,
-            body: RigidDisk { mass, jd, jp },
-            eccentricity: ecc,
-            phase: phase.to_radians(),
-        });
+        disks.push(disk(ctx, &rname, &r.name, (di, ds), n_nodes, &disks)?);
     }
     Ok(Rotor {
         name: r.name.clone(),
@@ -219,6 +66,183 @@ pub(super) fn build_rotor(
     })
 }
 
+/// Element `ei` (0-based) of rotor `rname`, whose material is `mat` unless the element names
+/// its own: its segment (a Timoshenko beam or a bolted joint) and how many times it repeats.
+fn element_segment(
+    ctx: &Ctx,
+    rname: &str,
+    ei: usize,
+    es: &toml::Spanned<ElementSpec>,
+    mat: Material,
+) -> Result<(Segment, usize), ScenarioError> {
+    let espan = es.span();
+    let e = es.get_ref();
+    let f = format!("{rname}.element[{}]", ei + 1);
+    if e.repeat == 0 {
+        return Err(ctx.err(Some(espan), format!("{f}.repeat"), 0, "must be 1 or more"));
+    }
+    let seg = match e.kind {
+        ElementKind::Beam => {
+            for (name, v) in [
+                ("ks", e.ks),
+                ("k_theta1", e.k_theta1),
+                ("k_theta2", e.k_theta2),
+                ("phi0", e.phi0),
+                ("cs", e.cs),
+                ("c_theta", e.c_theta),
+            ] {
+                if v.is_some() {
+                    return Err(ctx.err(
+                        Some(espan.clone()),
+                        format!("{f}.{name}"),
+                        "",
+                        "only a kind = \"bolted_joint\" element takes this field",
+                    ));
+                }
+            }
+            let l = required(ctx, &espan, &format!("{f}.length"), e.length, "(m)")?;
+            let l = positive(ctx, &espan, &format!("{f}.length"), l)?;
+            let od = required(
+                ctx,
+                &espan,
+                &format!("{f}.outer_diameter"),
+                e.outer_diameter,
+                "(m)",
+            )?;
+            let od = positive(ctx, &espan, &format!("{f}.outer_diameter"), od)?;
+            let id = non_negative(
+                ctx,
+                &espan,
+                &format!("{f}.inner_diameter"),
+                e.inner_diameter.unwrap_or(0.0),
+            )?;
+            if id >= od {
+                return Err(ctx.err(
+                    Some(espan),
+                    format!("{f}.inner_diameter"),
+                    id,
+                    format!("must be below the outer diameter ({od} m)"),
+                ));
+            }
+            let material = match &e.material {
+                Some(m) => material(ctx, &espan, &format!("{f}.material"), m)?,
+                None => mat,
+            };
+            Segment::Beam(ShaftElement {
+                length: l,
+                outer_diameter: od,
+                inner_diameter: id,
+                material,
+                shear: true,
+                rotary_inertia: true,
+            })
+        }
+        ElementKind::BoltedJoint => {
+            for (name, present) in [
+                ("outer_diameter", e.outer_diameter.is_some()),
+                ("inner_diameter", e.inner_diameter.is_some()),
+                ("material", e.material.is_some()),
+            ] {
+                if present {
+                    return Err(ctx.err(
+                        Some(espan.clone()),
+                        format!("{f}.{name}"),
+                        "",
+                        "a bolted joint has no section; describe the joined parts as disks",
+                    ));
+                }
+            }
+            let gap = non_negative(ctx, &espan, &format!("{f}.length"), e.length.unwrap_or(0.0))?;
+            let need = |name: &str, v: Option<f64>| -> Result<f64, ScenarioError> {
+                let v = required(ctx, &espan, &format!("{f}.{name}"), v, "for a bolted joint")?;
+                non_negative(ctx, &espan, &format!("{f}.{name}"), v)
+            };
+            let ks = need("ks", e.ks)?;
+            let k1 = need("k_theta1", e.k_theta1)?;
+            let k2 = need("k_theta2", e.k_theta2)?;
+            let phi0 = required(
+                ctx,
+                &espan,
+                &format!("{f}.phi0"),
+                e.phi0,
+                "for a bolted joint (rad)",
+            )?;
+            let phi0 = positive(ctx, &espan, &format!("{f}.phi0"), phi0)?;
+            let cs = non_negative(ctx, &espan, &format!("{f}.cs"), e.cs.unwrap_or(0.0))?;
+            let ct = non_negative(
+                ctx,
+                &espan,
+                &format!("{f}.c_theta"),
+                e.c_theta.unwrap_or(0.0),
+            )?;
+            if e.repeat != 1 {
+                return Err(ctx.err(
+                    Some(espan),
+                    format!("{f}.repeat"),
+                    e.repeat,
+                    "a bolted joint cannot be repeated",
+                ));
+            }
+            Segment::Joint {
+                gap,
+                joint: BoltedJoint {
+                    ks,
+                    k_theta1: k1,
+                    k_theta2: k2,
+                    phi0,
+                    cs,
+                    c_theta: ct,
+                },
+            }
+        }
+    };
+    Ok((seg, e.repeat))
+}
+
+/// Disk `di` (0-based, its spec `ds`) of rotor `rname` (named `rotor`, with `n_nodes` nodes);
+/// `before` are its disks already built (names are unique within a rotor).
+fn disk(
+    ctx: &Ctx,
+    rname: &str,
+    rotor: &str,
+    (di, ds): (usize, &toml::Spanned<DiskSpec>),
+    n_nodes: usize,
+    before: &[Disk],
+) -> Result<Disk, ScenarioError> {
+    let dspan = ds.span();
+    let d = ds.get_ref();
+    let f = format!("{rname}.disk[{}]", d.name);
+    if d.node == 0 || d.node > n_nodes {
+        return Err(ctx.err(
+            Some(dspan),
+            format!("{f}.node"),
+            d.node,
+            format!("rotor {rotor} has nodes 1 to {n_nodes}"),
+        ));
+    }
+    if before.iter().any(|o: &Disk| o.name == d.name) {
+        return Err(ctx.err(
+            Some(dspan),
+            format!("{rname}.disk[{}].name", di + 1),
+            &d.name,
+            "disk names must be unique within a rotor",
+        ));
+    }
+    let mass = positive(ctx, &dspan, &format!("{f}.mass"), d.mass)?;
+    let jd = non_negative(ctx, &dspan, &format!("{f}.jd"), d.jd)?;
+    let jp = non_negative(ctx, &dspan, &format!("{f}.jp"), d.jp)?;
+    let ecc = non_negative(ctx, &dspan, &format!("{f}.eccentricity"), d.eccentricity)?;
+    let phase = finite(ctx, &dspan, &format!("{f}.phase_deg"), d.phase_deg)?;
+    Ok(Disk {
+        name: d.name.clone(),
+        node: d.node - 1,
+        body: RigidDisk { mass, jd, jp },
+        eccentricity: ecc,
+        phase: phase.to_radians(),
+    })
+}
+
+/// A `[rotor.material]` table (field prefix `field`): E, ρ and G (or ν).
 fn material(
     ctx: &Ctx,
     span: &std::ops::Range<usize>,
@@ -260,6 +284,7 @@ fn material(
     Ok(Material { e, g, rho })
 }
 
+/// A rotor's `[rotor.damping]` table: Rayleigh coefficients or modal ratios.
 fn damping(
     ctx: &Ctx,
     span: &std::ops::Range<usize>,
