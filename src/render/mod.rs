@@ -258,6 +258,85 @@ fn uniform_layout(device: &wgpu::Device, label: &str) -> wgpu::BindGroupLayout {
     })
 }
 
+/// A uniform buffer named `label` holding `contents`, its bind group layout and bind group
+/// (binding 0).
+fn uniform(
+    device: &wgpu::Device,
+    label: &str,
+    contents: &[u8],
+) -> (wgpu::BindGroupLayout, wgpu::Buffer, wgpu::BindGroup) {
+    let layout = uniform_layout(device, label);
+    let buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(label),
+        contents,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+    });
+    let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout: &layout,
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: buf.as_entire_binding(),
+        }],
+    });
+    (layout, buf, bg)
+}
+
+/// One of the renderer's pipelines: its shader (`vs_main`, `fs_main`), vertex layout,
+/// blending and depth test.
+struct PipelineSpec<'a> {
+    label: &'a str,
+    layout: &'a wgpu::PipelineLayout,
+    module: &'a wgpu::ShaderModule,
+    vb: wgpu::VertexBufferLayout<'a>,
+    blend: Option<wgpu::BlendState>,
+    depth_write: bool,
+    depth_compare: wgpu::CompareFunction,
+}
+
+/// Builds the pipeline `p` drawing triangles into a `format` target with the depth buffer.
+fn pipeline(
+    device: &wgpu::Device,
+    format: wgpu::TextureFormat,
+    p: PipelineSpec<'_>,
+) -> wgpu::RenderPipeline {
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(p.label),
+        layout: Some(p.layout),
+        vertex: wgpu::VertexState {
+            module: p.module,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[Some(p.vb)],
+        },
+        fragment: Some(wgpu::FragmentState {
+            module: p.module,
+            entry_point: Some("fs_main"),
+            compilation_options: Default::default(),
+            targets: &[Some(wgpu::ColorTargetState {
+                format,
+                blend: p.blend,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            cull_mode: None,
+            ..Default::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH,
+            depth_write_enabled: Some(p.depth_write),
+            depth_compare: Some(p.depth_compare),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
 impl Renderer {
     /// A renderer drawing into targets of `format` (an sRGB format: colours are linear).
     pub fn new(device: &wgpu::Device, format: wgpu::TextureFormat) -> Self {
@@ -269,34 +348,17 @@ impl Renderer {
             label: Some("flat.wgsl"),
             source: wgpu::ShaderSource::Wgsl(FLAT_SHADER.into()),
         });
-        let camera_layout = uniform_layout(device, "camera");
-        let screen_layout = uniform_layout(device, "screen");
-        let camera_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("camera"),
-            contents: bytemuck::bytes_of(&CameraUniform {
+        let (camera_layout, camera_buf, camera_bg) = uniform(
+            device,
+            "camera",
+            bytemuck::bytes_of(&CameraUniform {
                 view_proj: Mat4::IDENTITY.to_cols_array_2d(),
                 eye: [0.0; 4],
                 light_dir: [0.0, 1.0, 0.0, 0.0],
             }),
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        });
-        let screen_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("screen"),
-            contents: bytemuck::bytes_of(&[1.0f32; 4]),
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        });
-        let bg = |layout: &wgpu::BindGroupLayout, buf: &wgpu::Buffer, label: &str| {
-            device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(label),
-                layout,
-                entries: &[wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: buf.as_entire_binding(),
-                }],
-            })
-        };
-        let camera_bg = bg(&camera_layout, &camera_buf, "camera");
-        let screen_bg = bg(&screen_layout, &screen_buf, "screen");
+        );
+        let (screen_layout, screen_buf, screen_bg) =
+            uniform(device, "screen", bytemuck::bytes_of(&[1.0f32; 4]));
         let layout3 = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("scene"),
             bind_group_layouts: &[Some(&camera_layout)],
@@ -319,48 +381,20 @@ impl Renderer {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &attrs2,
         };
-        let pipeline = |label: &str,
-                        layout: &wgpu::PipelineLayout,
-                        module: &wgpu::ShaderModule,
-                        vb: wgpu::VertexBufferLayout<'_>,
-                        blend: Option<wgpu::BlendState>,
-                        depth_write: bool,
-                        depth_compare: wgpu::CompareFunction| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(label),
-                layout: Some(layout),
-                vertex: wgpu::VertexState {
+        let pipeline = |label, layout, module, vb, blend, depth_write, depth_compare| {
+            pipeline(
+                device,
+                format,
+                PipelineSpec {
+                    label,
+                    layout,
                     module,
-                    entry_point: Some("vs_main"),
-                    compilation_options: Default::default(),
-                    buffers: &[Some(vb)],
+                    vb,
+                    blend,
+                    depth_write,
+                    depth_compare,
                 },
-                fragment: Some(wgpu::FragmentState {
-                    module,
-                    entry_point: Some("fs_main"),
-                    compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format,
-                        blend,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                primitive: wgpu::PrimitiveState {
-                    topology: wgpu::PrimitiveTopology::TriangleList,
-                    cull_mode: None,
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH,
-                    depth_write_enabled: Some(depth_write),
-                    depth_compare: Some(depth_compare),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample: Default::default(),
-                multiview_mask: None,
-                cache: None,
-            })
+            )
         };
         let less = wgpu::CompareFunction::Less;
         let opaque = pipeline(
@@ -450,26 +484,10 @@ impl Renderer {
         );
     }
 
-    /// Draws one frame into `target` through `encoder` (the caller submits): the 3D scene
-    /// in `layout.view3d`, the panels, then egui's `overlay`.
-    #[allow(clippy::too_many_arguments)]
-    pub fn render(
-        &mut self,
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
-        encoder: &mut wgpu::CommandEncoder,
-        target: Target<'_>,
-        layout: &Layout,
-        drawing: &Drawing,
-        camera: &Camera,
-        overlay: Overlay<'_>,
-    ) {
-        let [w, h] = target.size;
-        if w == 0 || h == 0 {
-            return;
-        }
-        // Depth buffer of the target's size.
-        if self.depth.as_ref().is_none_or(|(_, s)| *s != target.size) {
+    /// A depth buffer of the target's `size` (px), made anew only when the size changed.
+    fn ensure_depth(&mut self, device: &wgpu::Device, size: [u32; 2]) {
+        let [w, h] = size;
+        if self.depth.as_ref().is_none_or(|(_, s)| *s != size) {
             let tex = device.create_texture(&wgpu::TextureDescriptor {
                 label: Some("depth"),
                 size: wgpu::Extent3d {
@@ -485,10 +503,18 @@ impl Renderer {
                 view_formats: &[],
             });
             let view = tex.create_view(&Default::default());
-            self.depth = Some((view, target.size));
+            self.depth = Some((view, size));
         }
+    }
 
-        // Geometry.
+    /// Tessellates the drawing's 3D parts and panels; returns the camera's view-projection
+    /// matrix and eye position.
+    fn build_meshes(
+        &mut self,
+        drawing: &Drawing,
+        layout: &Layout,
+        camera: &Camera,
+    ) -> (Mat4, Vec3) {
         self.mesh_opaque.clear();
         self.mesh_trans.clear();
         for t in &drawing.tubes {
@@ -508,7 +534,18 @@ impl Renderer {
         let (view_proj, eye) = camera.matrices(drawing.bounds, v3.w / v3.h.max(1.0));
         self.mesh_flat.clear();
         panels::build(&mut self.mesh_flat, drawing, layout, view_proj);
+        (view_proj, eye)
+    }
 
+    /// Writes the uniforms and the meshes into their GPU buffers.
+    fn upload(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        [w, h]: [u32; 2],
+        view_proj: Mat4,
+        eye: Vec3,
+    ) {
         let cam = CameraUniform {
             view_proj: view_proj.to_cols_array_2d(),
             eye: [eye.x, eye.y, eye.z, 1.0],
@@ -548,6 +585,30 @@ impl Renderer {
             queue,
             bytemuck::cast_slice(&self.mesh_flat.vertices),
         );
+    }
+
+    /// Draws one frame into `target` through `encoder` (the caller submits): the 3D scene
+    /// in `layout.view3d`, the panels, then egui's `overlay`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn render(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        target: Target<'_>,
+        layout: &Layout,
+        drawing: &Drawing,
+        camera: &Camera,
+        overlay: Overlay<'_>,
+    ) {
+        let [w, h] = target.size;
+        if w == 0 || h == 0 {
+            return;
+        }
+        self.ensure_depth(device, target.size);
+        let v3 = layout.view3d;
+        let (view_proj, eye) = self.build_meshes(drawing, layout, camera);
+        self.upload(device, queue, [w, h], view_proj, eye);
 
         // egui's textures and buffers.
         for (id, deltas) in &overlay.textures.set {

@@ -298,6 +298,27 @@ fn srgb(c: [f32; 4]) -> Color32 {
 const TEXT: Color32 = Color32::from_rgb(215, 218, 225);
 const DIM: Color32 = Color32::from_rgb(140, 145, 155);
 
+/// Text painted with egui at `ppp` pixels per egui point.
+struct Pen<'a> {
+    painter: &'a Painter,
+    ppp: f32,
+    small: FontId,
+    body: FontId,
+}
+
+impl Pen<'_> {
+    /// A pixel position as an egui point.
+    fn pt(&self, x: f32, y: f32) -> Pos2 {
+        Pos2::new(x / self.ppp, y / self.ppp)
+    }
+
+    /// Small text at `(x, y)` px.
+    fn small(&self, (x, y): (f32, f32), align: Align2, text: impl ToString, color: Color32) {
+        self.painter
+            .text(self.pt(x, y), align, text, self.small.clone(), color);
+    }
+}
+
 /// Paints the frame's text with egui (`ppp`: pixels per egui point).
 pub(super) fn paint_text(
     painter: &Painter,
@@ -307,19 +328,31 @@ pub(super) fn paint_text(
     style: Style,
     ppp: f32,
 ) {
-    let ppp = if ppp > 0.0 { ppp } else { 1.0 };
-    let pt = |x: f32, y: f32| Pos2::new(x / ppp, y / ppp);
-    let small = FontId::proportional(11.5);
-    let body = FontId::proportional(13.5);
-    let v3 = layout.view3d;
+    let pen = Pen {
+        painter,
+        ppp: if ppp > 0.0 { ppp } else { 1.0 },
+        small: FontId::proportional(11.5),
+        body: FontId::proportional(13.5),
+    };
+    view_text(&pen, d, layout, camera, style);
+    for (p, r) in d.orbits.iter().zip(&layout.orbits) {
+        orbit_text(&pen, p, *r, layout.scale);
+    }
+    if layout.spectrum.w > 20.0 {
+        spectrum_text(&pen, &d.spectrum, layout.spectrum, layout.scale);
+    }
+}
 
-    // Overlay.
+/// The overlay lines, the scale bar's length and (teaching) the parts' names in the 3D view.
+fn view_text(pen: &Pen, d: &Drawing, layout: &Layout, camera: &Camera, style: Style) {
+    let (painter, ppp) = (pen.painter, pen.ppp);
+    let v3 = layout.view3d;
     for (i, line) in d.overlay.iter().enumerate() {
         painter.text(
-            pt(v3.x + 10.0 * ppp, v3.y + (8.0 + 18.0 * i as f32) * ppp),
+            pen.pt(v3.x + 10.0 * ppp, v3.y + (8.0 + 18.0 * i as f32) * ppp),
             Align2::LEFT_TOP,
             line,
-            body.clone(),
+            pen.body.clone(),
             TEXT,
         );
     }
@@ -328,13 +361,7 @@ pub(super) fn paint_text(
         && let Some(b) = project(view_proj, v3, bar.to)
         && v3.contains(b)
     {
-        painter.text(
-            pt(b[0] + 8.0, b[1]),
-            Align2::LEFT_CENTER,
-            &bar.label,
-            small.clone(),
-            TEXT,
-        );
+        pen.small((b[0] + 8.0, b[1]), Align2::LEFT_CENTER, &bar.label, TEXT);
     }
     if style.labels {
         for l in &d.labels {
@@ -342,165 +369,114 @@ pub(super) fn paint_text(
                 && v3.contains(p)
             {
                 // Laid out once: its box goes under it, then the text.
-                let galley = painter.layout_no_wrap(l.text.clone(), small.clone(), Color32::WHITE);
-                let r = Align2::CENTER_CENTER.anchor_size(pt(p[0], p[1]), galley.size());
+                let galley =
+                    painter.layout_no_wrap(l.text.clone(), pen.small.clone(), Color32::WHITE);
+                let r = Align2::CENTER_CENTER.anchor_size(pen.pt(p[0], p[1]), galley.size());
                 painter.rect_filled(r.expand(2.0), 3.0, Color32::from_black_alpha(150));
                 painter.galley(r.min, galley, Color32::WHITE);
             }
         }
     }
+}
 
-    // Orbit panels.
-    for (p, r) in d.orbits.iter().zip(&layout.orbits) {
-        let ([cx, cy], half) = orbit_plot(*r, layout.scale);
-        painter.text(
-            pt(r.x + 8.0, r.y + 5.0),
-            Align2::LEFT_TOP,
-            format!("{}   peak {:.1} µm", p.title, p.peak),
-            small.clone(),
-            srgb(lighten(p.color, 0.45)),
-        );
-        let hr = format_count(p.half_range as f64);
-        painter.text(
-            pt(cx + half, cy + half + 3.0),
-            Align2::RIGHT_TOP,
-            hr.clone(),
-            small.clone(),
-            DIM,
-        );
-        painter.text(
-            pt(cx - half, cy + half + 3.0),
-            Align2::LEFT_TOP,
-            format!("-{hr}"),
-            small.clone(),
-            DIM,
-        );
-        painter.text(
-            pt(cx, cy + half + 3.0),
-            Align2::CENTER_TOP,
-            "x (µm)",
-            small.clone(),
-            DIM,
-        );
-        painter.text(
-            pt(cx - half - 3.0, cy - half),
-            Align2::RIGHT_TOP,
-            hr.clone(),
-            small.clone(),
-            DIM,
-        );
-        painter.text(
-            pt(cx - half - 3.0, cy + half - 6.0),
-            Align2::RIGHT_BOTTOM,
-            format!("-{hr}"),
-            small.clone(),
-            DIM,
-        );
-        painter.text(
-            pt(cx - half - 3.0, cy),
-            Align2::RIGHT_CENTER,
-            "y",
-            small.clone(),
+/// An orbit panel's title with its peak, and its axes' ends and names (µm).
+fn orbit_text(pen: &Pen, p: &OrbitPanel, r: Rect, scale: f32) {
+    let ([cx, cy], half) = orbit_plot(r, scale);
+    pen.small(
+        (r.x + 8.0, r.y + 5.0),
+        Align2::LEFT_TOP,
+        format!("{}   peak {:.1} µm", p.title, p.peak),
+        srgb(lighten(p.color, 0.45)),
+    );
+    let hr = format_count(p.half_range as f64);
+    let below = cy + half + 3.0;
+    pen.small((cx + half, below), Align2::RIGHT_TOP, &hr, DIM);
+    pen.small((cx - half, below), Align2::LEFT_TOP, format!("-{hr}"), DIM);
+    pen.small((cx, below), Align2::CENTER_TOP, "x (µm)", DIM);
+    let left = cx - half - 3.0;
+    pen.small((left, cy - half), Align2::RIGHT_TOP, &hr, DIM);
+    pen.small(
+        (left, cy + half - 6.0),
+        Align2::RIGHT_BOTTOM,
+        format!("-{hr}"),
+        DIM,
+    );
+    pen.small((left, cy), Align2::RIGHT_CENTER, "y", DIM);
+}
+
+/// The spectrum panel's title, axes, excitation labels, waterfall rows and filling notice.
+fn spectrum_text(pen: &Pen, s: &SpectrumPanel, r: Rect, scale: f32) {
+    pen.small((r.x + 8.0, r.y + 5.0), Align2::LEFT_TOP, &s.title, TEXT);
+    let [x0, y0, x1, y1] = spectrum_plot(r, scale);
+    if x1 - x0 < 10.0 || y1 - y0 < 10.0 {
+        return;
+    }
+    let [f0, f1] = s.f_range_hz;
+    let fx = |f: f32| x0 + (f - f0) / (f1 - f0).max(1e-9) * (x1 - x0);
+    let (lo, hi) = spectrum_decades(s);
+    if s.waterfall.is_empty() {
+        for dd in 0..=4 {
+            let y = y1 - dd as f32 / 4.0 * (y1 - y0);
+            let v = 10f64.powf((lo + (hi - lo) * dd as f32 / 4.0) as f64);
+            pen.small((x0 - 4.0, y), Align2::RIGHT_CENTER, format_count(v), DIM);
+        }
+    }
+    let step = freq_step(f1 - f0);
+    let mut f = (f0 / step).ceil() * step;
+    while f <= f1 + 1e-3 {
+        let text = if f < 0.0 {
+            format!("-{}", format_count(-f as f64))
+        } else {
+            format_count(f as f64)
+        };
+        pen.small((fx(f), y1 + 3.0), Align2::CENTER_TOP, text, DIM);
+        f += step;
+    }
+    pen.small((x1, y1 + 14.0), Align2::RIGHT_TOP, "Hz", DIM);
+    excitation_labels(pen, s, y0, &fx);
+    if !s.waterfall.is_empty() {
+        let n = s.waterfall.len();
+        let rh = (y1 - y0) / crate::scene::WATERFALL_ROWS as f32;
+        for (r, row) in s.waterfall.iter().enumerate().rev().step_by(12) {
+            let y = y1 - (n - 1 - r) as f32 * rh - 0.5 * rh;
+            pen.small(
+                (x1 - 4.0 * pen.ppp, y),
+                Align2::RIGHT_CENTER,
+                format!("{:.0} rpm  {:.2} s", row.rpm, row.time_s),
+                TEXT,
+            );
+        }
+    }
+    if !s.ready {
+        pen.painter.text(
+            pen.pt(0.5 * (x0 + x1), 0.5 * (y0 + y1)),
+            Align2::CENTER_CENTER,
+            "filling the window…",
+            pen.body.clone(),
             DIM,
         );
     }
+}
 
-    // Spectrum.
-    let s = &d.spectrum;
-    let r = layout.spectrum;
-    if r.w > 20.0 {
-        painter.text(
-            pt(r.x + 8.0, r.y + 5.0),
-            Align2::LEFT_TOP,
-            &s.title,
-            small.clone(),
-            TEXT,
+/// Excitation labels above the spectrum (top `y0`, frequency to x by `fx`), in up to two
+/// rows; a label that finds no room in either is left out (its line is still drawn).
+fn excitation_labels(pen: &Pen, s: &SpectrumPanel, y0: f32, fx: &dyn Fn(f32) -> f32) {
+    let mut right_end = [f32::NEG_INFINITY; 2];
+    let mut order: Vec<usize> = (0..s.markers.len()).collect();
+    order.sort_by(|a, b| s.markers[*a].freq_hz.total_cmp(&s.markers[*b].freq_hz));
+    for i in order {
+        let mk = &s.markers[i];
+        let x = fx(mk.freq_hz);
+        let half = (3.2 * mk.label.chars().count() as f32 + 2.0) * pen.ppp;
+        let Some(row) = (0..2).find(|&k| x - half > right_end[k]) else {
+            continue;
+        };
+        right_end[row] = x + half;
+        pen.small(
+            (x, y0 - (2.0 + 13.0 * row as f32) * pen.ppp),
+            Align2::CENTER_BOTTOM,
+            &mk.label,
+            srgb(marker_color(&mk.label)),
         );
-        let [x0, y0, x1, y1] = spectrum_plot(r, layout.scale);
-        if x1 - x0 >= 10.0 && y1 - y0 >= 10.0 {
-            let [f0, f1] = s.f_range_hz;
-            let fx = |f: f32| x0 + (f - f0) / (f1 - f0).max(1e-9) * (x1 - x0);
-            let (lo, hi) = spectrum_decades(s);
-            if s.waterfall.is_empty() {
-                for dd in 0..=4 {
-                    let y = y1 - dd as f32 / 4.0 * (y1 - y0);
-                    let v = 10f64.powf((lo + (hi - lo) * dd as f32 / 4.0) as f64);
-                    painter.text(
-                        pt(x0 - 4.0, y),
-                        Align2::RIGHT_CENTER,
-                        format_count(v),
-                        small.clone(),
-                        DIM,
-                    );
-                }
-            }
-            let step = freq_step(f1 - f0);
-            let mut f = (f0 / step).ceil() * step;
-            while f <= f1 + 1e-3 {
-                painter.text(
-                    pt(fx(f), y1 + 3.0),
-                    Align2::CENTER_TOP,
-                    if f < 0.0 {
-                        format!("-{}", format_count(-f as f64))
-                    } else {
-                        format_count(f as f64)
-                    },
-                    small.clone(),
-                    DIM,
-                );
-                f += step;
-            }
-            painter.text(
-                pt(x1, y1 + 14.0),
-                Align2::RIGHT_TOP,
-                "Hz",
-                small.clone(),
-                DIM,
-            );
-            // Excitation labels, in up to two rows; a label that finds no room in either
-            // is left out (its line is still drawn).
-            let mut right_end = [f32::NEG_INFINITY; 2];
-            let mut order: Vec<usize> = (0..s.markers.len()).collect();
-            order.sort_by(|a, b| s.markers[*a].freq_hz.total_cmp(&s.markers[*b].freq_hz));
-            for i in order {
-                let mk = &s.markers[i];
-                let x = fx(mk.freq_hz);
-                let half = (3.2 * mk.label.chars().count() as f32 + 2.0) * ppp;
-                let Some(row) = (0..2).find(|&k| x - half > right_end[k]) else {
-                    continue;
-                };
-                right_end[row] = x + half;
-                painter.text(
-                    pt(x, y0 - (2.0 + 13.0 * row as f32) * ppp),
-                    Align2::CENTER_BOTTOM,
-                    &mk.label,
-                    small.clone(),
-                    srgb(marker_color(&mk.label)),
-                );
-            }
-            if !s.waterfall.is_empty() {
-                let n = s.waterfall.len();
-                let rh = (y1 - y0) / crate::scene::WATERFALL_ROWS as f32;
-                for (r, row) in s.waterfall.iter().enumerate().rev().step_by(12) {
-                    let y = y1 - (n - 1 - r) as f32 * rh - 0.5 * rh;
-                    painter.text(
-                        pt(x1 - 4.0 * ppp, y),
-                        Align2::RIGHT_CENTER,
-                        format!("{:.0} rpm  {:.2} s", row.rpm, row.time_s),
-                        small.clone(),
-                        TEXT,
-                    );
-                }
-            }
-            if !s.ready {
-                painter.text(
-                    pt(0.5 * (x0 + x1), 0.5 * (y0 + y1)),
-                    Align2::CENTER_CENTER,
-                    "filling the window…",
-                    body.clone(),
-                    DIM,
-                );
-            }
-        }
     }
 }

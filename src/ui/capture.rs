@@ -82,60 +82,11 @@ impl App {
                 .default_size(300.0)
                 .show(ui, |ui| self.controls_ui(ui));
             egui::CentralPanel::no_frame().show(ui, |ui| {
-                scene_rect = ui.max_rect();
-                let resp = ui.allocate_rect(scene_rect, egui::Sense::click_and_drag());
-                let d = resp.drag_delta();
-                self.camera.yaw -= 0.008 * d.x;
-                self.camera.pitch = (self.camera.pitch + 0.008 * d.y).clamp(-1.4, 1.4);
-                if resp.hovered() {
-                    let s = ui.input(|i| i.smooth_scroll_delta.y);
-                    self.camera.zoom = (self.camera.zoom * (1.0 + 0.002 * s)).clamp(0.2, 20.0);
-                }
-                if resp.double_clicked() {
-                    self.camera = Camera::default();
-                }
-                let px = |v: f32| v * ppp;
-                let l = Layout::new(
-                    Rect::new(
-                        px(scene_rect.min.x),
-                        px(scene_rect.min.y),
-                        px(scene_rect.width()),
-                        px(scene_rect.height()),
-                    ),
-                    self.drawing.orbits.len(),
-                    ppp,
-                );
-                gfx.renderer
-                    .paint_text(ui.painter(), &self.drawing, &l, &self.camera, ppp);
+                let (rect, l) = self.scene_ui(ui, &gfx.renderer, ppp);
+                scene_rect = rect;
                 layout = Some(l);
             });
-            if self.help {
-                egui::Window::new("Keyboard shortcuts")
-                    .collapsible(false)
-                    .show(ui.ctx(), |ui| {
-                        egui::Grid::new("keys").show(ui, |ui| {
-                            for (k, what) in SHORTCUTS {
-                                ui.label(RichText::new(*k).strong());
-                                ui.label(*what);
-                                ui.end_row();
-                            }
-                        });
-                    });
-            }
-            if self.opts.teaching {
-                egui::Window::new("What is on screen")
-                    .default_width(340.0)
-                    .default_pos(egui::pos2(
-                        scene_rect.right() - 360.0,
-                        scene_rect.top() + 10.0,
-                    ))
-                    .show(ui.ctx(), |ui| {
-                        for (title, text) in EXPLANATIONS {
-                            ui.label(RichText::new(*title).strong());
-                            ui.label(*text);
-                        }
-                    });
-            }
+            self.windows_ui(ui.ctx(), scene_rect);
         });
         self.handle_keys();
         gfx.egui_state
@@ -187,61 +138,154 @@ impl App {
         }
         gfx.queue.present(frame);
         if capture {
-            // The same frame drawn offscreen: the capture where the surface cannot be read,
-            // and, for the last frame, the comparison the window test makes.
-            let want_twin = !from_surface || (last && self.opts.last_frame.is_some());
-            let mut twin = Vec::new();
-            if want_twin {
-                let off = offscreen(&mut gfx.twin, &gfx.device, size, gfx.config.format);
-                let mut enc = gfx.device.create_command_encoder(&Default::default());
-                // Textures were uploaded in the first pass; an empty delta now.
-                let none = egui::TexturesDelta::default();
-                gfx.renderer.render(
-                    &gfx.device,
-                    &gfx.queue,
-                    &mut enc,
-                    Target {
-                        view: off.view(),
-                        size,
-                    },
-                    &layout,
-                    &self.drawing,
-                    &self.camera,
-                    Overlay {
-                        primitives: &prims,
-                        textures: &none,
-                        pixels_per_point: full.pixels_per_point,
-                    },
-                );
-                off.copy(&mut enc);
-                gfx.queue.submit([enc.finish()]);
-                off.read(&gfx.device, &mut twin)?;
-                if !from_surface {
-                    rgba.clone_from(&twin);
-                }
-            }
-            if self.screenshot {
-                self.screenshot = false;
-                let stamp = std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map(|d| d.as_millis())
-                    .unwrap_or(0);
-                let path = PathBuf::from(format!("rotorscope-{stamp}.png"));
-                write_png(&path, &rgba, size)?;
-                self.state.message = Some((format!("saved {}", path.display()), false));
-            }
-            if let Some((dir, n)) = &mut self.recording {
-                *n += 1;
-                write_png(&dir.join(format!("frame_{:05}.png", *n)), &rgba, size)?;
-            }
-            if last && let Some(p) = &self.opts.last_frame {
-                write_png(p, &rgba, size)?;
-                write_png(&p.with_extension("offscreen.png"), &twin, size)?;
-                self.report.captured_from_surface = from_surface;
-            }
+            self.save_captures(
+                gfx,
+                &layout,
+                &prims,
+                full.pixels_per_point,
+                last,
+                from_surface,
+                rgba,
+            )?;
         }
         self.frames += 1;
         self.meter();
+        Ok(())
+    }
+
+    /// The 3D view's area: camera drag, wheel and double-click, and the picture's text
+    /// painted by `renderer`; returns the area (egui points) and its layout (px).
+    fn scene_ui(
+        &mut self,
+        ui: &mut egui::Ui,
+        renderer: &Renderer,
+        ppp: f32,
+    ) -> (egui::Rect, Layout) {
+        let scene_rect = ui.max_rect();
+        let resp = ui.allocate_rect(scene_rect, egui::Sense::click_and_drag());
+        let d = resp.drag_delta();
+        self.camera.yaw -= 0.008 * d.x;
+        self.camera.pitch = (self.camera.pitch + 0.008 * d.y).clamp(-1.4, 1.4);
+        if resp.hovered() {
+            let s = ui.input(|i| i.smooth_scroll_delta.y);
+            self.camera.zoom = (self.camera.zoom * (1.0 + 0.002 * s)).clamp(0.2, 20.0);
+        }
+        if resp.double_clicked() {
+            self.camera = Camera::default();
+        }
+        let px = |v: f32| v * ppp;
+        let l = Layout::new(
+            Rect::new(
+                px(scene_rect.min.x),
+                px(scene_rect.min.y),
+                px(scene_rect.width()),
+                px(scene_rect.height()),
+            ),
+            self.drawing.orbits.len(),
+            ppp,
+        );
+        renderer.paint_text(ui.painter(), &self.drawing, &l, &self.camera, ppp);
+        (scene_rect, l)
+    }
+
+    /// The help and teaching windows, placed beside the 3D view `scene_rect`.
+    fn windows_ui(&self, ctx: &egui::Context, scene_rect: egui::Rect) {
+        if self.help {
+            egui::Window::new("Keyboard shortcuts")
+                .collapsible(false)
+                .show(ctx, |ui| {
+                    egui::Grid::new("keys").show(ui, |ui| {
+                        for (k, what) in SHORTCUTS {
+                            ui.label(RichText::new(*k).strong());
+                            ui.label(*what);
+                            ui.end_row();
+                        }
+                    });
+                });
+        }
+        if self.opts.teaching {
+            egui::Window::new("What is on screen")
+                .default_width(340.0)
+                .default_pos(egui::pos2(
+                    scene_rect.right() - 360.0,
+                    scene_rect.top() + 10.0,
+                ))
+                .show(ctx, |ui| {
+                    for (title, text) in EXPLANATIONS {
+                        ui.label(RichText::new(*title).strong());
+                        ui.label(*text);
+                    }
+                });
+        }
+    }
+
+    /// Draws the offscreen twin where needed and writes the captures asked for: a
+    /// screenshot, a recorded frame, the last frame (and its twin) for tests. `rgba` is the
+    /// frame read from the surface (empty when it could not be read).
+    #[allow(clippy::too_many_arguments)] // the frame's parts, drawn once by the caller
+    fn save_captures(
+        &mut self,
+        gfx: &mut Gfx,
+        layout: &Layout,
+        prims: &[egui::ClippedPrimitive],
+        pixels_per_point: f32,
+        last: bool,
+        from_surface: bool,
+        mut rgba: Vec<u8>,
+    ) -> Result<(), ViewerError> {
+        let size = [gfx.config.width, gfx.config.height];
+        // The same frame drawn offscreen: the capture where the surface cannot be read,
+        // and, for the last frame, the comparison the window test makes.
+        let want_twin = !from_surface || (last && self.opts.last_frame.is_some());
+        let mut twin = Vec::new();
+        if want_twin {
+            let off = offscreen(&mut gfx.twin, &gfx.device, size, gfx.config.format);
+            let mut enc = gfx.device.create_command_encoder(&Default::default());
+            // Textures were uploaded in the first pass; an empty delta now.
+            let none = egui::TexturesDelta::default();
+            gfx.renderer.render(
+                &gfx.device,
+                &gfx.queue,
+                &mut enc,
+                Target {
+                    view: off.view(),
+                    size,
+                },
+                layout,
+                &self.drawing,
+                &self.camera,
+                Overlay {
+                    primitives: prims,
+                    textures: &none,
+                    pixels_per_point,
+                },
+            );
+            off.copy(&mut enc);
+            gfx.queue.submit([enc.finish()]);
+            off.read(&gfx.device, &mut twin)?;
+            if !from_surface {
+                rgba.clone_from(&twin);
+            }
+        }
+        if self.screenshot {
+            self.screenshot = false;
+            let stamp = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_millis())
+                .unwrap_or(0);
+            let path = PathBuf::from(format!("rotorscope-{stamp}.png"));
+            write_png(&path, &rgba, size)?;
+            self.state.message = Some((format!("saved {}", path.display()), false));
+        }
+        if let Some((dir, n)) = &mut self.recording {
+            *n += 1;
+            write_png(&dir.join(format!("frame_{:05}.png", *n)), &rgba, size)?;
+        }
+        if last && let Some(p) = &self.opts.last_frame {
+            write_png(p, &rgba, size)?;
+            write_png(&p.with_extension("offscreen.png"), &twin, size)?;
+            self.report.captured_from_surface = from_surface;
+        }
         Ok(())
     }
 }

@@ -121,86 +121,7 @@ fn bearing_kind(
                 },
             }
         }
-        BearingKindSpec::Hertz => {
-            for (name, v) in [
-                ("kxx", b.kxx),
-                ("kyy", b.kyy),
-                ("kxy", b.kxy),
-                ("kyx", b.kyx),
-            ] {
-                if v.is_some() {
-                    return Err(ctx.err(
-                        Some(span.clone()),
-                        format!("{f}.{name}"),
-                        "",
-                        "a Hertz bearing's stiffness follows from kc, the balls and the clearance",
-                    ));
-                }
-            }
-            let nb = required(
-                ctx,
-                &span,
-                &format!("{f}.n_balls"),
-                b.n_balls,
-                "for a Hertz bearing",
-            )?;
-            if nb < 3 {
-                return Err(ctx.err(
-                    Some(span),
-                    format!("{f}.n_balls"),
-                    nb,
-                    "needs at least 3 balls",
-                ));
-            }
-            let ro = required(
-                ctx,
-                &span,
-                &format!("{f}.outer_race_radius"),
-                b.outer_race_radius,
-                "(m)",
-            )?;
-            let ro = positive(ctx, &span, &format!("{f}.outer_race_radius"), ro)?;
-            let ri = required(
-                ctx,
-                &span,
-                &format!("{f}.inner_race_radius"),
-                b.inner_race_radius,
-                "(m)",
-            )?;
-            let ri = positive(ctx, &span, &format!("{f}.inner_race_radius"), ri)?;
-            if ri >= ro {
-                return Err(ctx.err(
-                    Some(span),
-                    format!("{f}.inner_race_radius"),
-                    ri,
-                    format!("must be below the outer race radius ({ro} m)"),
-                ));
-            }
-            let kc = required(ctx, &span, &format!("{f}.kc"), b.kc, "(N/m^1.5)")?;
-            let kc = positive(ctx, &span, &format!("{f}.kc"), kc)?;
-            let gap = required(ctx, &span, &format!("{f}.clearance"), b.clearance, "(m)")?;
-            let gap = non_negative(ctx, &span, &format!("{f}.clearance"), gap)?;
-            let lin = b.linearize_at.unwrap_or(2.0 * gap + 1e-6);
-            let lin = positive(ctx, &span, &format!("{f}.linearize_at"), lin)?;
-            if lin <= gap {
-                return Err(ctx.err(
-                    Some(span),
-                    format!("{f}.linearize_at"),
-                    lin,
-                    format!(
-                        "must exceed the clearance ({gap} m), or the bearing has no stiffness there"
-                    ),
-                ));
-            }
-            BearingKind::Hertz(HertzBearing {
-                n_balls: nb,
-                outer_race_radius: ro,
-                inner_race_radius: ri,
-                kc,
-                clearance: gap,
-                linearize_at: lin,
-            })
-        }
+        BearingKindSpec::Hertz => hertz(ctx, &span, f, b)?,
     })
 }
 
@@ -213,4 +134,91 @@ fn optional(
     v: Option<f64>,
 ) -> Result<f64, ScenarioError> {
     finite(ctx, span, &format!("{f}.{name}"), v.unwrap_or(0.0))
+}
+
+/// A Hertzian ball bearing's fields: ball count, race radii, contact stiffness, clearance and
+/// where its linearisation is taken; the linear coefficients are refused.
+fn hertz(
+    ctx: &Ctx,
+    span: &std::ops::Range<usize>,
+    f: &str,
+    b: &BearingSpec,
+) -> Result<BearingKind, ScenarioError> {
+    let span = span.clone();
+    for (name, v) in [
+        ("kxx", b.kxx),
+        ("kyy", b.kyy),
+        ("kxy", b.kxy),
+        ("kyx", b.kyx),
+    ] {
+        if v.is_some() {
+            return Err(ctx.err(
+                Some(span.clone()),
+                format!("{f}.{name}"),
+                "",
+                "a Hertz bearing's stiffness follows from kc, the balls and the clearance",
+            ));
+        }
+    }
+    let nb = required(
+        ctx,
+        &span,
+        &format!("{f}.n_balls"),
+        b.n_balls,
+        "for a Hertz bearing",
+    )?;
+    if nb < 3 {
+        return Err(ctx.err(
+            Some(span),
+            format!("{f}.n_balls"),
+            nb,
+            "needs at least 3 balls",
+        ));
+    }
+    let ro = required(
+        ctx,
+        &span,
+        &format!("{f}.outer_race_radius"),
+        b.outer_race_radius,
+        "(m)",
+    )?;
+    let ro = positive(ctx, &span, &format!("{f}.outer_race_radius"), ro)?;
+    let ri = required(
+        ctx,
+        &span,
+        &format!("{f}.inner_race_radius"),
+        b.inner_race_radius,
+        "(m)",
+    )?;
+    let ri = positive(ctx, &span, &format!("{f}.inner_race_radius"), ri)?;
+    if ri >= ro {
+        return Err(ctx.err(
+            Some(span),
+            format!("{f}.inner_race_radius"),
+            ri,
+            format!("must be below the outer race radius ({ro} m)"),
+        ));
+    }
+    let kc = required(ctx, &span, &format!("{f}.kc"), b.kc, "(N/m^1.5)")?;
+    let kc = positive(ctx, &span, &format!("{f}.kc"), kc)?;
+    let gap = required(ctx, &span, &format!("{f}.clearance"), b.clearance, "(m)")?;
+    let gap = non_negative(ctx, &span, &format!("{f}.clearance"), gap)?;
+    let lin = b.linearize_at.unwrap_or(2.0 * gap + 1e-6);
+    let lin = positive(ctx, &span, &format!("{f}.linearize_at"), lin)?;
+    if lin <= gap {
+        return Err(ctx.err(
+            Some(span),
+            format!("{f}.linearize_at"),
+            lin,
+            format!("must exceed the clearance ({gap} m), or the bearing has no stiffness there"),
+        ));
+    }
+    Ok(BearingKind::Hertz(HertzBearing {
+        n_balls: nb,
+        outer_race_radius: ro,
+        inner_race_radius: ri,
+        kc,
+        clearance: gap,
+        linearize_at: lin,
+    }))
 }

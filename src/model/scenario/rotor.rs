@@ -137,66 +137,76 @@ fn element_segment(
                 rotary_inertia: true,
             })
         }
-        ElementKind::BoltedJoint => {
-            for (name, present) in [
-                ("outer_diameter", e.outer_diameter.is_some()),
-                ("inner_diameter", e.inner_diameter.is_some()),
-                ("material", e.material.is_some()),
-            ] {
-                if present {
-                    return Err(ctx.err(
-                        Some(espan.clone()),
-                        format!("{f}.{name}"),
-                        "",
-                        "a bolted joint has no section; describe the joined parts as disks",
-                    ));
-                }
-            }
-            let gap = non_negative(ctx, &espan, &format!("{f}.length"), e.length.unwrap_or(0.0))?;
-            let need = |name: &str, v: Option<f64>| -> Result<f64, ScenarioError> {
-                let v = required(ctx, &espan, &format!("{f}.{name}"), v, "for a bolted joint")?;
-                non_negative(ctx, &espan, &format!("{f}.{name}"), v)
-            };
-            let ks = need("ks", e.ks)?;
-            let k1 = need("k_theta1", e.k_theta1)?;
-            let k2 = need("k_theta2", e.k_theta2)?;
-            let phi0 = required(
-                ctx,
-                &espan,
-                &format!("{f}.phi0"),
-                e.phi0,
-                "for a bolted joint (rad)",
-            )?;
-            let phi0 = positive(ctx, &espan, &format!("{f}.phi0"), phi0)?;
-            let cs = non_negative(ctx, &espan, &format!("{f}.cs"), e.cs.unwrap_or(0.0))?;
-            let ct = non_negative(
-                ctx,
-                &espan,
-                &format!("{f}.c_theta"),
-                e.c_theta.unwrap_or(0.0),
-            )?;
-            if e.repeat != 1 {
-                return Err(ctx.err(
-                    Some(espan),
-                    format!("{f}.repeat"),
-                    e.repeat,
-                    "a bolted joint cannot be repeated",
-                ));
-            }
-            Segment::Joint {
-                gap,
-                joint: BoltedJoint {
-                    ks,
-                    k_theta1: k1,
-                    k_theta2: k2,
-                    phi0,
-                    cs,
-                    c_theta: ct,
-                },
-            }
-        }
+        ElementKind::BoltedJoint => bolted_joint(ctx, espan, &f, e)?,
     };
     Ok((seg, e.repeat))
+}
+
+/// A bolted-joint element (field prefix `f`, at `espan`): length, the bilinear law's
+/// stiffnesses kθ1 > kθ2 and Φ0, the shear stiffness and the dampings; a beam's fields are
+/// refused.
+fn bolted_joint(
+    ctx: &Ctx,
+    espan: std::ops::Range<usize>,
+    f: &str,
+    e: &ElementSpec,
+) -> Result<Segment, ScenarioError> {
+    for (name, present) in [
+        ("outer_diameter", e.outer_diameter.is_some()),
+        ("inner_diameter", e.inner_diameter.is_some()),
+        ("material", e.material.is_some()),
+    ] {
+        if present {
+            return Err(ctx.err(
+                Some(espan.clone()),
+                format!("{f}.{name}"),
+                "",
+                "a bolted joint has no section; describe the joined parts as disks",
+            ));
+        }
+    }
+    let gap = non_negative(ctx, &espan, &format!("{f}.length"), e.length.unwrap_or(0.0))?;
+    let need = |name: &str, v: Option<f64>| -> Result<f64, ScenarioError> {
+        let v = required(ctx, &espan, &format!("{f}.{name}"), v, "for a bolted joint")?;
+        non_negative(ctx, &espan, &format!("{f}.{name}"), v)
+    };
+    let ks = need("ks", e.ks)?;
+    let k1 = need("k_theta1", e.k_theta1)?;
+    let k2 = need("k_theta2", e.k_theta2)?;
+    let phi0 = required(
+        ctx,
+        &espan,
+        &format!("{f}.phi0"),
+        e.phi0,
+        "for a bolted joint (rad)",
+    )?;
+    let phi0 = positive(ctx, &espan, &format!("{f}.phi0"), phi0)?;
+    let cs = non_negative(ctx, &espan, &format!("{f}.cs"), e.cs.unwrap_or(0.0))?;
+    let ct = non_negative(
+        ctx,
+        &espan,
+        &format!("{f}.c_theta"),
+        e.c_theta.unwrap_or(0.0),
+    )?;
+    if e.repeat != 1 {
+        return Err(ctx.err(
+            Some(espan),
+            format!("{f}.repeat"),
+            e.repeat,
+            "a bolted joint cannot be repeated",
+        ));
+    }
+    Ok(Segment::Joint {
+        gap,
+        joint: BoltedJoint {
+            ks,
+            k_theta1: k1,
+            k_theta2: k2,
+            phi0,
+            cs,
+            c_theta: ct,
+        },
+    })
 }
 
 /// Disk `di` (0-based, its spec `ds`) of rotor `rname` (named `rotor`, with `n_nodes` nodes);
