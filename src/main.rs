@@ -7,8 +7,8 @@ use clap::Parser;
 
 fn main() {
     let args = cli::Cli::parse();
+    cli::interrupt::install();
     if let Err(e) = cli::run(args) {
-        eprintln!("error: {e:#}");
-        std::process::exit(1);
+        std::process::exit(cli::report_error(&e));
     }
 }

@@ -5,6 +5,9 @@
 
 use std::process::Command;
 
+#[path = "common/mod.rs"]
+mod common;
+
 fn rotorscope(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_rotorscope"))
         .args(args)
@@ -16,6 +19,12 @@ fn tmp(name: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("rotorscope-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir.join(name)
+}
+
+fn tmp_dir(name: &str) -> std::path::PathBuf {
+    let dir = tmp(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
 }
 
 #[test]
@@ -294,6 +303,25 @@ fn render_writes_frames_and_refuses_bad_flags() {
     }
     assert!(!dir.join("frame_00004.png").exists());
     assert!(gif.exists());
+    // Fewer frames into the same folder: the earlier export's extra frames go, and it says so.
+    let again = rotorscope(&[
+        "render",
+        "--run-up",
+        "1400:1600:0.05",
+        "--frames",
+        "2",
+        "--size",
+        "200x120",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert!(again.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("removed 1 frames of an earlier export"),
+        "{stderr}"
+    );
+    assert!(dir.join("frame_00002.png").exists() && !dir.join("frame_00003.png").exists());
     for (args, needle) in [
         (
             vec!["render", "--size", "10x10"],
@@ -317,6 +345,15 @@ fn render_writes_frames_and_refuses_bad_flags() {
         (vec!["render", "--frames", "0"], "--frames 0"),
         (vec!["render", "--rpm", "90000"], "it needs dt"),
         (vec!["render", "--no-png"], "--no-png without --gif"),
+        (
+            vec!["render", "--gif", "movie.mp4"],
+            "give a name ending in .gif",
+        ),
+        (
+            vec!["render", "--slow-motion", "1e-9"],
+            "time steps; at most 1000000",
+        ),
+        (vec!["render", "--settle", "1e9"], "--settle 1000000000"),
     ] {
         let out = rotorscope(&args);
         let e = String::from_utf8_lossy(&out.stderr);
@@ -343,4 +380,319 @@ fn render_without_an_adapter_says_what_to_install() {
             && e.contains("apt-get install mesa-vulkan-drivers"),
         "{e}"
     );
+}
+
+/// Runs rotorscope with `args` in the background, sends it SIGINT after `after`, and returns
+/// its output.
+#[cfg(unix)]
+fn interrupted(args: &[&str], after: std::time::Duration) -> std::process::Output {
+    let child = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+        .args(args)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run rotorscope");
+    std::thread::sleep(after);
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(killed.success());
+    child.wait_with_output().expect("wait")
+}
+
+#[test]
+fn no_answer_is_invented_for_bad_windows_sizes_and_names() {
+    let dir = tmp_dir("bad-windows");
+    let scenario = dir.join("dup.toml");
+    let text = rotorscope::model::presets::find("friswell-5-9-1")
+        .unwrap()
+        .source;
+    std::fs::write(
+        &scenario,
+        format!("{text}\n[record]\nnodes = [\"shaft:2\", \"shaft:2\"]\n"),
+    )
+    .unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        // A record window of no samples gave ±inf amplitudes (now: refused by name).
+        (
+            &[
+                "sweep", "--from", "1500", "--to", "1520", "--record", "1e-5",
+            ],
+            "--record 0.00001: 0.00001 s holds 0 time steps",
+        ),
+        // A window shorter than a revolution has no 1x amplitude.
+        (
+            &["runup", "--duration", "0.01", "--window", "0.0025"],
+            "revolutions of the slowest rotor",
+        ),
+        // Absurd sizes are refused before anything is allocated.
+        (
+            &["sweep", "--step", "1e-12"],
+            "--step 0.000000000001: 5.100e15 speeds",
+        ),
+        (
+            &["campbell", "--step", "1e-9"],
+            "--step 0.000000001: 6.000e12 speeds",
+        ),
+        (&["simulate", "--duration", "1e7"], "--duration 10000000 s"),
+        // Negative numbers are values, not flags, in every command.
+        (
+            &["campbell", "--to", "-5"],
+            "--to and --step must be positive",
+        ),
+        (
+            &["modes", "--set", "rotor.LP.name=L\nP"],
+            "is not allowed in a name",
+        ),
+        (&["modes", "--set", "gravity.g=nan"], "gravity.g"),
+        (&["modes", scenario.to_str().unwrap()], "listed twice"),
+    ];
+    for (args, want) in cases {
+        let out = rotorscope(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} must fail");
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn errors_name_the_line_of_a_table_key_and_say_each_cause_once() {
+    let dir = tmp_dir("line-of-key");
+    let path = dir.join("coarse.toml");
+    let text = rotorscope::model::presets::find("friswell-5-9-1")
+        .unwrap()
+        .source;
+    let text: String = text
+        .lines()
+        .map(|l| {
+            if l.trim_start().starts_with("dt ") || l.trim_start().starts_with("dt=") {
+                "dt = -1.0".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let text = if text.contains("dt = -1.0") {
+        text
+    } else {
+        format!("{text}\n[integrator]\ndt = -1.0\n")
+    };
+    std::fs::write(&path, &text).unwrap();
+    let line = text.lines().position(|l| l.trim() == "dt = -1.0").unwrap() + 1;
+    let out = rotorscope(&["modes", path.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains(&format!("coarse.toml:{line}: integrator.dt")),
+        "{err}"
+    );
+    assert!(err.contains("integrator.dt"), "{err}");
+    // A folder where a file must go: the OS's reason once, with the path.
+    let out = rotorscope(&[
+        "simulate",
+        "--duration",
+        "0.01",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("use .csv or .json"), "{err}");
+    let as_dir = dir.join("run.csv");
+    std::fs::create_dir_all(&as_dir).unwrap();
+    let out = rotorscope(&[
+        "simulate",
+        "--duration",
+        "0.01",
+        "--out",
+        as_dir.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains(as_dir.to_str().unwrap()),
+        "names the path: {err}"
+    );
+    assert_eq!(err.matches("Is a directory").count(), 1, "once: {err}");
+}
+
+#[test]
+fn a_sweep_whose_speeds_fail_says_so_and_exits_nonzero() {
+    let out_dir = tmp("sweep-fails");
+    // The free rotor falls: every speed diverges.
+    let out = rotorscope(&[
+        "sweep",
+        "--preset",
+        "paper-study",
+        "--set",
+        "bearing.1.kind=\"linear\"",
+        "--from",
+        "1500",
+        "--to",
+        "1500",
+        "--step",
+        "10",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    // The check holds for the files too: whatever ran is marked, no NaN row is written.
+    if let Ok(text) = std::fs::read_to_string(out_dir.join("sweep.csv")) {
+        assert!(!text.contains("NaN"), "{text}");
+        assert!(
+            text.contains("# INCOMPLETE") || text.contains("failed"),
+            "{text}"
+        );
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out_dir.join("sweep.json")).unwrap())
+                .unwrap();
+        assert_eq!(j["complete"], false);
+    }
+}
+
+#[test]
+fn plot_refuses_ragged_nan_and_frozen_time() {
+    let dir = tmp_dir("plot-bad");
+    let header = "t_s,LP:3_x_m,LP:3_y_m\n";
+    let good: String = (0..20)
+        .map(|i| format!("{},{},{}\n", i as f64 * 1e-3, 1e-6, 2e-6))
+        .collect();
+    for (name, body, want) in [
+        (
+            "ragged.csv",
+            format!("{header}{good}0.5,1e-6\n"),
+            "has 2 values",
+        ),
+        ("nan.csv", format!("{header}{good}0.5,NaN,1e-6\n"), "is NaN"),
+        (
+            "frozen.csv",
+            format!("{header}{good}0.0,1e-6,1e-6\n"),
+            "does not increase",
+        ),
+    ] {
+        let p = dir.join(name);
+        std::fs::write(&p, body).unwrap();
+        let out = rotorscope(&[
+            "plot",
+            p.to_str().unwrap(),
+            "--out",
+            dir.join("figs").to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{name}");
+        assert!(err.contains(want) && err.contains(name), "{name}: {err}");
+    }
+}
+
+#[test]
+fn piped_into_head_ends_quietly() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+        .args([
+            "modes",
+            "--rpm",
+            "0,1000,2000,3000,4000,5000",
+            "--count",
+            "20",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Read one line, then close the pipe as `head -1` does.
+    {
+        use std::io::BufRead;
+        let stdout = child.stdout.take().unwrap();
+        let mut line = String::new();
+        std::io::BufReader::new(stdout)
+            .read_line(&mut line)
+            .unwrap();
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+}
+
+#[cfg(unix)]
+#[test]
+fn ctrl_c_keeps_what_finished_marks_it_and_exits_130() {
+    // A sweep: the finished speeds are written, the missing ones listed, no peak across them.
+    let sweep_dir = tmp("sigint-sweep");
+    let out = interrupted(
+        &[
+            "sweep",
+            "--from",
+            "1000",
+            "--to",
+            "3000",
+            "--step",
+            "10",
+            "--threads",
+            "2",
+            "--out",
+            sweep_dir.to_str().unwrap(),
+        ],
+        std::time::Duration::from_millis(2500),
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sweep_dir.join("sweep.json")).unwrap())
+            .unwrap();
+    assert_eq!(j["complete"], false);
+    let missing = j["missing_rpm"].as_array().unwrap();
+    assert!(!missing.is_empty(), "some speeds were not run");
+    let rows = j["rows"].as_array().unwrap();
+    assert_eq!(
+        rows.len() + missing.len(),
+        201,
+        "every speed is either a row or missing"
+    );
+    for p in j["peaks"].as_array().unwrap() {
+        let r = p["rpm"].as_f64().unwrap();
+        for m in missing {
+            assert!(
+                (r - m.as_f64().unwrap()).abs() > 10.0,
+                "no peak in or next to a gap: {r}"
+            );
+        }
+    }
+    let csv = std::fs::read_to_string(sweep_dir.join("sweep.csv")).unwrap();
+    assert!(csv.contains("# INCOMPLETE"));
+    assert!(
+        std::fs::read_dir(&sweep_dir).unwrap().all(|e| !e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .contains(".tmp"))
+    );
+    // A long simulate: the samples so far, with a status line that says where it stopped.
+    let run = tmp("sigint-run.csv");
+    let out = interrupted(
+        &[
+            "simulate",
+            "--duration",
+            "60",
+            "--out",
+            run.to_str().unwrap(),
+        ],
+        std::time::Duration::from_millis(1500),
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(&run).unwrap();
+    assert!(
+        text.contains("# status: incomplete: interrupted"),
+        "status line"
+    );
+    let rows = text.lines().filter(|l| !l.starts_with('#')).count();
+    assert!(rows > 10, "the samples recorded are kept: {rows}");
 }

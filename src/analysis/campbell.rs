@@ -37,6 +37,9 @@ pub struct Excitation {
     pub hz_per_rev_s: f64,
 }
 
+/// Below this frequency (Hz) a crossing is a rigid-body mode at rest, not a critical speed.
+pub const RIGID_BODY_HZ: f64 = 0.01;
+
 /// A crossing of a branch with an excitation line: a critical speed.
 #[derive(Debug, Clone, Serialize)]
 pub struct Crossing {
@@ -174,6 +177,11 @@ pub fn campbell(
                     let s = if g1 != g0 { g0 / (g0 - g1) } else { 0.0 };
                     let r = rpm[k - 1] + s * (rpm[k] - rpm[k - 1]);
                     let i = if s < 0.5 { k - 1 } else { k };
+                    // A rigid-body mode (a free rotor's, at 0 Hz) meets every line at rest:
+                    // that is no critical speed.
+                    if e.hz_per_rev_s * r / 60.0 < RIGID_BODY_HZ {
+                        continue;
+                    }
                     crossings.push(Crossing {
                         rpm: r,
                         freq_hz: e.hz_per_rev_s * r / 60.0,

@@ -3,6 +3,8 @@
 //! against the speed reached, so that a resonance crossing shows as it happens. Only the
 //! reductions are kept.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use super::spectrum::SpectrumPlan;
 use super::sweep::{JointWatch, SpeedPoint, reduce_window};
 use crate::model::{DOF_PER_NODE, GlobalNode, Model};
@@ -28,10 +30,11 @@ pub struct RunupSpec {
 
 /// Runs the run-up; `progress(step, total)` as in `simulate`. Each window becomes one
 /// [`SpeedPoint`] at the window's mean reference speed. On failure the windows done so far are
-/// returned with the error.
+/// returned with the error; when `cancel` is set the run stops and returns the windows done.
 pub fn run_up(
     model: &Model,
     spec: &RunupSpec,
+    cancel: &AtomicBool,
     mut progress: impl FnMut(u64, u64),
 ) -> (Vec<SpeedPoint>, Option<SolverError>) {
     let profile = SpeedProfile::RunUp {
@@ -74,6 +77,9 @@ pub fn run_up(
         }
         if s % 8192 == 0 {
             progress(s, total);
+            if cancel.load(Ordering::Relaxed) {
+                return (out, None);
+            }
         }
     }
     progress(total, total);

@@ -170,8 +170,8 @@ pub fn reduce_window(
     }
 }
 
-/// A speed at which the solver failed: every figure NaN, the error kept.
-fn failed_point(model: &Model, rpm: f64, e: &SolverError) -> SpeedPoint {
+/// A speed at which the run failed: every figure NaN, the error kept.
+fn failed_point(model: &Model, rpm: f64, error: String) -> SpeedPoint {
     SpeedPoint {
         rpm,
         half_pp: f64::NAN,
@@ -181,7 +181,7 @@ fn failed_point(model: &Model, rpm: f64, e: &SolverError) -> SpeedPoint {
         phi_max: f64::NAN,
         spectrum: Vec::new(),
         df_hz: 0.0,
-        error: Some(e.to_string()),
+        error: Some(error),
     }
 }
 
@@ -199,6 +199,16 @@ fn run_chunk(
         return;
     };
     let dt = model.integrator.dt;
+    if let Some(why) = speeds
+        .iter()
+        .find_map(|&rpm| window_problem(model, spec.record_s, rpm))
+    {
+        // Refused before any step: nothing could be reduced from such a window.
+        for &rpm in speeds {
+            emit(failed_point(model, rpm, format!("record window {why}")));
+        }
+        return;
+    }
     let n_rec = (spec.record_s / dt).round() as usize;
     let mut xbuf = vec![0.0; n_rec];
     let mut plan = SpectrumPlan::new(n_rec);
@@ -214,7 +224,7 @@ fn run_chunk(
         Ok(i) => Some(i),
         Err(e) => {
             for &rpm in speeds {
-                emit(failed_point(model, rpm, &e));
+                emit(failed_point(model, rpm, e.to_string()));
             }
             return;
         }
@@ -273,7 +283,7 @@ fn run_chunk(
             }
             Err(e) => {
                 carried = false;
-                emit(failed_point(model, rpm, &e));
+                emit(failed_point(model, rpm, e.to_string()));
             }
         }
     }
@@ -306,13 +316,86 @@ pub struct Peak {
     pub prominence: f64,
 }
 
+/// Fewest samples a record window may hold.
+pub const MIN_WINDOW_SAMPLES: usize = 16;
+
+/// Fewest revolutions of the slowest turning rotor a record window must hold for its 1×
+/// amplitude and its spectrum to mean anything.
+pub const MIN_WINDOW_REVOLUTIONS: f64 = 1.0;
+
+/// Why a record window of `window_s` seconds cannot be reduced at reference speed `rpm`
+/// (rpm) on `model`: fewer than [`MIN_WINDOW_SAMPLES`] steps, or fewer than
+/// [`MIN_WINDOW_REVOLUTIONS`] revolutions of the slowest turning rotor. `None` when it can.
+pub fn window_problem(model: &Model, window_s: f64, rpm: f64) -> Option<String> {
+    let dt = model.integrator.dt;
+    let n = (window_s / dt).round();
+    // NaN (a non-finite window) fails this too.
+    if n.is_nan() || n < MIN_WINDOW_SAMPLES as f64 {
+        return Some(format!(
+            "{window_s} s holds {n} time steps of {dt} s; give at least {} s ({MIN_WINDOW_SAMPLES} steps)",
+            MIN_WINDOW_SAMPLES as f64 * dt
+        ));
+    }
+    let slowest = model
+        .rotors
+        .iter()
+        .map(|r| (r.speed_ratio * rpm / 60.0).abs())
+        .filter(|f| *f > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    if slowest.is_finite() && window_s * slowest < MIN_WINDOW_REVOLUTIONS {
+        return Some(format!(
+            "{window_s} s holds {:.2} revolutions of the slowest rotor at {rpm} rpm; give at least \
+             {:.4} s ({MIN_WINDOW_REVOLUTIONS} revolution) so that its 1x amplitude is taken over a whole period",
+            window_s * slowest,
+            MIN_WINDOW_REVOLUTIONS / slowest
+        ));
+    }
+    None
+}
+
 /// The resonance peaks of a sweep's or run-up's amplitude curve (half peak-to-peak against
 /// speed, `pts` in speed order): maxima over ±150 rpm that stand 1.5 times above their
-/// surroundings.
-pub fn curve_peaks(pts: &[SpeedPoint]) -> Vec<Peak> {
-    let rpm: Vec<f64> = pts.iter().map(|p| p.rpm).collect();
-    let amp: Vec<f64> = pts.iter().map(|p| p.half_pp).collect();
-    find_peaks(&rpm, &amp, 150.0, 1.5)
+/// surroundings. With `grid` (the speeds asked for, rpm), the curve is cut wherever a speed of
+/// the grid is missing (an interrupted sweep) or failed: no peak is found inside a gap, at its
+/// edge, or across it.
+pub fn curve_peaks(pts: &[SpeedPoint], grid: Option<&[f64]>) -> Vec<Peak> {
+    let mut out = Vec::new();
+    for seg in segments(pts, grid) {
+        let rpm: Vec<f64> = seg.iter().map(|p| p.rpm).collect();
+        let amp: Vec<f64> = seg.iter().map(|p| p.half_pp).collect();
+        out.extend(find_peaks(&rpm, &amp, 150.0, 1.5));
+    }
+    out
+}
+
+/// The unbroken runs of finished speeds in `pts` (speed order): a run ends at a failed point
+/// and, with `grid`, where a speed of the grid is missing.
+pub fn segments<'a>(pts: &'a [SpeedPoint], grid: Option<&[f64]>) -> Vec<&'a [SpeedPoint]> {
+    let ok = |p: &SpeedPoint| p.error.is_none() && p.half_pp.is_finite();
+    // Position of each point on the grid (exact: the grid made the speeds).
+    let pos = |p: &SpeedPoint| grid.and_then(|g| g.iter().position(|&r| r == p.rpm));
+    let mut out = Vec::new();
+    let mut start = None;
+    for i in 0..pts.len() {
+        let joined = i > 0
+            && ok(&pts[i - 1])
+            && match (pos(&pts[i - 1]), pos(&pts[i])) {
+                (Some(a), Some(b)) => b == a + 1,
+                _ => grid.is_none(),
+            };
+        if (!ok(&pts[i]) || !joined)
+            && let Some(s) = start.take()
+        {
+            out.push(&pts[s..i]);
+        }
+        if ok(&pts[i]) && start.is_none() {
+            start = Some(i);
+        }
+    }
+    if let Some(s) = start {
+        out.push(&pts[s..]);
+    }
+    out
 }
 
 /// Local maxima of `amp(rpm)` that are the largest within ±`window` rpm and stand at least

@@ -1,6 +1,8 @@
 //! Time histories: runs the Newmark–Newton integrator and records node displacements, bearing
 //! forces, the joints' relative angle and secant stiffness, and the spool speeds.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use crate::model::{BearingKind, GlobalNode, Model, Segment, joint_angle_between};
 use crate::rad_s_to_rpm;
 use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
@@ -179,11 +181,22 @@ pub fn simulate(
     spec: &RunSpec,
     mut progress: impl FnMut(u64, u64),
 ) -> (Record, Option<SolverError>) {
+    simulate_until(model, spec, &AtomicBool::new(false), &mut progress)
+}
+
+/// [`simulate`], stopping early (after the step in progress, with what was recorded) when
+/// `cancel` is set; the record's last time says where it stopped.
+pub fn simulate_until(
+    model: &Model,
+    spec: &RunSpec,
+    cancel: &AtomicBool,
+    progress: &mut dyn FnMut(u64, u64),
+) -> (Record, Option<SolverError>) {
     let mut integ = match Integrator::new(model, spec.profile) {
         Ok(i) => i,
         Err(e) => return (Record::default(), Some(e)),
     };
-    run_with(&mut integ, model, spec, &mut progress)
+    run_until(&mut integ, model, spec, cancel, progress)
 }
 
 /// Runs an existing integrator for `spec.duration` more seconds, recording as `spec` says.
@@ -191,6 +204,17 @@ pub fn run_with(
     integ: &mut Integrator,
     model: &Model,
     spec: &RunSpec,
+    progress: &mut dyn FnMut(u64, u64),
+) -> (Record, Option<SolverError>) {
+    run_until(integ, model, spec, &AtomicBool::new(false), progress)
+}
+
+/// [`run_with`], stopping early when `cancel` is set (checked every 4096 steps).
+pub fn run_until(
+    integ: &mut Integrator,
+    model: &Model,
+    spec: &RunSpec,
+    cancel: &AtomicBool,
     progress: &mut dyn FnMut(u64, u64),
 ) -> (Record, Option<SolverError>) {
     let (probes, names) = probes(model, integ, spec);
@@ -220,6 +244,9 @@ pub fn run_with(
         }
         if s % 4096 == 0 {
             progress(s, total);
+            if cancel.load(Ordering::Relaxed) {
+                break;
+            }
         }
     }
     progress(total, total);

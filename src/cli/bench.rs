@@ -10,6 +10,7 @@ use rotorscope::analysis::sweep::{SweepSpec, run_sweep};
 use rotorscope::model::{Model, presets};
 use rotorscope::solver::newmark::SpeedProfile;
 
+use super::outln;
 use super::threads;
 
 /// Options of `bench`.
@@ -229,11 +230,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         },
     };
     if json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         let n = &report.newmark;
-        println!("machine: {}", report.machine);
-        println!(
+        outln!("machine: {}", report.machine);
+        outln!(
             "newmark ({}, {} rpm, {} DOF, {} condensed, 1 thread): {:.0} steps/s (median of \
              2000-step windows), {:.2} us/step (best {:.2}, worst {:.2}), {:.1}x real time, \
              {:.2} Newton iterations/step",
@@ -249,7 +250,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             n.mean_newton_iterations
         );
         if let Some(s) = &report.sweep {
-            println!(
+            outln!(
                 "sweep ({}, {} speeds {}-{} rpm, settle {} s, record {} s, {} threads): {:.1} s, \
                  {:.3} s per speed per thread, peak memory {:.0} MiB",
                 s.scenario,
@@ -265,7 +266,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             );
         }
         if let Some(r) = &report.render {
-            println!(
+            outln!(
                 "render ({}, {}x{}, {} frames): {:.1} frames/s render + readback, {:.1} frames/s \
                  with PNG encode and write (end to end, simulation included)",
                 r["adapter"].as_str().unwrap_or("?"),
@@ -328,6 +329,7 @@ mod render_bench {
             scene: SceneOptions::defaults(&model, model.rpm),
             labels: false,
             info: vec![],
+            cancel: None,
         };
         let mut adapter = String::new();
         let bare = export(&model, &spec, &mut |_| {}, &mut |a| adapter = a.to_string())?;

@@ -11,6 +11,10 @@ use rotorscope::report::campbell::write_campbell;
 use rotorscope::solver::assembly::{AssemblyOptions, System};
 
 use super::Source;
+use super::outln;
+
+/// Most speeds of one diagram.
+const MAX_SPEEDS: f64 = 1e5;
 
 /// Options of `campbell`.
 #[derive(Args)]
@@ -40,6 +44,12 @@ pub fn run(a: &CampbellArgs) -> Result<()> {
     if count == 0 {
         bail!("--count 0: track 1 mode or more");
     }
+    let speeds = (to / step).round() + 1.0;
+    if speeds > MAX_SPEEDS {
+        bail!(
+            "--step {step}: {speeds:.3e} speeds up to {to} rpm; at most {MAX_SPEEDS:e} (give a larger step)"
+        );
+    }
     let loaded = a.source.load_full()?;
     let model = &loaded.model;
     let sys = System::assemble(model, AssemblyOptions::LINEAR)?;
@@ -47,7 +57,7 @@ pub fn run(a: &CampbellArgs) -> Result<()> {
     let rpm: Vec<f64> = (0..n).map(|i| step * i as f64).collect();
     let c = campbell(model, &sys, &rpm, count)?;
     write_campbell(&a.out, model, &loaded.provenance(Vec::new()), &rpm, &c, to)?;
-    println!(
+    outln!(
         "{} — critical speeds (crossings of the tracked modes with 1x lines):",
         model.name
     );
@@ -56,7 +66,7 @@ pub fn run(a: &CampbellArgs) -> Result<()> {
         .iter()
         .filter(|x| x.excitation.starts_with("1x"))
     {
-        println!(
+        outln!(
             "  {:8.0} rpm (HP)  {:7.2} Hz  mode {:2} {:>8} on {:<3}  excited by {}",
             x.rpm,
             x.freq_hz,
@@ -66,7 +76,7 @@ pub fn run(a: &CampbellArgs) -> Result<()> {
             x.excitation
         );
     }
-    println!(
+    outln!(
         "all crossings (2x and ball-pass lines too) are in {}/campbell.json; figure campbell.png/.svg",
         a.out.display()
     );

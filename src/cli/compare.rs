@@ -7,6 +7,8 @@ use clap::Args;
 
 use rotorscope::report::run_figures::compare_sweeps;
 
+use super::outln;
+
 /// Options of `compare`.
 #[derive(Args)]
 pub struct CompareArgs {
@@ -29,7 +31,7 @@ pub fn run(a: &CompareArgs) -> Result<()> {
         bail!("give one or more sweep folders");
     }
     for w in compare_sweeps(&a.dirs, &a.out, a.from, a.to)? {
-        println!("wrote {}", w.display());
+        outln!("wrote {}", w.display());
     }
     Ok(())
 }

@@ -7,6 +7,7 @@
 mod bench;
 mod campbell;
 mod compare;
+pub mod interrupt;
 mod modes;
 mod plot;
 mod presets;
@@ -61,10 +62,13 @@ enum Command {
     #[command(allow_negative_numbers = true)]
     Runup(runup::RunupArgs),
     /// Campbell diagram and critical speeds.
+    #[command(allow_negative_numbers = true)]
     Campbell(campbell::CampbellArgs),
     /// Draw the figures of a `simulate` CSV: orbits, time histories, spectra, joint stiffness.
+    #[command(allow_negative_numbers = true)]
     Plot(plot::PlotArgs),
     /// Overlay the amplitude–frequency curves of several `sweep` folders in one figure.
+    #[command(allow_negative_numbers = true)]
     Compare(compare::CompareArgs),
     /// Render an orbit animation headless: a PNG sequence (and a GIF) of the 3D rotor, orbit
     /// panels and live spectrum, on a GPU or Mesa's software rasteriser.
@@ -74,9 +78,47 @@ enum Command {
     /// Open the interactive viewer: watch the rotor cross its critical speeds live, change
     /// speeds and physics, teach with labels and explanations.
     #[cfg(feature = "gui")]
+    #[command(allow_negative_numbers = true)]
     View(Box<view::ViewArgs>),
     /// Measure speed: nonlinear Newmark steps per second on paper-study at 3000 rpm.
+    #[command(allow_negative_numbers = true)]
     Bench(bench::BenchArgs),
+}
+
+/// Prints a line on standard output; when the reader has gone (`rotorscope … | head`),
+/// the command ends quietly instead of panicking.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)?;
+    }};
+}
+pub(crate) use outln;
+
+/// Prints the error `e` with its causes, each once (a cause already quoted by the message
+/// above it is not repeated), and returns the exit status: [`interrupt::EXIT_INTERRUPTED`]
+/// for an interrupted run, 141 (128 + SIGPIPE) when standard output was closed, else 1.
+pub fn report_error(e: &anyhow::Error) -> i32 {
+    if e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    }) {
+        return 141;
+    }
+    let mut msg = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !msg.contains(&c) {
+            msg.push_str(": ");
+            msg.push_str(&c);
+        }
+    }
+    eprintln!("error: {msg}");
+    if e.chain().any(|c| c.is::<interrupt::Interrupted>()) {
+        interrupt::EXIT_INTERRUPTED
+    } else {
+        1
+    }
 }
 
 /// Runs the command `cli` asks for.

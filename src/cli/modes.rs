@@ -11,6 +11,7 @@ use rotorscope::solver::assembly::{AssemblyOptions, System};
 use rotorscope::{rad_s_to_rpm, rpm_to_rad_s};
 
 use super::Source;
+use super::outln;
 
 /// Options of `modes`.
 #[derive(Args)]
@@ -145,10 +146,10 @@ pub fn run(args: &ModesArgs) -> Result<()> {
         });
     }
     if json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
-    println!("{} — {}", model.name, model.description);
+    outln!("{} — {}", model.name, model.description);
     for s in &report.speeds {
         let spd: Vec<String> = report
             .rotors
@@ -156,14 +157,21 @@ pub fn run(args: &ModesArgs) -> Result<()> {
             .zip(&s.rotor_rpm)
             .map(|(n, r)| format!("{n} {r:.0} rpm"))
             .collect();
-        println!();
-        println!("reference {:.0} rpm ({})", s.reference_rpm, spd.join(", "));
-        println!(
+        outln!();
+        outln!("reference {:.0} rpm ({})", s.reference_rpm, spd.join(", "));
+        outln!(
             "  {:>3}  {:>10}  {:>10}  {:>9}  {:>8}  {:>5}  {:>7}  {:>6}",
-            "#", "f (Hz)", "wd (rad/s)", "zeta", "log dec", "whirl", "fwd", "rotor"
+            "#",
+            "f (Hz)",
+            "wd (rad/s)",
+            "zeta",
+            "log dec",
+            "whirl",
+            "fwd",
+            "rotor"
         );
         for m in &s.modes {
-            println!(
+            outln!(
                 "  {:>3}  {:>10.3}  {:>10.3}  {:>9.5}  {:>8.5}  {:>5}  {:>7.3}  {:>6}",
                 m.index,
                 m.freq_hz,

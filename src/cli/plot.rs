@@ -7,6 +7,8 @@ use clap::Args;
 
 use rotorscope::report::run_figures::plot_run;
 
+use super::outln;
+
 /// Options of `plot`.
 #[derive(Args)]
 pub struct PlotArgs {
@@ -23,7 +25,7 @@ pub struct PlotArgs {
 /// The `plot` command.
 pub fn run(a: &PlotArgs) -> Result<()> {
     for w in plot_run(&a.input, &a.out, a.last)? {
-        println!("wrote {}", w.display());
+        outln!("wrote {}", w.display());
     }
     Ok(())
 }

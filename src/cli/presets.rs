@@ -4,6 +4,8 @@ use anyhow::Result;
 
 use rotorscope::model::presets;
 
+use super::outln;
+
 /// Prints each preset's name and summary, the default marked.
 pub fn run() -> Result<()> {
     for p in presets::PRESETS {
@@ -12,7 +14,7 @@ pub fn run() -> Result<()> {
         } else {
             ""
         };
-        println!("{:<20} {}{default}", p.name, p.summary);
+        outln!("{:<20} {}{default}", p.name, p.summary);
     }
     Ok(())
 }

@@ -6,12 +6,18 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 
-use rotorscope::export::{ExportError, ExportSpec, export};
+use rotorscope::export::{ExportError, ExportSpec, MAX_STEPS_PER_FRAME, Progress, export};
 use rotorscope::model::Model;
+use rotorscope::report::remove_stale_frames;
 use rotorscope::scene::SceneOptions;
 use rotorscope::solver::newmark::SpeedProfile;
 
+use super::interrupt::{self, Interrupted};
+use super::outln;
 use super::{Source, parse_node, parse_size, progress_bar, speed_profile};
+
+/// Longest settling run before the first frame, simulated s.
+const MAX_SETTLE_S: f64 = 600.0;
 
 /// Options of `render`.
 #[derive(Args, Clone)]
@@ -167,12 +173,39 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             }
         }
     };
+    let dt = model.integrator.dt;
+    let steps_per_frame = (sim_time_per_frame / dt).round();
+    if steps_per_frame > MAX_STEPS_PER_FRAME as f64 {
+        bail!(
+            "{}: {sim_time_per_frame:.3e} simulated s per frame is {steps_per_frame:.3e} time \
+             steps; at most {MAX_STEPS_PER_FRAME} (more slow motion, or a higher --fps)",
+            if args.slow_motion.is_some() {
+                "--slow-motion"
+            } else {
+                "--run-up"
+            }
+        );
+    }
     let settle = args.settle.unwrap_or(if ramp { 0.0 } else { 3.0 });
     if !(settle.is_finite() && settle >= 0.0) {
         bail!("--settle {settle}: give simulated seconds, 0 or more");
     }
+    if settle > MAX_SETTLE_S {
+        bail!(
+            "--settle {settle}: {:.3e} time steps before the first frame; at most {MAX_SETTLE_S} s",
+            settle / dt
+        );
+    }
     if args.no_png && args.gif.is_none() {
         bail!("--no-png without --gif would write nothing");
+    }
+    if let Some(g) = &args.gif
+        && !g.extension().is_some_and(|e| e.eq_ignore_ascii_case("gif"))
+    {
+        bail!(
+            "--gif {}: the file is an animated GIF; give a name ending in .gif",
+            g.display()
+        );
     }
     let scene = scene_options(&args.scene, model, profile.max_rpm())?;
     let spec = ExportSpec {
@@ -187,11 +220,33 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         scene,
         labels: args.labels,
         info: vec![loaded.origin.clone()],
+        cancel: Some(interrupt::flag()),
     };
+    if !args.no_png {
+        let stale = remove_stale_frames(&args.out, frames)?;
+        if stale > 0 {
+            eprintln!(
+                "removed {stale} frames of an earlier export from {} (beyond frame_{frames:05}.png)",
+                args.out.display()
+            );
+        }
+    }
+    interrupt::stoppable();
     let pb = progress_bar(frames, "render");
-    let report = export(model, &spec, &mut |n| pb.set_position(n), &mut |a| {
-        eprintln!("adapter: {a}")
-    });
+    let report = export(
+        model,
+        &spec,
+        &mut |p| match p {
+            Progress::Settling(done, total) => {
+                pb.set_message(format!("settling {done}/{total} frames"));
+            }
+            Progress::Written(n) => {
+                pb.set_message("render");
+                pb.set_position(n);
+            }
+        },
+        &mut |a| eprintln!("adapter: {a}"),
+    );
     pb.finish_and_clear();
     let report = report.map_err(|e| match &e {
         ExportError::Solver { .. } => anyhow::Error::new(e).context(format!(
@@ -213,8 +268,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if let Some(g) = &args.gif {
         wrote.push(format!("GIF {}", g.display()));
     }
-    println!("wrote {}", wrote.join(" and "));
-    println!(
+    outln!("wrote {}", wrote.join(" and "));
+    outln!(
         "{} steps/frame, slow motion ×{:.1}; {:.2} s in all: settling {:.2} s, first frame {:.2} s, \
          then {:.1} frames/s",
         report.steps_per_frame,
@@ -224,5 +279,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         report.first_frame_seconds,
         report.fps
     );
+    if report.interrupted {
+        return Err(Interrupted(format!(
+            "{} of {frames} frames were written (whole) before the stop",
+            report.frames
+        ))
+        .into());
+    }
     Ok(())
 }

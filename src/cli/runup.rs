@@ -7,9 +7,11 @@ use anyhow::{Result, bail};
 use clap::Args;
 
 use rotorscope::analysis::runup::{RunupSpec, run_up};
-use rotorscope::analysis::sweep::curve_peaks;
+use rotorscope::analysis::sweep::{curve_peaks, window_problem};
 use rotorscope::report::points::{PointsMeta, write_points};
 
+use super::interrupt::{self, Interrupted};
+use super::outln;
 use super::{Source, output_node, progress_bar};
 
 /// Options of `runup`.
@@ -54,6 +56,11 @@ pub fn run(a: &RunupArgs) -> Result<()> {
     let loaded = a.source.load_full()?;
     let model = &loaded.model;
     loaded.check_time_step(from.max(to))?;
+    // The slowest window is the first: its mean speed.
+    let first_rpm = from + (to - from) * 0.5 * window / duration;
+    if let Some(why) = window_problem(model, window, first_rpm) {
+        bail!("--window {window}: {why}");
+    }
     let output = output_node(model, a.node.as_deref())?;
     let spec = RunupSpec {
         from_rpm: from,
@@ -65,7 +72,9 @@ pub fn run(a: &RunupArgs) -> Result<()> {
     };
     let total = (duration / model.integrator.dt).round() as u64;
     let pb = progress_bar(total, "run-up");
-    let (pts, err) = run_up(model, &spec, |s, _| pb.set_position(s));
+    interrupt::stoppable();
+    let (pts, err) = run_up(model, &spec, interrupt::flag(), |s, _| pb.set_position(s));
+    let stopped = interrupt::requested();
     pb.finish_and_clear();
     let meta = PointsMeta {
         kind: "run-up",
@@ -77,24 +86,32 @@ pub fn run(a: &RunupArgs) -> Result<()> {
             ("window_s".into(), window.into()),
             ("rate_rpm_per_s".into(), ((to - from) / duration).into()),
         ],
-        complete: err.is_none(),
+        complete: err.is_none() && !stopped,
+        missing_rpm: Vec::new(),
     };
-    let peaks = curve_peaks(&pts);
+    let peaks = curve_peaks(&pts, None);
     let prov = loaded.provenance(Vec::new());
     write_points(&a.out, "runup", model, &prov, output, &pts, &peaks, &meta)?;
     for p in &peaks {
-        println!(
+        outln!(
             "resonance crossed at {:.0} rpm (HP): {:.2} µm half p-p",
             p.rpm,
             p.amplitude_m * 1e6
         );
     }
-    println!(
+    outln!(
         "wrote {}/runup.csv, runup.json, cascade.csv, amplitude, cascade, stiffness (.png, .svg)",
         a.out.display()
     );
     if let Some(e) = err {
         bail!("{e}\nthe {} windows before it are written", pts.len());
+    }
+    if stopped {
+        return Err(Interrupted(format!(
+            "the run-up stopped after {} windows; they are written, marked incomplete",
+            pts.len()
+        ))
+        .into());
     }
     Ok(())
 }

@@ -7,10 +7,15 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 
-use rotorscope::analysis::transient::{RunSpec, simulate};
+use rotorscope::analysis::transient::{RunSpec, simulate_until};
 use rotorscope::report::write_record;
 
+use super::interrupt::{self, Interrupted};
 use super::{Source, progress_bar, speed_profile};
+
+/// Most values one record may hold (it is kept in memory, with its CSV text, until written:
+/// about 3.6 GiB).
+const MAX_RECORD_VALUES: f64 = 1.5e8;
 
 /// Options of `simulate`.
 #[derive(Args)]
@@ -64,6 +69,24 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     if let Some(s) = args.stride {
         spec.stride = s;
     }
+    // The record is held in memory until it is written: size it before running.
+    let samples = (duration / model.integrator.dt / spec.stride as f64).floor() + 1.0;
+    let joints: usize = model.rotors.iter().map(|r| r.joints().count()).sum();
+    let columns = spec.nodes.len() * spec.dofs.len()
+        + 2 * model.bearings.len()
+        + 2 * joints
+        + model.rotors.len()
+        + 2;
+    let values = samples * columns as f64;
+    if values > MAX_RECORD_VALUES {
+        bail!(
+            "--duration {duration} s at --stride {}: {samples:.3e} samples of {columns} columns, \
+             {:.1} GiB in memory; at most {MAX_RECORD_VALUES:e} values (record every n-th step \
+             with a larger --stride, or simulate less)",
+            spec.stride,
+            values * 8.0 * 3.0 / (1u64 << 30) as f64
+        );
+    }
     let total = (duration / model.integrator.dt).round() as u64;
     let pb = progress_bar(total, "simulate");
     // Only runs that take more than about a second of wall time show a bar.
@@ -71,8 +94,16 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     let started = std::time::Instant::now();
-    let (record, error) = simulate(model, &spec, |s, _| pb.set_position(s));
+    interrupt::stoppable();
+    let (record, error) = simulate_until(model, &spec, interrupt::flag(), &mut |s, _| {
+        pb.set_position(s)
+    });
     pb.finish_and_clear();
+    let last_t = record
+        .column("t_s")
+        .and_then(|t| t.last().copied())
+        .unwrap_or(0.0);
+    let stopped = error.is_none() && interrupt::requested();
     let prov = loaded.provenance(vec![
         ("speed".into(), format!("{profile:?}")),
         ("dt_s".into(), model.integrator.dt.to_string()),
@@ -81,6 +112,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         (
             "status".into(),
             match &error {
+                None if stopped => format!(
+                    "incomplete: interrupted (Ctrl-C or SIGTERM) at t = {last_t} s of {duration} s"
+                ),
                 None => "complete".into(),
                 Some(e) => format!("stopped: {e}"),
             },
@@ -89,6 +123,13 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     write_record(out, &record, &prov)?;
     let secs = started.elapsed().as_secs_f64();
     match error {
+        None if stopped => Err(Interrupted(format!(
+            "the run stopped at t = {last_t} s of {duration} s; the {} samples recorded are in {}, \
+             marked incomplete",
+            record.len(),
+            out.display()
+        ))
+        .into()),
         None => {
             eprintln!(
                 "wrote {} ({} samples, {} columns); {} steps in {secs:.2} s",

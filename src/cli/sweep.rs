@@ -2,16 +2,20 @@
 //! writes the curve, the cascade, the joint's stiffness range and the resonance peaks.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Mutex;
 
 use anyhow::{Result, bail};
 use clap::Args;
 
-use rotorscope::analysis::sweep::{SpeedPoint, SweepSpec, curve_peaks, run_sweep};
+use rotorscope::analysis::sweep::{SpeedPoint, SweepSpec, curve_peaks, run_sweep, window_problem};
 use rotorscope::report::points::{PointsMeta, write_points};
 
+use super::interrupt::{self, Interrupted};
+use super::outln;
 use super::{Source, output_node, progress_bar, threads};
+
+/// Most speeds one sweep may have (about a day of computing on two cores).
+const MAX_SPEEDS: f64 = 1e6;
 
 /// Options of `sweep`.
 #[derive(Args)]
@@ -72,11 +76,23 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     if a.to < a.from {
         bail!("--to {} is below --from {}", a.to, a.from);
     }
+    let count = ((a.to - a.from) / a.step).round() + 1.0;
+    if count > MAX_SPEEDS {
+        bail!(
+            "--step {}: {count:.3e} speeds from {} to {} rpm; at most {MAX_SPEEDS:e} (give a larger step)",
+            a.step,
+            a.from,
+            a.to
+        );
+    }
     let loaded = a.source.load_full()?;
     let model = &loaded.model;
     loaded.check_time_step(a.to)?;
+    if let Some(why) = window_problem(model, a.record, a.from) {
+        bail!("--record {}: {why}", a.record);
+    }
     let output = output_node(model, a.node.as_deref())?;
-    let n = ((a.to - a.from) / a.step).round() as usize + 1;
+    let n = count as usize;
     let threads = threads(a.threads);
     let spec = SweepSpec {
         speeds_rpm: (0..n).map(|i| a.from + a.step * i as f64).collect(),
@@ -88,14 +104,9 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         fmax_hz: a.fmax,
         threads,
     };
-    let cancel = Arc::new(AtomicBool::new(false));
-    {
-        let c = cancel.clone();
-        // A second Ctrl-C while the handler is installed is ignored; the first stops the sweep
-        // after the speeds in progress, and what finished is written. Without a handler
-        // (one was installed already) Ctrl-C ends the process as usual.
-        let _ = ctrlc::set_handler(move || c.store(true, Ordering::Relaxed));
-    }
+    // Ctrl-C or SIGTERM stops the sweep after the speeds in progress; what finished is
+    // written, marked incomplete.
+    interrupt::stoppable();
     let pb = progress_bar(n as u64, "sweep");
     let points: Mutex<Vec<SpeedPoint>> = Mutex::new(Vec::with_capacity(n));
     let started = std::time::Instant::now();
@@ -104,7 +115,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         .thread_name(|i| format!("sweep-{i}"))
         .build()?;
     pool.install(|| {
-        run_sweep(model, &spec, &cancel, &|p| {
+        run_sweep(model, &spec, interrupt::flag(), &|p| {
             pb.inc(1);
             if let Ok(mut v) = points.lock() {
                 v.push(p);
@@ -115,7 +126,14 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     let secs = started.elapsed().as_secs_f64();
     let mut pts = points.into_inner().unwrap_or_default();
     pts.sort_by(|a, b| a.rpm.total_cmp(&b.rpm));
-    let complete = pts.len() == n;
+    let missing_rpm: Vec<f64> = spec
+        .speeds_rpm
+        .iter()
+        .copied()
+        .filter(|r| !pts.iter().any(|p| p.rpm == *r))
+        .collect();
+    let n_failed = pts.iter().filter(|p| p.error.is_some()).count();
+    let complete = missing_rpm.is_empty() && n_failed == 0;
     let meta = PointsMeta {
         kind: "sweep",
         x_label: "reference (HP) speed, rpm",
@@ -126,22 +144,23 @@ pub fn run(a: &SweepArgs) -> Result<()> {
             ("continuation".into(), (!a.no_continuation).into()),
         ],
         complete,
+        missing_rpm: missing_rpm.clone(),
     };
-    let peaks = curve_peaks(&pts);
+    let peaks = curve_peaks(&pts, Some(&spec.speeds_rpm));
     let prov = loaded.provenance(Vec::new());
     write_points(&a.out, "sweep", model, &prov, output, &pts, &peaks, &meta)?;
-    println!(
+    outln!(
         "{} speeds in {secs:.1} s ({:.3} s per speed per thread, {threads} threads){}",
         pts.len(),
         secs * threads as f64 / pts.len().max(1) as f64,
-        if complete {
+        if missing_rpm.is_empty() {
             ""
         } else {
-            " — interrupted; the finished speeds are written"
+            " — interrupted; the finished speeds are written, the missing ones listed"
         }
     );
     for p in &peaks {
-        println!(
+        outln!(
             "peak at {:.0} rpm (HP): {:.2} µm half p-p",
             p.rpm,
             p.amplitude_m * 1e6
@@ -150,12 +169,24 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     for p in pts.iter().filter(|p| p.error.is_some()) {
         eprintln!("{} rpm: {}", p.rpm, p.error.as_deref().unwrap_or(""));
     }
-    println!(
+    outln!(
         "wrote {}/sweep.csv, sweep.json, cascade.csv, amplitude.png/.svg, cascade.png/.svg, stiffness.png/.svg",
         a.out.display()
     );
-    if !complete {
-        bail!("sweep interrupted after {} of {n} speeds", pts.len());
+    if !missing_rpm.is_empty() {
+        return Err(Interrupted(format!(
+            "the sweep ran {} of {n} speeds; {} and its figures are marked incomplete",
+            pts.len(),
+            a.out.join("sweep.json").display()
+        ))
+        .into());
+    }
+    if n_failed > 0 {
+        bail!(
+            "the run failed at {n_failed} of {n} speeds (listed above and in {}); no peak is \
+             reported in or next to them",
+            a.out.join("sweep.json").display()
+        );
     }
     Ok(())
 }

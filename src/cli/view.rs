@@ -7,6 +7,7 @@ use clap::Args;
 
 use rotorscope::ui::{self, ViewerOptions};
 
+use super::outln;
 use super::render::{SceneArgs, scene_options};
 use super::{Source, parse_size, reference_rpm};
 
@@ -76,9 +77,9 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     let report = ui::run(opts)?;
     if args.bench.is_some() {
         if args.json {
-            println!("{}", serde_json::to_string_pretty(&report)?);
+            outln!("{}", serde_json::to_string_pretty(&report)?);
         } else {
-            println!(
+            outln!(
                 "viewer ({}, {}x{}): {:.1} frames/s, simulation {:.2}x real time, {} frames \
                  dropped",
                 report.adapter,
@@ -90,7 +91,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             );
         }
     } else if let Some(p) = &args.last_frame {
-        println!(
+        outln!(
             "wrote {} ({}x{}, read from the {})",
             p.display(),
             report.size[0],

@@ -10,6 +10,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crossbeam_channel::{Receiver, Sender, bounded};
@@ -83,6 +84,21 @@ pub struct ExportSpec {
     pub labels: bool,
     /// Extra overlay lines (e.g. the preset name).
     pub info: Vec<String>,
+    /// When set, the export stops after the frame in progress (Ctrl-C): the frames written
+    /// stay, [`ExportReport::interrupted`] says so.
+    pub cancel: Option<&'static AtomicBool>,
+}
+
+/// Most integration steps in one frame (the trace of one frame is held in memory).
+pub const MAX_STEPS_PER_FRAME: usize = 1_000_000;
+
+/// How far an export has got, for a progress display.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Progress {
+    /// Settling before the first frame: frames simulated of the settling frames.
+    Settling(u64, u64),
+    /// Frames written.
+    Written(u64),
 }
 
 /// What an export did.
@@ -104,6 +120,8 @@ pub struct ExportReport {
     pub first_frame_seconds: f64,
     /// Wall time of the settling run, s.
     pub settle_seconds: f64,
+    /// Whether the export was stopped (Ctrl-C) before all frames were written.
+    pub interrupted: bool,
 }
 
 /// A frame for a PNG writer: where it goes and its RGBA bytes.
@@ -312,12 +330,20 @@ fn check(spec: &ExportSpec) -> Result<(), ExportError> {
 pub fn export(
     model: &Model,
     spec: &ExportSpec,
-    progress: &mut dyn FnMut(u64),
+    progress: &mut dyn FnMut(Progress),
     adapter: &mut dyn FnMut(&str),
 ) -> Result<ExportReport, ExportError> {
     check(spec)?;
     let dt = model.integrator.dt;
-    let steps = ((spec.sim_time_per_frame / dt).round() as usize).max(1);
+    let steps_f = (spec.sim_time_per_frame / dt).round();
+    if steps_f > MAX_STEPS_PER_FRAME as f64 {
+        return Err(ExportError::Invalid(format!(
+            "{} s of simulated time per frame is {steps_f:.3e} time steps of {dt} s; at most \
+             {MAX_STEPS_PER_FRAME} (less slow motion, or a higher frame rate)",
+            spec.sim_time_per_frame
+        )));
+    }
+    let steps = (steps_f as usize).max(1);
     let frame_time = steps as f64 * dt;
     let settle_frames = (spec.settle / frame_time).ceil() as u64;
     let mut scene = Scene::new(model, spec.scene.clone())?;
@@ -347,9 +373,18 @@ pub fn export(
     let mut t_first = None;
     let mut t_second = None;
     let mut failure = None;
+    let mut interrupted = false;
     loop {
+        if spec.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            interrupted = true;
+            break;
+        }
         match scene.feed(&sim, true) {
-            Fed::Frame(index) if index < settle_frames => {}
+            Fed::Frame(index) if index < settle_frames => {
+                if index % 64 == 0 {
+                    progress(Progress::Settling(index, settle_frames));
+                }
+            }
             Fed::Frame(_) => {
                 t_first.get_or_insert_with(Instant::now);
                 scene.drawing(&mut drawing, &info);
@@ -369,7 +404,7 @@ pub fn export(
                 if written == 1 {
                     t_second = Some(Instant::now());
                 }
-                progress(written);
+                progress(Progress::Written(written));
             }
             Fed::Empty | Fed::Finished(_) => break,
             Fed::Failed(e) => {
@@ -396,5 +431,6 @@ pub fn export(
         },
         first_frame_seconds: (t1 - t0).as_secs_f64(),
         settle_seconds: (t0 - t_start).as_secs_f64(),
+        interrupted,
     })
 }

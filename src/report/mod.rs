@@ -93,6 +93,9 @@ impl AtomicFile {
             .unwrap_or_else(|| "out".into());
         let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
         let file = File::create(&tmp).map_err(io)?;
+        if let Ok(mut t) = TEMPORARIES.lock() {
+            t.push(tmp.clone());
+        }
         Ok(Self {
             path: path.to_path_buf(),
             tmp,
@@ -140,6 +143,24 @@ impl Drop for AtomicFile {
             // Not committed: the temporary goes (nothing more can be done if it cannot).
             let _ = std::fs::remove_file(&self.tmp);
         }
+        if let Ok(mut t) = TEMPORARIES.lock() {
+            t.retain(|p| p != &self.tmp);
+        }
+    }
+}
+
+/// The temporaries of the [`AtomicFile`]s being written, for [`remove_temporaries`].
+static TEMPORARIES: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// Removes the temporaries of every file still being written: what a process that ends at
+/// once (a second Ctrl-C) calls, so that it leaves no `*.tmp-PID` behind. The final names are
+/// untouched: they hold complete files or nothing.
+pub fn remove_temporaries() {
+    if let Ok(t) = TEMPORARIES.lock() {
+        for p in t.iter() {
+            // Already gone, or never made: nothing to do.
+            let _ = std::fs::remove_file(p);
+        }
     }
 }
 
@@ -166,4 +187,56 @@ pub fn write_png(path: &Path, rgba: &[u8], size: [u32; 2]) -> Result<(), ReportE
             source,
         })?;
     f.commit(false)
+}
+
+/// Removes the frames `frame_NNNNN.png` numbered above `keep` from the folder `dir` (an
+/// earlier, longer export into the same folder); returns how many were removed. Nothing else
+/// in the folder is touched.
+pub fn remove_stale_frames(dir: &Path, keep: u64) -> Result<usize, ReportError> {
+    let io = |source| ReportError::Io {
+        path: dir.to_path_buf(),
+        source,
+    };
+    let entries = match std::fs::read_dir(dir) {
+        Ok(e) => e,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => return Err(io(e)),
+    };
+    let mut removed = 0;
+    for entry in entries {
+        let path = entry.map_err(io)?.path();
+        let number = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .and_then(|n| n.strip_prefix("frame_"))
+            .and_then(|n| n.strip_suffix(".png"))
+            .filter(|n| n.len() == 5 && n.bytes().all(|b| b.is_ascii_digit()))
+            .and_then(|n| n.parse::<u64>().ok());
+        if number.is_some_and(|k| k > keep) {
+            std::fs::remove_file(&path).map_err(|source| ReportError::Io {
+                path: path.clone(),
+                source,
+            })?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
+/// `text` for a `#` comment line: control characters (a newline would end the comment and
+/// break the table under it) written as escapes.
+pub fn comment_text(text: &str) -> String {
+    if text.chars().any(char::is_control) {
+        text.chars()
+            .flat_map(|c| {
+                if c.is_control() {
+                    c.escape_default().collect::<Vec<_>>()
+                } else {
+                    vec![c]
+                }
+            })
+            .collect()
+    } else {
+        text.to_string()
+    }
 }

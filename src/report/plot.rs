@@ -192,28 +192,37 @@ where
     let mut any_label = false;
     for s in &chart.series {
         let col = palette(s.color);
-        let pts: Vec<(f64, f64)> = s
-            .points
-            .iter()
-            .copied()
-            .filter(|(x, y)| x.is_finite() && y.is_finite())
-            .collect();
-        let anno = match s.mark {
-            Mark::Line => c
-                .draw_series(LineSeries::new(pts, col.stroke_width(2)))
-                .map_err(e)?,
-            Mark::Dashed => c
-                .draw_series(DashedLineSeries::new(pts, 6, 4, col.stroke_width(1)))
-                .map_err(e)?,
-            Mark::Dots => c
-                .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, col.filled())))
-                .map_err(e)?,
-        };
-        if !s.name.is_empty() {
-            any_label = true;
-            anno.label(&s.name).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2))
-            });
+        // A non-finite point breaks a line: a gap in the data is drawn as a gap.
+        let mut segments: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+        for &(x, y) in &s.points {
+            if x.is_finite() && y.is_finite() {
+                if let Some(seg) = segments.last_mut() {
+                    seg.push((x, y));
+                }
+            } else if segments.last().is_some_and(|seg| !seg.is_empty()) {
+                segments.push(Vec::new());
+            }
+        }
+        let segments = segments.into_iter().filter(|seg| !seg.is_empty());
+        for (i, pts) in segments.enumerate() {
+            let anno = match s.mark {
+                Mark::Line => c
+                    .draw_series(LineSeries::new(pts, col.stroke_width(2)))
+                    .map_err(e)?,
+                Mark::Dashed => c
+                    .draw_series(DashedLineSeries::new(pts, 6, 4, col.stroke_width(1)))
+                    .map_err(e)?,
+                Mark::Dots => c
+                    .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, col.filled())))
+                    .map_err(e)?,
+            };
+            // The legend names a series once, on its first segment.
+            if i == 0 && !s.name.is_empty() {
+                any_label = true;
+                anno.label(&s.name).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2))
+                });
+            }
         }
     }
     if any_label {

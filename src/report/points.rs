@@ -24,8 +24,20 @@ struct SweepJson<'a> {
     settings: serde_json::Map<String, serde_json::Value>,
     spectral_resolution_hz: f64,
     complete: bool,
+    /// Speeds asked for that were never run (an interrupted sweep), rpm.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    missing_rpm: Vec<f64>,
+    /// Speeds at which the run failed, with why.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    failed: Vec<Failed>,
     peaks: Vec<Peak>,
     rows: Vec<SweepRow>,
+}
+
+#[derive(Serialize)]
+struct Failed {
+    reference_rpm: f64,
+    error: String,
 }
 
 #[derive(Serialize)]
@@ -48,8 +60,11 @@ pub struct PointsMeta {
     pub x_label: &'static str,
     /// The run's settings, for the headers.
     pub settings: Vec<(String, serde_json::Value)>,
-    /// Whether every speed asked for is there.
+    /// Whether every speed asked for was run and none failed.
     pub complete: bool,
+    /// Speeds asked for that were never run (an interrupted sweep), rpm: the tables say so,
+    /// and the figures' lines break there.
+    pub missing_rpm: Vec<f64>,
 }
 
 /// Writes `STEM.csv`, `STEM.json`, `cascade.csv` and the figures `amplitude`, `cascade`,
@@ -71,9 +86,37 @@ pub fn write_points(
         source,
     })?;
     let label = model.node_label(output);
-    write_tables(out, stem, model, prov, &label, pts, peaks, meta)?;
-    write_cascade_csv(out, model, prov, &label, pts, meta)?;
-    write_figures(out, model, &label, pts, peaks, meta)
+    // Failed speeds are listed, not written as rows of NaN.
+    let good: Vec<SpeedPoint> = pts.iter().filter(|p| p.error.is_none()).cloned().collect();
+    let failed: Vec<Failed> = pts
+        .iter()
+        .filter_map(|p| {
+            p.error.as_ref().map(|e| Failed {
+                reference_rpm: p.rpm,
+                error: e.clone(),
+            })
+        })
+        .collect();
+    write_tables(out, stem, model, prov, &label, &good, &failed, peaks, meta)?;
+    write_cascade_csv(out, model, prov, &label, &good, meta)?;
+    let mut gaps: Vec<f64> = failed.iter().map(|f| f.reference_rpm).collect();
+    gaps.extend(&meta.missing_rpm);
+    write_figures(out, model, &label, &good, &gaps, peaks, meta)
+}
+
+/// `points` with a break (NaN) between two neighbours that have a speed of `gaps` between
+/// them, so that no line is drawn across a speed that was not simulated.
+fn broken(points: Vec<(f64, f64)>, gaps: &[f64]) -> Vec<(f64, f64)> {
+    let mut out = Vec::with_capacity(points.len());
+    for (i, p) in points.iter().enumerate() {
+        if let Some(prev) = i.checked_sub(1).map(|j| points[j])
+            && gaps.iter().any(|g| *g > prev.0 && *g < p.0)
+        {
+            out.push((f64::NAN, f64::NAN));
+        }
+        out.push(*p);
+    }
+    out
 }
 
 /// `STEM.csv` and `STEM.json`.
@@ -85,6 +128,7 @@ fn write_tables(
     prov: &Provenance,
     label: &str,
     pts: &[SpeedPoint],
+    failed: &[Failed],
     peaks: &[Peak],
     meta: &PointsMeta,
 ) -> Result<(), ReportError> {
@@ -102,7 +146,26 @@ fn write_tables(
             .join(", ")
     );
     if !prov.overrides.is_empty() {
-        csv.push_str(&format!("# overrides: {}\n", prov.overrides.join("; ")));
+        csv.push_str(&format!(
+            "# overrides: {}\n",
+            super::comment_text(&prov.overrides.join("; "))
+        ));
+    }
+    if !meta.complete {
+        csv.push_str(
+            "# INCOMPLETE: the speeds below were not run or failed; no row stands for them\n",
+        );
+    }
+    if !meta.missing_rpm.is_empty() {
+        let list: Vec<String> = meta.missing_rpm.iter().map(|r| r.to_string()).collect();
+        csv.push_str(&format!("# missing (not run): {} rpm\n", list.join(", ")));
+    }
+    for f in failed {
+        csv.push_str(&format!(
+            "# failed at {} rpm: {}\n",
+            f.reference_rpm,
+            f.error.replace('\n', " ")
+        ));
     }
     let mut header = vec!["reference_rpm".to_string()];
     header.extend(model.rotors.iter().map(|r| format!("{}_rpm", r.name)));
@@ -162,6 +225,14 @@ fn write_tables(
         settings: meta.settings.iter().cloned().collect(),
         spectral_resolution_hz: df,
         complete: meta.complete,
+        missing_rpm: meta.missing_rpm.clone(),
+        failed: failed
+            .iter()
+            .map(|f| Failed {
+                reference_rpm: f.reference_rpm,
+                error: f.error.clone(),
+            })
+            .collect(),
         peaks: peaks.to_vec(),
         rows,
     };
@@ -209,6 +280,7 @@ fn write_figures(
     model: &Model,
     label: &str,
     pts: &[SpeedPoint],
+    gaps: &[f64],
     peaks: &[Peak],
     meta: &PointsMeta,
 ) -> Result<(), ReportError> {
@@ -226,13 +298,16 @@ fn write_figures(
     );
     chart.series.push(Series::line(
         "half p-p",
-        pts.iter().map(|p| (p.rpm, p.half_pp * 1e6)).collect(),
+        broken(pts.iter().map(|p| (p.rpm, p.half_pp * 1e6)).collect(), gaps),
         0,
     ));
     for (ri, r) in model.rotors.iter().enumerate() {
         chart.series.push(Series {
             name: format!("1x {}", r.name),
-            points: pts.iter().map(|p| (p.rpm, p.one_x[ri] * 1e6)).collect(),
+            points: broken(
+                pts.iter().map(|p| (p.rpm, p.one_x[ri] * 1e6)).collect(),
+                gaps,
+            ),
             mark: Mark::Dashed,
             color: ri as i32 + 1,
         });
@@ -286,12 +361,12 @@ fn write_figures(
     );
     kc.series.push(Series::line(
         "max",
-        pts.iter().map(|p| (p.rpm, p.k_joint_max)).collect(),
+        broken(pts.iter().map(|p| (p.rpm, p.k_joint_max)).collect(), gaps),
         0,
     ));
     kc.series.push(Series::line(
         "min",
-        pts.iter().map(|p| (p.rpm, p.k_joint_min)).collect(),
+        broken(pts.iter().map(|p| (p.rpm, p.k_joint_min)).collect(), gaps),
         1,
     ));
     line_chart(&out.join("stiffness"), &kc)?;

@@ -36,9 +36,15 @@ pub fn record_csv(record: &Record, prov: &Provenance) -> String {
         prov.scenario, prov.source
     ));
     if !prov.overrides.is_empty() {
-        s.push_str(&format!("# overrides: {}\n", prov.overrides.join("; ")));
+        s.push_str(&format!(
+            "# overrides: {}\n",
+            super::comment_text(&prov.overrides.join("; "))
+        ));
     }
-    s.push_str(&format!("# command: {}\n", prov.command));
+    s.push_str(&format!(
+        "# command: {}\n",
+        super::comment_text(&prov.command)
+    ));
     for (k, v) in &prov.settings {
         s.push_str(&format!("# {k}: {v}\n"));
     }

@@ -28,7 +28,19 @@ pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), ReportError
         .collect();
     let mut cols = vec![Vec::new(); header.len()];
     for (i, l) in lines.enumerate() {
-        for (j, v) in l.split(',').enumerate() {
+        let fields: Vec<&str> = l.split(',').collect();
+        if fields.len() != header.len() {
+            return Err(read_err(
+                path,
+                format!(
+                    "data line {} has {} values; the header names {} columns",
+                    i + 1,
+                    fields.len(),
+                    header.len()
+                ),
+            ));
+        }
+        for (j, v) in fields.iter().enumerate() {
             let x: f64 = v.trim().parse().map_err(|_| {
                 read_err(
                     path,
@@ -39,9 +51,18 @@ pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), ReportError
                     ),
                 )
             })?;
-            if let Some(c) = cols.get_mut(j) {
-                c.push(x);
+            if !x.is_finite() {
+                return Err(read_err(
+                    path,
+                    format!(
+                        "data line {}: column {} ({}) is {x}; a figure of it would be invented",
+                        i + 1,
+                        j + 1,
+                        header[j]
+                    ),
+                ));
             }
+            cols[j].push(x);
         }
     }
     Ok((header, cols))
@@ -77,6 +98,17 @@ impl RunTable {
             ));
         }
         let dt = t[1] - t[0];
+        if let Some(k) = (1..t.len()).find(|&k| t[k] <= t[k - 1]) {
+            return Err(read_err(
+                input,
+                format!(
+                    "t_s does not increase at data line {}: {} s after {} s",
+                    k + 1,
+                    t[k],
+                    t[k - 1]
+                ),
+            ));
+        }
         let t_end = t[t.len() - 1];
         let keep_from = match last {
             Some(s) if s > 0.0 => t_end - s,
@@ -271,31 +303,48 @@ pub fn compare_sweeps(
         "reference (HP) speed, rpm",
         "half peak-to-peak amplitude, µm",
     );
-    let mut node = String::new();
-    for (i, d) in dirs.iter().enumerate() {
+    let mut nodes: Vec<String> = Vec::new();
+    let mut names = Vec::new();
+    for d in dirs {
         let (header, cols) = read_csv(&d.join("sweep.csv"))?;
         let rpm = &cols[0];
         let j = header
             .iter()
             .position(|h| h.ends_with("_x_half_pp_m"))
             .ok_or_else(|| read_err(&d.join("sweep.csv"), "no amplitude column".into()))?;
-        node = header[j].trim_end_matches("_x_half_pp_m").to_string();
+        let node = header[j].trim_end_matches("_x_half_pp_m").to_string();
         let name = d
             .file_name()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
         let lo = from.unwrap_or(f64::NEG_INFINITY);
         let hi = to.unwrap_or(f64::INFINITY);
+        names.push((name, node.clone()));
+        if !nodes.contains(&node) {
+            nodes.push(node);
+        }
         chart.series.push(Series::line(
-            name,
+            String::new(),
             rpm.iter()
                 .zip(&cols[j])
                 .filter(|(r, _)| **r >= lo && **r <= hi)
                 .map(|(r, a)| (*r, a * 1e6))
                 .collect(),
-            i as i32,
+            chart.series.len() as i32,
         ));
     }
-    chart.title = format!("amplitude-frequency curves at {node} (x)");
+    // Sweeps of different nodes say which node each curve is.
+    for (s, (name, node)) in chart.series.iter_mut().zip(names) {
+        s.name = if nodes.len() > 1 {
+            format!("{name} ({node} x)")
+        } else {
+            name
+        };
+    }
+    chart.title = if nodes.len() > 1 {
+        format!("amplitude-frequency curves at {} (x)", nodes.join(", "))
+    } else {
+        format!("amplitude-frequency curves at {} (x)", nodes.join(""))
+    };
     Ok(line_chart(out, &chart)?)
 }

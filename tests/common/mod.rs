@@ -2,12 +2,10 @@
 
 use rotorscope::model::Model;
 
-/// A shaft with no bearing under gravity: it falls, and a run of it must diverge.
+/// A shaft with no bearing under gravity, as a scenario file: it falls, and a run of it
+/// must diverge.
 #[allow(dead_code)]
-pub fn unsupported_rotor() -> Model {
-    rotorscope::model::scenario::parse(
-        "free.toml",
-        r#"
+pub const UNSUPPORTED_ROTOR: &str = r#"
 name = "free"
 [gravity]
 enabled = true
@@ -21,9 +19,13 @@ repeat = 2
 [integrator]
 dt = 1e-3
 duration = 1.0
-"#,
-    )
-    .expect("the unsupported-rotor scenario")
+"#;
+
+/// [`UNSUPPORTED_ROTOR`] as a model.
+#[allow(dead_code)]
+pub fn unsupported_rotor() -> Model {
+    rotorscope::model::scenario::parse("free.toml", UNSUPPORTED_ROTOR)
+        .expect("the unsupported-rotor scenario")
 }
 
 /// A prescribed motion for drawing tests: every node whirls forward on a circle of radius

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 
 use common::whirl;
 use image::RgbaImage;
-use rotorscope::export::{ExportSpec, export};
+use rotorscope::export::{ExportSpec, Progress, export};
 use rotorscope::model::presets;
 use rotorscope::render::Headless;
 use rotorscope::render::{BACKGROUND, SHADERS};
@@ -201,9 +201,20 @@ fn export_writes_whole_frames_that_change_where_the_rotor_moves() {
         scene: SceneOptions::defaults(&model, 1530.0),
         labels: false,
         info: vec![],
+        cancel: None,
     };
     let mut seen = Vec::new();
-    let report = export(&model, &spec, &mut |n| seen.push(n), &mut |_| {}).unwrap();
+    let report = export(
+        &model,
+        &spec,
+        &mut |p| {
+            if let Progress::Written(n) = p {
+                seen.push(n)
+            }
+        },
+        &mut |_| {},
+    )
+    .unwrap();
     assert_eq!(report.frames, 5);
     assert_eq!(seen, vec![1, 2, 3, 4, 5]);
     let mut names: Vec<String> = std::fs::read_dir(&dir)

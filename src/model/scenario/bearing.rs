@@ -3,7 +3,7 @@
 //! and mass; each value checked, with the field and the line named.
 
 use super::schema::{BearingKindSpec, BearingSpec};
-use super::{Ctx, ScenarioError, find_node, finite, non_negative, positive, required};
+use super::{Ctx, ScenarioError, check_name, find_node, finite, non_negative, positive, required};
 use crate::model::elements::Coeffs2;
 use crate::model::{Bearing, BearingKind, HertzBearing, Rotor};
 
@@ -17,6 +17,7 @@ pub(super) fn build_bearing(
 ) -> Result<Bearing, ScenarioError> {
     let span = bs.span();
     let b = bs.get_ref();
+    check_name(ctx, Some(span.clone()), "bearing.name", &b.name)?;
     let f = format!("bearing[{}]", b.name);
     if before.iter().any(|o: &Bearing| o.name == b.name) {
         return Err(ctx.err(

@@ -73,13 +73,37 @@ impl Ctx<'_> {
         value: impl fmt::Display,
         message: impl Into<String>,
     ) -> ScenarioError {
+        let field = field.into();
+        // A value without a span of its own (a table's plain key) is found by its name.
+        let line = match span.filter(|s| !s.is_empty()) {
+            Some(s) => Some(line_of(self.src, s.start)),
+            None => self.line_of_key(&field),
+        };
         ScenarioError {
             file: self.file.to_string(),
-            line: span.map(|s| line_of(self.src, s.start)),
-            field: field.into(),
+            line,
+            field,
             value: value.to_string(),
             message: message.into(),
         }
+    }
+
+    /// The line of `key = ...` inside `[table]` for a field `table.key`, if the file has it.
+    fn line_of_key(&self, field: &str) -> Option<usize> {
+        let (table, key) = field.split_once('.')?;
+        let lines: Vec<&str> = self.src.lines().collect();
+        let start = lines
+            .iter()
+            .position(|l| l.trim() == format!("[{table}]"))?;
+        lines[start + 1..]
+            .iter()
+            .take_while(|l| !l.trim_start().starts_with('['))
+            .position(|l| {
+                l.trim_start()
+                    .strip_prefix(key)
+                    .is_some_and(|rest| rest.trim_start().starts_with('='))
+            })
+            .map(|k| start + k + 2)
     }
 }
 
@@ -96,6 +120,34 @@ pub fn parse(file: &str, src: &str) -> Result<Model, ScenarioError> {
         }
     })?;
     build(&spec, &Ctx { file, src })
+}
+
+/// Refuses a name that would break the files it ends up in (CSV headers, `#` comment lines):
+/// empty, or holding a control character (a newline), a comma or a double quote.
+fn check_name(
+    ctx: &Ctx,
+    span: Option<std::ops::Range<usize>>,
+    field: &str,
+    name: &str,
+) -> Result<(), ScenarioError> {
+    if name.trim().is_empty() {
+        return Err(ctx.err(span, field, "\"\"", "give a name"));
+    }
+    if let Some(c) = name
+        .chars()
+        .find(|c| c.is_control() || *c == ',' || *c == '"')
+    {
+        return Err(ctx.err(
+            span,
+            field,
+            format!("{name:?}"),
+            format!(
+                "{c:?} is not allowed in a name (names become CSV column names and comment \
+                 lines): use letters, digits, spaces and -_.:()"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn positive(
@@ -168,6 +220,16 @@ fn build(spec: &ScenarioFile, ctx: &Ctx) -> Result<Model, ScenarioError> {
             "speed.rpm",
             rpm,
             "must be a finite number, 0 or greater",
+        ));
+    }
+    check_name(ctx, None, "name", &spec.name)?;
+    let g = spec.gravity.g;
+    if !(g.is_finite() && g >= 0.0) {
+        return Err(ctx.err(
+            None,
+            "gravity.g",
+            g,
+            "must be a finite acceleration in m/s², 0 or more (9.81 on Earth)",
         ));
     }
     let mut rotors: Vec<Rotor> = Vec::new();

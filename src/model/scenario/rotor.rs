@@ -3,7 +3,7 @@
 //! and the line named.
 
 use super::schema::{DampingSpec, DiskSpec, ElementKind, ElementSpec, MaterialSpec, RotorSpec};
-use super::{Ctx, ScenarioError, finite, non_negative, positive, required};
+use super::{Ctx, ScenarioError, check_name, finite, non_negative, positive, required};
 use crate::model::elements::{Material, RigidDisk, ShaftElement};
 use crate::model::{BoltedJoint, DampingModel, Disk, Rotor, Segment};
 
@@ -18,6 +18,12 @@ pub(super) fn build_rotor(
 ) -> Result<Rotor, ScenarioError> {
     let span = rs.span();
     let r = rs.get_ref();
+    check_name(
+        ctx,
+        Some(span.clone()),
+        &format!("rotor[{ri}].name"),
+        &r.name,
+    )?;
     let rname = format!("rotor[{}]", r.name);
     if before.iter().any(|o| o.name == r.name) {
         return Err(ctx.err(
@@ -221,6 +227,12 @@ fn disk(
 ) -> Result<Disk, ScenarioError> {
     let dspan = ds.span();
     let d = ds.get_ref();
+    check_name(
+        ctx,
+        Some(dspan.clone()),
+        &format!("{rname}.disk[{}].name", di + 1),
+        &d.name,
+    )?;
     let f = format!("{rname}.disk[{}]", d.name);
     if d.node == 0 || d.node > n_nodes {
         return Err(ctx.err(

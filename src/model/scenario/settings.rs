@@ -76,12 +76,20 @@ pub(super) fn record(
                 "the node after ':' must be a whole number",
             )
         })?;
-        record_nodes.push(
+        let node =
             find_node(ctx, rotors, &(0..0), "record.nodes", r.trim(), n).map_err(|mut e| {
                 e.line = None;
                 e
-            })?,
-        );
+            })?;
+        if record_nodes.contains(&node) {
+            return Err(ctx.err(
+                None,
+                "record.nodes",
+                format!("\"{s}\""),
+                "listed twice: each node is recorded once (its columns would repeat)",
+            ));
+        }
+        record_nodes.push(node);
     }
     let mut dofs = Vec::new();
     for d in spec
