@@ -217,30 +217,85 @@ pub fn run_until(
     cancel: &AtomicBool,
     progress: &mut dyn FnMut(u64, u64),
 ) -> (Record, Option<SolverError>) {
+    let mut record = Record::default();
+    match run_into(integ, model, spec, cancel, progress, &mut record) {
+        Ok(error) => (record, error),
+        // An in-memory record takes every row.
+        Err(_) => (record, None),
+    }
+}
+
+/// Where the samples of a run go as they are computed: a [`Record`] in memory, or a file
+/// streamed to disk by [`crate::report`] (memory then stays flat with the duration).
+pub trait RecordSink {
+    /// The column names, once, before the first row; about `rows` rows will follow.
+    fn columns(&mut self, names: &[String], rows: usize) -> Result<(), SinkError>;
+    /// One sample, a value per column.
+    fn row(&mut self, values: &[f64]) -> Result<(), SinkError>;
+}
+
+/// Why a sink could not take a sample (a full disk, say).
+pub type SinkError = Box<dyn std::error::Error + Send + Sync>;
+
+impl RecordSink for Record {
+    fn columns(&mut self, names: &[String], rows: usize) -> Result<(), SinkError> {
+        // Sized up front: recording does not allocate in the time loop.
+        self.columns = names
+            .iter()
+            .map(|name| Column {
+                name: name.clone(),
+                values: Vec::with_capacity(rows),
+            })
+            .collect();
+        Ok(())
+    }
+
+    fn row(&mut self, values: &[f64]) -> Result<(), SinkError> {
+        for (c, v) in self.columns.iter_mut().zip(values) {
+            c.values.push(*v);
+        }
+        Ok(())
+    }
+}
+
+/// Runs `integ` for `spec.duration` more seconds, handing every recorded sample to `sink` as
+/// it is computed; stops early when `cancel` is set (checked every 4096 steps). Returns the
+/// solver's error if the run failed (the samples before it are in the sink), or the sink's
+/// error if it could not take a sample.
+pub fn run_into(
+    integ: &mut Integrator,
+    model: &Model,
+    spec: &RunSpec,
+    cancel: &AtomicBool,
+    progress: &mut dyn FnMut(u64, u64),
+    sink: &mut dyn RecordSink,
+) -> Result<Option<SolverError>, SinkError> {
     let (probes, names) = probes(model, integ, spec);
     let total = (spec.duration / integ.dt()).round() as u64;
     let stride = spec.stride.max(1) as u64;
-    let capacity = (total / stride + 1) as usize;
-    let mut cols: Vec<Vec<f64>> = names.iter().map(|_| Vec::with_capacity(capacity)).collect();
+    sink.columns(&names, (total / stride + 1) as usize)?;
     let t0 = integ.time();
-    let mut error = None;
-    let record = |integ: &Integrator, cols: &mut Vec<Vec<f64>>| {
+    let mut row = vec![0.0; probes.len()];
+    let mut record = |integ: &Integrator, sink: &mut dyn RecordSink| {
         if integ.time() - t0 >= spec.record_from - 1e-12 {
-            for (c, p) in cols.iter_mut().zip(&probes) {
-                c.push(read(p, integ));
+            for (v, p) in row.iter_mut().zip(&probes) {
+                *v = read(p, integ);
             }
+            sink.row(&row)?;
         }
+        Ok::<(), SinkError>(())
     };
     if integ.steps() == 0 {
-        record(integ, &mut cols);
+        record(integ, sink)?;
     }
+    let mut error = None;
     for s in 1..=total {
         if let Err(e) = integ.step() {
             error = Some(e);
             break;
         }
         if s % stride == 0 {
-            record(integ, &mut cols);
+            record(integ, sink)?;
         }
         if s % 4096 == 0 {
             progress(s, total);
@@ -250,10 +305,5 @@ pub fn run_until(
         }
     }
     progress(total, total);
-    let columns = names
-        .into_iter()
-        .zip(cols)
-        .map(|(name, values)| Column { name, values })
-        .collect();
-    (Record { columns }, error)
+    Ok(error)
 }

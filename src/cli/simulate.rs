@@ -7,15 +7,18 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 
-use rotorscope::analysis::transient::{RunSpec, simulate_until};
+use rotorscope::analysis::transient::{Record, RunSpec, run_into};
+use rotorscope::report::CsvStream;
 use rotorscope::report::write_record;
+use rotorscope::solver::newmark::Integrator;
 
 use super::interrupt::{self, Interrupted};
 use super::{Source, progress_bar, speed_profile};
 
-/// Most values one record may hold (it is kept in memory, with its CSV text, until written:
-/// about 3.6 GiB).
-const MAX_RECORD_VALUES: f64 = 1.5e8;
+/// Most values a JSON record may hold (it is kept in memory until written: about 3.6 GiB).
+const MAX_JSON_VALUES: f64 = 1.5e8;
+/// Most values a CSV record may hold (streamed to disk: about 140 GiB).
+const MAX_CSV_VALUES: f64 = 1e10;
 
 /// Options of `simulate`.
 #[derive(Args)]
@@ -69,7 +72,8 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     if let Some(s) = args.stride {
         spec.stride = s;
     }
-    // The record is held in memory until it is written: size it before running.
+    // Size the output before running: a JSON record is held in memory until written, a CSV
+    // streams to disk.
     let samples = (duration / model.integrator.dt / spec.stride as f64).floor() + 1.0;
     let joints: usize = model.rotors.iter().map(|r| r.joints().count()).sum();
     let columns = spec.nodes.len() * spec.dofs.len()
@@ -78,13 +82,23 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         + model.rotors.len()
         + 2;
     let values = samples * columns as f64;
-    if values > MAX_RECORD_VALUES {
+    let (limit, what) = if ext == "json" {
+        (MAX_JSON_VALUES, "in memory (JSON)")
+    } else {
+        (MAX_CSV_VALUES, "on disk (CSV)")
+    };
+    if values > limit {
         bail!(
             "--duration {duration} s at --stride {}: {samples:.3e} samples of {columns} columns, \
-             {:.1} GiB in memory; at most {MAX_RECORD_VALUES:e} values (record every n-th step \
-             with a larger --stride, or simulate less)",
+             about {:.1} GiB {what}; at most {limit:e} values (record every n-th step with a \
+             larger --stride, or simulate less{})",
             spec.stride,
-            values * 8.0 * 3.0 / (1u64 << 30) as f64
+            values * 14.0 / (1u64 << 30) as f64,
+            if ext == "json" {
+                "; a .csv streams to disk"
+            } else {
+                ""
+            }
         );
     }
     let total = (duration / model.integrator.dt).round() as u64;
@@ -95,14 +109,37 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     }
     let started = std::time::Instant::now();
     interrupt::stoppable();
-    let (record, error) = simulate_until(model, &spec, interrupt::flag(), &mut |s, _| {
-        pb.set_position(s)
-    });
+    let mut integ = Integrator::new(model, spec.profile)?;
+    let mut progress = |s, _| pb.set_position(s);
+    let mut record = Record::default();
+    let mut stream = None;
+    let error = if ext == "json" {
+        run_into(
+            &mut integ,
+            model,
+            &spec,
+            interrupt::flag(),
+            &mut progress,
+            &mut record,
+        )
+    } else {
+        let sink = stream.insert(CsvStream::create(out)?);
+        run_into(
+            &mut integ,
+            model,
+            &spec,
+            interrupt::flag(),
+            &mut progress,
+            sink,
+        )
+    }
+    .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", out.display()))?;
     pb.finish_and_clear();
-    let last_t = record
-        .column("t_s")
-        .and_then(|t| t.last().copied())
-        .unwrap_or(0.0);
+    let samples = stream.as_ref().map_or(record.len(), CsvStream::rows);
+    let n_columns = stream
+        .as_ref()
+        .map_or(record.columns.len(), CsvStream::column_count);
+    let last_t = integ.time();
     let stopped = error.is_none() && interrupt::requested();
     let prov = loaded.provenance(vec![
         ("speed".into(), format!("{profile:?}")),
@@ -120,13 +157,16 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             },
         ),
     ]);
-    write_record(out, &record, &prov)?;
+    match stream {
+        Some(s) => s.finish(&prov)?,
+        None => write_record(out, &record, &prov)?,
+    }
     let secs = started.elapsed().as_secs_f64();
     match error {
         None if stopped => Err(Interrupted(format!(
             "the run stopped at t = {last_t} s of {duration} s; the {} samples recorded are in {}, \
              marked incomplete",
-            record.len(),
+            samples,
             out.display()
         ))
         .into()),
@@ -134,15 +174,15 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             eprintln!(
                 "wrote {} ({} samples, {} columns); {} steps in {secs:.2} s",
                 out.display(),
-                record.len(),
-                record.columns.len(),
+                samples,
+                n_columns,
                 total
             );
             Ok(())
         }
         Some(e) => bail!(
             "{e}\nthe {} samples recorded before it are in {}",
-            record.len(),
+            samples,
             out.display()
         ),
     }

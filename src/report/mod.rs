@@ -15,7 +15,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-pub use record::{Provenance, write_record};
+pub use record::{CsvStream, Provenance, write_record};
 
 /// An output that could not be written or read back.
 #[derive(Debug, thiserror::Error)]
@@ -112,6 +112,13 @@ impl AtomicFile {
     /// Where to write the bytes.
     pub fn writer(&mut self) -> &mut BufWriter<File> {
         &mut self.writer
+    }
+
+    /// Flushes what was written and opens the temporary for reading from its start (a file
+    /// used as scratch space, never committed).
+    pub fn reopen(&mut self) -> std::io::Result<File> {
+        self.writer.flush()?;
+        File::open(&self.tmp)
     }
 
     /// An I/O error about the target.

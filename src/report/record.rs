@@ -1,12 +1,13 @@
 //! Time records (`simulate`): CSV with `#` comment lines of provenance (for spreadsheets and
 //! pandas' `read_csv(comment="#")`) or JSON, written atomically.
 
-use std::path::Path;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use super::{ReportError, write_atomic};
-use crate::analysis::transient::Record;
+use super::{AtomicFile, ReportError, write_atomic};
+use crate::analysis::transient::{Record, RecordSink, SinkError};
 
 /// What every output file says about where it came from.
 #[derive(Debug, Clone, Serialize, Default)]
@@ -27,8 +28,8 @@ pub struct Provenance {
     pub scenario_text: String,
 }
 
-/// Renders a record as CSV with a `#` metadata header.
-pub fn record_csv(record: &Record, prov: &Provenance) -> String {
+/// The `#` metadata header of a record's CSV and its column-name line.
+fn csv_header(names: &[&str], prov: &Provenance) -> String {
     let mut s = String::new();
     s.push_str(&format!("# rotorscope {}\n", prov.rotorscope_version));
     s.push_str(&format!(
@@ -46,7 +47,7 @@ pub fn record_csv(record: &Record, prov: &Provenance) -> String {
         super::comment_text(&prov.command)
     ));
     for (k, v) in &prov.settings {
-        s.push_str(&format!("# {k}: {v}\n"));
+        s.push_str(&format!("# {k}: {}\n", super::comment_text(v)));
     }
     s.push_str("# units: in each column name (m, N, rad, rpm, s, N*m/rad)\n");
     if !prov.scenario_text.is_empty() {
@@ -58,19 +59,100 @@ pub fn record_csv(record: &Record, prov: &Provenance) -> String {
         }
         s.push_str("# --- end of scenario file ---\n");
     }
-    let names: Vec<&str> = record.columns.iter().map(|c| c.name.as_str()).collect();
     s.push_str(&names.join(","));
     s.push('\n');
-    for i in 0..record.len() {
-        for (j, c) in record.columns.iter().enumerate() {
-            if j > 0 {
-                s.push(',');
-            }
-            s.push_str(&format!("{:e}", c.values[i]));
-        }
-        s.push('\n');
-    }
     s
+}
+
+/// Writes one CSV data row.
+fn csv_row(w: &mut impl Write, values: impl Iterator<Item = f64>) -> std::io::Result<()> {
+    for (j, v) in values.enumerate() {
+        if j > 0 {
+            w.write_all(b",")?;
+        }
+        write!(w, "{v:e}")?;
+    }
+    w.write_all(b"\n")
+}
+
+/// Renders a record as CSV with a `#` metadata header.
+pub fn record_csv(record: &Record, prov: &Provenance) -> String {
+    let names: Vec<&str> = record.columns.iter().map(|c| c.name.as_str()).collect();
+    let mut out = csv_header(&names, prov).into_bytes();
+    for i in 0..record.len() {
+        // Writing into memory cannot fail.
+        let _ = csv_row(&mut out, record.columns.iter().map(|c| c.values[i]));
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// A record's CSV written as the run computes it, in bounded memory: the rows go to a
+/// temporary file beside the target; [`CsvStream::finish`] writes the target whole — the
+/// header, with the run's final status, then the rows — and removes the temporary. Nothing
+/// appears under the target's name before that.
+#[derive(Debug)]
+pub struct CsvStream {
+    path: PathBuf,
+    body: AtomicFile,
+    names: Vec<String>,
+    rows: usize,
+}
+
+impl CsvStream {
+    /// Starts a record to be written to `path`.
+    pub fn create(path: &Path) -> Result<Self, ReportError> {
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "record".into());
+        let body = AtomicFile::create(&path.with_file_name(format!(".{name}.rows")))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            body,
+            names: Vec::new(),
+            rows: 0,
+        })
+    }
+
+    /// Samples written so far.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Columns.
+    pub fn column_count(&self) -> usize {
+        self.names.len()
+    }
+
+    /// Writes the target: `prov`'s header (its settings say how the run ended), then every
+    /// row; the temporary goes.
+    pub fn finish(mut self, prov: &Provenance) -> Result<(), ReportError> {
+        let mut rows = self.body.reopen().map_err(|e| self.body.error(e))?;
+        let mut out = AtomicFile::create(&self.path)?;
+        let names: Vec<&str> = self.names.iter().map(String::as_str).collect();
+        let result = (|| {
+            out.writer()
+                .write_all(csv_header(&names, prov).as_bytes())?;
+            std::io::copy(&mut rows, out.writer())?;
+            Ok(())
+        })();
+        result.map_err(|e| out.error(e))?;
+        out.commit(true)
+    }
+}
+
+impl RecordSink for CsvStream {
+    fn columns(&mut self, names: &[String], _rows: usize) -> Result<(), SinkError> {
+        self.names = names.to_vec();
+        Ok(())
+    }
+
+    fn row(&mut self, values: &[f64]) -> Result<(), SinkError> {
+        csv_row(self.body.writer(), values.iter().copied())
+            .map_err(|e| Box::new(e) as SinkError)?;
+        self.rows += 1;
+        Ok(())
+    }
 }
 
 #[derive(Serialize)]
