@@ -419,7 +419,7 @@ fn no_answer_is_invented_for_bad_windows_sizes_and_names() {
             &[
                 "sweep", "--from", "1500", "--to", "1520", "--record", "1e-5",
             ],
-            "--record 0.00001: 0.00001 s holds 0 time steps",
+            "--record 1e-5 at --from 1500 rpm: 1e-5 s holds 0 time steps",
         ),
         // A window shorter than a revolution has no 1x amplitude.
         (
@@ -429,11 +429,11 @@ fn no_answer_is_invented_for_bad_windows_sizes_and_names() {
         // Absurd sizes are refused before anything is allocated.
         (
             &["sweep", "--step", "1e-12"],
-            "--step 0.000000000001: 5.100e15 speeds",
+            "--step 1e-12: 5.100e15 speeds",
         ),
         (
             &["campbell", "--step", "1e-9"],
-            "--step 0.000000001: 6.000e12 speeds",
+            "--step 1e-9: 6.000e12 speeds",
         ),
         (&["simulate", "--duration", "1e7"], "--duration 10000000 s"),
         // Negative numbers are values, not flags, in every command.
@@ -695,4 +695,59 @@ fn ctrl_c_keeps_what_finished_marks_it_and_exits_130() {
     );
     let rows = text.lines().filter(|l| !l.starts_with('#')).count();
     assert!(rows > 10, "the samples recorded are kept: {rows}");
+    // A run-up: the windows done, marked incomplete.
+    let ru = tmp_dir("sigint-runup");
+    let out = interrupted(
+        &["runup", "--duration", "600", "--out", ru.to_str().unwrap()],
+        std::time::Duration::from_millis(2000),
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ru.join("runup.json")).unwrap()).unwrap();
+    assert_eq!(j["complete"], false);
+    assert!(
+        !j["rows"].as_array().unwrap().is_empty(),
+        "the windows done are kept"
+    );
+}
+
+#[cfg(all(unix, feature = "render"))]
+#[test]
+fn ctrl_c_during_an_export_keeps_whole_frames() {
+    let dir = tmp_dir("sigint-render");
+    let out = interrupted(
+        &[
+            "render",
+            "--frames",
+            "100000",
+            "--size",
+            "96x64",
+            "--settle",
+            "0",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        std::time::Duration::from_millis(4000),
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(
+        err.contains("frames were written (whole) before the stop"),
+        "{err}"
+    );
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(!names.is_empty(), "some frames were written");
+    for n in &names {
+        assert!(!n.contains(".tmp"), "no temporary is left: {n}");
+        let img = image::open(dir.join(n)).unwrap();
+        assert_eq!((img.width(), img.height()), (96, 64), "{n} is whole");
+    }
 }

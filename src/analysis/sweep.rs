@@ -13,7 +13,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use super::spectrum::SpectrumPlan;
-use crate::model::{DOF_PER_NODE, GlobalNode, Model, joint_angle_between};
+use crate::model::{DOF_PER_NODE, GlobalNode, Model, joint_angle_between, show};
 use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
 
 /// What a sweep does.
@@ -155,7 +155,14 @@ pub fn reduce_window(
     let mut spectrum = Vec::with_capacity(plan.len() / 2 + 1);
     plan.half_into(|i| x[i], &mut spectrum);
     let df = 1.0 / (plan.len() as f64 * dt);
-    let keep = ((fmax_hz / df.max(1e-12)).floor() as usize + 1).min(spectrum.len());
+    // Bins up to fmax_hz (all of them for an fmax above Nyquist).
+    let bins = (fmax_hz / df.max(1e-12)).floor();
+    let keep = if bins < spectrum.len() as f64 {
+        bins as usize + 1
+    } else {
+        spectrum.len()
+    }
+    .min(spectrum.len());
     spectrum.truncate(keep);
     SpeedPoint {
         rpm,
@@ -332,8 +339,11 @@ pub fn window_problem(model: &Model, window_s: f64, rpm: f64) -> Option<String> 
     // NaN (a non-finite window) fails this too.
     if n.is_nan() || n < MIN_WINDOW_SAMPLES as f64 {
         return Some(format!(
-            "{window_s} s holds {n} time steps of {dt} s; give at least {} s ({MIN_WINDOW_SAMPLES} steps)",
-            MIN_WINDOW_SAMPLES as f64 * dt
+            "{} s holds {} time steps of {} s; give at least {} s ({MIN_WINDOW_SAMPLES} steps)",
+            show(window_s),
+            show(n),
+            show(dt),
+            show(MIN_WINDOW_SAMPLES as f64 * dt)
         ));
     }
     let slowest = model
@@ -344,10 +354,13 @@ pub fn window_problem(model: &Model, window_s: f64, rpm: f64) -> Option<String> 
         .fold(f64::INFINITY, f64::min);
     if slowest.is_finite() && window_s * slowest < MIN_WINDOW_REVOLUTIONS {
         return Some(format!(
-            "{window_s} s holds {:.2} revolutions of the slowest rotor at {rpm} rpm; give at least \
-             {:.4} s ({MIN_WINDOW_REVOLUTIONS} revolution) so that its 1x amplitude is taken over a whole period",
-            window_s * slowest,
-            MIN_WINDOW_REVOLUTIONS / slowest
+            "{} s holds {} revolutions of the slowest rotor at {} rpm; give at least {} s \
+             ({MIN_WINDOW_REVOLUTIONS} revolution) so that its 1x amplitude is taken over a \
+             whole period",
+            show(window_s),
+            show(window_s * slowest),
+            show(rpm),
+            show(MIN_WINDOW_REVOLUTIONS / slowest)
         ));
     }
     None

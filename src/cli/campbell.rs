@@ -12,6 +12,7 @@ use rotorscope::solver::assembly::{AssemblyOptions, System};
 
 use super::Source;
 use super::outln;
+use rotorscope::model::show;
 
 /// Most speeds of one diagram.
 const MAX_SPEEDS: f64 = 1e5;
@@ -47,7 +48,10 @@ pub fn run(a: &CampbellArgs) -> Result<()> {
     let speeds = (to / step).round() + 1.0;
     if speeds > MAX_SPEEDS {
         bail!(
-            "--step {step}: {speeds:.3e} speeds up to {to} rpm; at most {MAX_SPEEDS:e} (give a larger step)"
+            "--step {}: {speeds:.3e} speeds up to --to {} rpm; at most {MAX_SPEEDS:e} (give a \
+             larger step)",
+            show(step),
+            show(to)
         );
     }
     let loaded = a.source.load_full()?;

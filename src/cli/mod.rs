@@ -24,7 +24,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 
-use rotorscope::model::{GlobalNode, Model, presets as model_presets};
+use rotorscope::model::{GlobalNode, Model, presets as model_presets, show};
 use rotorscope::report::Provenance;
 use rotorscope::solver::newmark::SpeedProfile;
 
@@ -240,12 +240,13 @@ impl Loaded {
         }
     }
 
-    /// Refuses a time step too coarse for `max_rpm` (the highest reference speed, rpm),
-    /// naming the file and the value.
-    pub fn check_time_step(&self, max_rpm: f64) -> Result<()> {
+    /// Refuses a time step too coarse for `max_rpm` (the highest reference speed, rpm, set
+    /// by the flag `flag`), naming the flag, the file and the value.
+    pub fn check_time_step(&self, max_rpm: f64, flag: &str) -> Result<()> {
         if let Err(m) = self.model.check_time_step(max_rpm) {
             bail!(
-                "{}: integrator.dt = {}: {m}",
+                "{flag} {}: {}: integrator.dt = {}: {m}",
+                show(max_rpm),
                 self.origin,
                 self.model.integrator.dt
             );

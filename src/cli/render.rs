@@ -142,7 +142,14 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         bail!("--fps {}: give 1 to 240 frames per second", args.fps);
     }
     let profile = speed_profile(args.rpm, args.run_up.as_deref(), true, 0.0, model)?;
-    loaded.check_time_step(profile.max_rpm())?;
+    loaded.check_time_step(
+        profile.max_rpm(),
+        if args.run_up.is_some() {
+            "--run-up"
+        } else {
+            "--rpm"
+        },
+    )?;
     let ramp = matches!(profile, SpeedProfile::RunUp { .. });
     let frames = args.frames.unwrap_or(if ramp {
         (12.0 * args.fps).round() as u64
@@ -181,8 +188,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
              steps; at most {MAX_STEPS_PER_FRAME} (more slow motion, or a higher --fps)",
             if args.slow_motion.is_some() {
                 "--slow-motion"
-            } else {
+            } else if ramp {
                 "--run-up"
+            } else {
+                "--rpm (the default slow motion follows the speed; give --slow-motion)"
             }
         );
     }

@@ -13,6 +13,12 @@ use rotorscope::report::points::{PointsMeta, write_points};
 use super::interrupt::{self, Interrupted};
 use super::outln;
 use super::{Source, output_node, progress_bar};
+use rotorscope::model::show;
+
+/// Most time steps of one run-up.
+const MAX_STEPS: f64 = 1e10;
+/// Longest analysis window, s.
+const MAX_WINDOW_S: f64 = 100.0;
 
 /// Options of `runup`.
 #[derive(Args)]
@@ -50,16 +56,29 @@ pub fn run(a: &RunupArgs) -> Result<()> {
     if !(duration.is_finite() && duration > 0.0 && window.is_finite() && window > 0.0) {
         bail!("--duration and --window must be positive times in seconds");
     }
+    if window > MAX_WINDOW_S {
+        bail!("--window {window} s: at most {MAX_WINDOW_S} s (its samples are held for the FFT)");
+    }
     if window * 4.0 > duration {
         bail!("--window {window} s: give at least four windows in --duration {duration} s");
     }
     let loaded = a.source.load_full()?;
     let model = &loaded.model;
-    loaded.check_time_step(from.max(to))?;
+    let steps = duration / model.integrator.dt;
+    if steps > MAX_STEPS {
+        bail!(
+            "--duration {duration} s: {steps:.3e} time steps; at most {MAX_STEPS:e} (a few hours)"
+        );
+    }
+    loaded.check_time_step(from.max(to), if to > from { "--to" } else { "--from" })?;
     // The slowest window is the first: its mean speed.
     let first_rpm = from + (to - from) * 0.5 * window / duration;
     if let Some(why) = window_problem(model, window, first_rpm) {
-        bail!("--window {window}: {why}");
+        bail!(
+            "--window {} at the first window's speed (--from {} rpm): {why}",
+            show(window),
+            show(from)
+        );
     }
     let output = output_node(model, a.node.as_deref())?;
     let spec = RunupSpec {

@@ -62,7 +62,14 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         bail!("--duration {duration}: give a simulated time in seconds, greater than 0");
     }
     let profile = speed_profile(args.rpm, args.run_up.as_deref(), false, duration, model)?;
-    loaded.check_time_step(profile.max_rpm())?;
+    loaded.check_time_step(
+        profile.max_rpm(),
+        if args.run_up.is_some() {
+            "--run-up"
+        } else {
+            "--rpm"
+        },
+    )?;
     if args.stride == Some(0) {
         bail!("--stride 0: record every n-th step with n of 1 or more");
     }

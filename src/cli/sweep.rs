@@ -13,9 +13,14 @@ use rotorscope::report::points::{PointsMeta, write_points};
 use super::interrupt::{self, Interrupted};
 use super::outln;
 use super::{Source, output_node, progress_bar, threads};
+use rotorscope::model::show;
 
 /// Most speeds one sweep may have (about a day of computing on two cores).
 const MAX_SPEEDS: f64 = 1e6;
+/// Longest settling at a speed, simulated s.
+const MAX_SETTLE_S: f64 = 3600.0;
+/// Longest record window at a speed, simulated s (its samples are held for the FFT).
+const MAX_RECORD_S: f64 = 100.0;
 
 /// Options of `sweep`.
 #[derive(Args)]
@@ -70,8 +75,14 @@ pub fn run(a: &SweepArgs) -> Result<()> {
             bail!("{name} {v}: give a positive number");
         }
     }
-    if !(a.settle >= 0.0 && a.first_settle >= 0.0) {
-        bail!("--settle and --first-settle must be 0 s or more");
+    for (name, v, max) in [
+        ("--settle", a.settle, MAX_SETTLE_S),
+        ("--first-settle", a.first_settle, MAX_SETTLE_S),
+        ("--record", a.record, MAX_RECORD_S),
+    ] {
+        if !(v.is_finite() && (0.0..=max).contains(&v)) {
+            bail!("{name} {v}: give 0 to {max} simulated seconds");
+        }
     }
     if a.to < a.from {
         bail!("--to {} is below --from {}", a.to, a.from);
@@ -79,17 +90,22 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     let count = ((a.to - a.from) / a.step).round() + 1.0;
     if count > MAX_SPEEDS {
         bail!(
-            "--step {}: {count:.3e} speeds from {} to {} rpm; at most {MAX_SPEEDS:e} (give a larger step)",
-            a.step,
-            a.from,
-            a.to
+            "--step {}: {count:.3e} speeds from --from {} to --to {} rpm; at most {MAX_SPEEDS:e} \
+             (give a larger step)",
+            show(a.step),
+            show(a.from),
+            show(a.to)
         );
     }
     let loaded = a.source.load_full()?;
     let model = &loaded.model;
-    loaded.check_time_step(a.to)?;
+    loaded.check_time_step(a.to, "--to")?;
     if let Some(why) = window_problem(model, a.record, a.from) {
-        bail!("--record {}: {why}", a.record);
+        bail!(
+            "--record {} at --from {} rpm: {why}",
+            show(a.record),
+            show(a.from)
+        );
     }
     let output = output_node(model, a.node.as_deref())?;
     let n = count as usize;

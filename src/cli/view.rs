@@ -47,7 +47,7 @@ pub struct ViewArgs {
 pub fn run(args: &ViewArgs) -> Result<()> {
     let loaded = args.source.load_full()?;
     let rpm = reference_rpm(args.rpm, &loaded.model)?;
-    loaded.check_time_step(rpm)?;
+    loaded.check_time_step(rpm, "--rpm")?;
     let model = loaded.model;
     if let Some(s) = args.bench
         && !(s.is_finite() && s > 0.0)

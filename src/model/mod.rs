@@ -61,6 +61,30 @@ pub struct BoltedJoint {
     pub c_theta: f64,
 }
 
+/// A number for a message: plain where that is short (`1530`, `0.25`), in exponent form
+/// where it is not (`1e300`, `6.25e-5`), so that no message prints 300 digits.
+pub fn show(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() || (1e-3..1e7).contains(&a) {
+        let s = format!("{x:.4}");
+        let s = s.trim_end_matches('0').trim_end_matches('.');
+        if s.is_empty() || s == "-" {
+            "0".into()
+        } else {
+            s.to_string()
+        }
+    } else {
+        let s = format!("{x:.4e}");
+        match s.split_once('e') {
+            Some((m, e)) => {
+                let m = m.trim_end_matches('0').trim_end_matches('.');
+                format!("{m}e{e}")
+            }
+            None => s,
+        }
+    }
+}
+
 /// The magnitude Φ = √(Δα² + Δβ²) of a joint's relative rotation `d` = (Δα, Δβ), rad.
 pub fn joint_angle(d: [f64; 2]) -> f64 {
     (d[0] * d[0] + d[1] * d[1]).sqrt()
@@ -453,8 +477,10 @@ impl Model {
         let dt = self.integrator.dt;
         if f > 0.0 && dt * f * MIN_STEPS_PER_PERIOD > 1.0 {
             return Err(format!(
-                "the time step cannot resolve the fastest excitation, {f:.1} Hz at {rpm} rpm: \
+                "the time step cannot resolve the fastest excitation, {} Hz at {} rpm: \
                  it needs dt ≤ {:.3e} s ({MIN_STEPS_PER_PERIOD} steps per period)",
+                show(f),
+                show(rpm),
                 1.0 / (f * MIN_STEPS_PER_PERIOD)
             ));
         }

@@ -12,5 +12,6 @@ mod analyses;
 mod friswell;
 mod linear_model;
 mod scenario_errors;
+mod scenario_fuzz;
 mod sim;
 mod transient;
