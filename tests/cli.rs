@@ -695,6 +695,29 @@ fn ctrl_c_keeps_what_finished_marks_it_and_exits_130() {
     );
     let rows = text.lines().filter(|l| !l.starts_with('#')).count();
     assert!(rows > 10, "the samples recorded are kept: {rows}");
+    // The same as an Arrow IPC file: readable, its status in the metadata.
+    let run = tmp("sigint-run.arrow");
+    let out = interrupted(
+        &[
+            "simulate",
+            "--duration",
+            "60",
+            "--out",
+            run.to_str().unwrap(),
+        ],
+        std::time::Duration::from_millis(1500),
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let reader =
+        arrow_ipc::reader::FileReader::try_new(std::fs::File::open(&run).unwrap(), None).unwrap();
+    assert!(reader.custom_metadata()["status"].starts_with("incomplete: interrupted"));
+    let n: usize = reader.map(|b| b.unwrap().num_rows()).sum();
+    assert!(n > 10, "the samples recorded are kept: {n}");
     // A run-up: the windows done, marked incomplete.
     let ru = tmp_dir("sigint-runup");
     let out = interrupted(
@@ -749,5 +772,50 @@ fn ctrl_c_during_an_export_keeps_whole_frames() {
         assert!(!n.contains(".tmp"), "no temporary is left: {n}");
         let img = image::open(dir.join(n)).unwrap();
         assert_eq!((img.width(), img.height()), (96, 64), "{n} is whole");
+    }
+}
+
+#[test]
+fn simulate_streams_arrow_ipc_with_the_csv_values_and_a_status() {
+    use arrow_array::Float64Array;
+    let csv = tmp("arrow-run.csv");
+    let arrow = tmp("arrow-run.arrow");
+    for out in [&csv, &arrow] {
+        let r = rotorscope(&[
+            "simulate",
+            "--duration",
+            "0.3",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    }
+    let reader =
+        arrow_ipc::reader::FileReader::try_new(std::fs::File::open(&arrow).unwrap(), None).unwrap();
+    let meta = reader.custom_metadata().clone();
+    assert_eq!(meta.get("status").map(String::as_str), Some("complete"));
+    assert!(meta["scenario"].starts_with("paper-study"));
+    let schema = reader.schema();
+    let batches: Vec<_> = reader.map(|b| b.unwrap()).collect();
+    // The same samples as the CSV, to the last bit ({:e} prints the shortest exact form).
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let names: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
+    assert_eq!(header, names);
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let n: usize = batches.iter().map(|b| b.num_rows()).sum();
+    assert_eq!(n, rows.len());
+    let mut i = 0;
+    for b in &batches {
+        for r in 0..b.num_rows() {
+            for (j, want) in rows[i].iter().enumerate() {
+                let col = b.column(j).as_any().downcast_ref::<Float64Array>().unwrap();
+                assert_eq!(col.value(r).to_bits(), want.to_bits(), "row {i} column {j}");
+            }
+            i += 1;
+        }
     }
 }

@@ -7,8 +7,10 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 
+use rotorscope::analysis::transient::RecordSink;
 use rotorscope::analysis::transient::{Record, RunSpec, run_into};
 use rotorscope::report::CsvStream;
+use rotorscope::report::arrow::ArrowStream;
 use rotorscope::report::write_record;
 use rotorscope::solver::newmark::Integrator;
 
@@ -49,9 +51,10 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         .extension()
         .map(|e| e.to_string_lossy().to_lowercase())
         .unwrap_or_default();
-    if ext != "csv" && ext != "json" {
+    if !matches!(ext.as_str(), "csv" | "json" | "arrow" | "feather") {
         bail!(
-            "--out {}: unknown output format '{ext}'; use .csv or .json",
+            "--out {}: unknown output format '{ext}'; use .csv or .json (text), or .arrow \
+             (Arrow IPC / Feather, binary, for big runs)",
             out.display()
         );
     }
@@ -92,7 +95,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let (limit, what) = if ext == "json" {
         (MAX_JSON_VALUES, "in memory (JSON)")
     } else {
-        (MAX_CSV_VALUES, "on disk (CSV)")
+        (MAX_CSV_VALUES, "on disk")
     };
     if values > limit {
         bail!(
@@ -118,34 +121,22 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     interrupt::stoppable();
     let mut integ = Integrator::new(model, spec.profile)?;
     let mut progress = |s, _| pb.set_position(s);
-    let mut record = Record::default();
-    let mut stream = None;
-    let error = if ext == "json" {
-        run_into(
-            &mut integ,
-            model,
-            &spec,
-            interrupt::flag(),
-            &mut progress,
-            &mut record,
-        )
-    } else {
-        let sink = stream.insert(CsvStream::create(out)?);
-        run_into(
-            &mut integ,
-            model,
-            &spec,
-            interrupt::flag(),
-            &mut progress,
-            sink,
-        )
-    }
+    let mut sink = match ext.as_str() {
+        "json" => Sink::Memory(Record::default()),
+        "csv" => Sink::Csv(CsvStream::create(out)?),
+        _ => Sink::Arrow(Box::new(ArrowStream::create(out)?)),
+    };
+    let error = run_into(
+        &mut integ,
+        model,
+        &spec,
+        interrupt::flag(),
+        &mut progress,
+        sink.as_sink(),
+    )
     .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", out.display()))?;
     pb.finish_and_clear();
-    let samples = stream.as_ref().map_or(record.len(), CsvStream::rows);
-    let n_columns = stream
-        .as_ref()
-        .map_or(record.columns.len(), CsvStream::column_count);
+    let (samples, n_columns) = sink.size();
     let last_t = integ.time();
     let stopped = error.is_none() && interrupt::requested();
     let prov = loaded.provenance(vec![
@@ -164,9 +155,10 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             },
         ),
     ]);
-    match stream {
-        Some(s) => s.finish(&prov)?,
-        None => write_record(out, &record, &prov)?,
+    match sink {
+        Sink::Memory(record) => write_record(out, &record, &prov)?,
+        Sink::Csv(s) => s.finish(&prov)?,
+        Sink::Arrow(s) => s.finish(&prov)?,
     }
     let secs = started.elapsed().as_secs_f64();
     match error {
@@ -192,5 +184,32 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             samples,
             out.display()
         ),
+    }
+}
+
+/// Where the samples go: a JSON record built in memory, or a CSV or Arrow file streamed to
+/// disk.
+enum Sink {
+    Memory(Record),
+    Csv(CsvStream),
+    Arrow(Box<ArrowStream>),
+}
+
+impl Sink {
+    fn as_sink(&mut self) -> &mut dyn RecordSink {
+        match self {
+            Sink::Memory(r) => r,
+            Sink::Csv(s) => s,
+            Sink::Arrow(s) => s.as_mut(),
+        }
+    }
+
+    /// Samples and columns written.
+    fn size(&self) -> (usize, usize) {
+        match self {
+            Sink::Memory(r) => (r.len(), r.columns.len()),
+            Sink::Csv(s) => (s.rows(), s.column_count()),
+            Sink::Arrow(s) => (s.rows(), s.column_count()),
+        }
     }
 }

@@ -5,6 +5,7 @@
 //! complete, so a crash, a full disk or Ctrl-C never leaves a half-written file under its
 //! final name.
 
+pub mod arrow;
 pub mod campbell;
 pub mod plot;
 pub mod points;
@@ -51,6 +52,14 @@ pub enum ReportError {
         path: PathBuf,
         /// Cause.
         source: image::ImageError,
+    },
+    /// An Arrow IPC file could not be written.
+    #[error("cannot write {path}: {source}")]
+    Arrow {
+        /// Target path.
+        path: PathBuf,
+        /// Cause.
+        source: arrow_schema::ArrowError,
     },
     /// A figure could not be drawn.
     #[error(transparent)]
@@ -141,6 +150,16 @@ impl AtomicFile {
         result.map_err(|source| self.error(source))?;
         self.committed = true;
         Ok(())
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.writer.write(buf)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.writer.flush()
     }
 }
 
