@@ -718,6 +718,28 @@ fn ctrl_c_keeps_what_finished_marks_it_and_exits_130() {
     assert!(reader.custom_metadata()["status"].starts_with("incomplete: interrupted"));
     let n: usize = reader.map(|b| b.unwrap().num_rows()).sum();
     assert!(n > 10, "the samples recorded are kept: {n}");
+    // A Campbell diagram: the speeds done, marked incomplete.
+    let cd = tmp_dir("sigint-campbell");
+    let out = interrupted(
+        &["campbell", "--step", "0.25", "--out", cd.to_str().unwrap()],
+        std::time::Duration::from_millis(1500),
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(cd.join("campbell.json")).unwrap()).unwrap();
+    assert_eq!(j["complete"], false);
+    let done = j["campbell"]["rpm"].as_array().unwrap().len();
+    assert!(done > 0 && done < 24001, "{done} speeds done");
+    assert!(
+        std::fs::read_to_string(cd.join("campbell.csv"))
+            .unwrap()
+            .contains("# INCOMPLETE")
+    );
     // A run-up: the windows done, marked incomplete.
     let ru = tmp_dir("sigint-runup");
     let out = interrupted(

@@ -5,6 +5,8 @@
 //! whirl marked, and the crossings with excitation lines: 1× and 2× of each rotor, and the
 //! ball-pass (varying-compliance) frequency of every Hertz bearing.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use num_complex::Complex64;
 use serde::Serialize;
 
@@ -111,11 +113,28 @@ pub fn campbell(
     rpm: &[f64],
     count: usize,
 ) -> Result<Campbell, ModesError> {
+    campbell_until(model, system, rpm, count, &AtomicBool::new(false))
+}
+
+/// [`campbell`], stopping at the first speed after `cancel` is set: the diagram then covers
+/// the speeds done (its `rpm` is shorter than asked for).
+pub fn campbell_until(
+    model: &Model,
+    system: &System,
+    rpm: &[f64],
+    count: usize,
+    cancel: &AtomicBool,
+) -> Result<Campbell, ModesError> {
+    let mut rpm = rpm;
     // A few spare modes so that a branch leaving the band does not steal another's place.
     let extra = count + 4;
     let mut branches: Vec<Branch> = Vec::new();
     let mut last: Vec<Mode> = Vec::new();
     for (k, &r) in rpm.iter().enumerate() {
+        if cancel.load(Ordering::Relaxed) {
+            rpm = &rpm[..k];
+            break;
+        }
         let ms = modes(
             model,
             system,

@@ -6,11 +6,12 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 
-use rotorscope::analysis::campbell::campbell;
+use rotorscope::analysis::campbell::campbell_until;
 use rotorscope::report::campbell::write_campbell;
 use rotorscope::solver::assembly::{AssemblyOptions, System};
 
 use super::Source;
+use super::interrupt::{self, Interrupted};
 use super::outln;
 use rotorscope::model::show;
 
@@ -59,8 +60,19 @@ pub fn run(a: &CampbellArgs) -> Result<()> {
     let sys = System::assemble(model, AssemblyOptions::LINEAR)?;
     let n = (to / step).round() as usize + 1;
     let rpm: Vec<f64> = (0..n).map(|i| step * i as f64).collect();
-    let c = campbell(model, &sys, &rpm, count)?;
+    interrupt::stoppable();
+    let c = campbell_until(model, &sys, &rpm, count, interrupt::flag())?;
     write_campbell(&a.out, model, &loaded.provenance(Vec::new()), &rpm, &c, to)?;
+    if c.rpm.len() < rpm.len() {
+        return Err(Interrupted(format!(
+            "the diagram stopped after {} of {} speeds; {}/campbell.csv and .json are marked \
+             incomplete",
+            c.rpm.len(),
+            rpm.len(),
+            a.out.display()
+        ))
+        .into());
+    }
     outln!(
         "{} — critical speeds (crossings of the tracked modes with 1x lines):",
         model.name

@@ -13,7 +13,8 @@ use crate::analysis::modes::Whirl;
 use crate::model::Model;
 
 /// Writes the Campbell diagram `c` of `model`, computed at reference speeds `rpm` (rpm, up to
-/// `to`), into the folder `out`.
+/// `to`), into the folder `out`. A diagram that stopped early (`c.rpm` shorter than `rpm`) is
+/// marked incomplete in both tables.
 pub fn write_campbell(
     out: &Path,
     model: &Model,
@@ -22,16 +23,26 @@ pub fn write_campbell(
     c: &Campbell,
     to: f64,
 ) -> Result<(), ReportError> {
+    let asked = rpm.len();
+    let rpm = &rpm[..c.rpm.len().min(rpm.len())];
     std::fs::create_dir_all(out).map_err(|source| ReportError::Io {
         path: out.to_path_buf(),
         source,
     })?;
     let mut csv = format!(
-        "# rotorscope {}\n# scenario: {} ({})\n# natural frequencies (Hz) of tracked modes; whirl F/B/M\nreference_rpm",
+        "# rotorscope {}\n# scenario: {} ({})\n# natural frequencies (Hz) of tracked modes; whirl F/B/M\n",
         env!("CARGO_PKG_VERSION"),
         model.name,
         prov.source
     );
+    if rpm.len() < asked {
+        csv.push_str(&format!(
+            "# INCOMPLETE: interrupted after {} of {asked} speeds (up to {} rpm)\n",
+            rpm.len(),
+            rpm.last().copied().unwrap_or(0.0)
+        ));
+    }
+    csv.push_str("reference_rpm");
     for b in &c.branches {
         csv.push_str(&format!(",mode{}_hz,mode{}_whirl", b.index, b.index));
     }
@@ -54,12 +65,16 @@ pub fn write_campbell(
         rotorscope_version: &'static str,
         scenario: &'a str,
         source: &'a str,
+        /// Present (false) only for a diagram that stopped early.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        complete: Option<bool>,
         campbell: &'a Campbell,
     }
     let j = J {
         rotorscope_version: env!("CARGO_PKG_VERSION"),
         scenario: &model.name,
         source: &prov.source,
+        complete: (rpm.len() < asked).then_some(false),
         campbell: c,
     };
     write_atomic(
