@@ -14,7 +14,7 @@ use rotorscope::solver::newmark::SpeedProfile;
 
 use super::interrupt::{self, Interrupted};
 use super::outln;
-use super::{Source, parse_node, parse_size, progress_bar, speed_profile};
+use super::{Loaded, Source, parse_node, parse_size, progress_bar, speed_profile};
 
 /// Longest settling run before the first frame, simulated s.
 const MAX_SETTLE_S: f64 = 600.0;
@@ -133,9 +133,8 @@ pub fn scene_options(args: &SceneArgs, model: &Model, max_rpm: f64) -> Result<Sc
     Ok(o)
 }
 
-/// The `render` command.
-pub fn run(args: &RenderArgs) -> Result<()> {
-    let loaded = args.source.load_full()?;
+/// The export the flags ask for, every value checked and named when refused.
+fn export_spec(args: &RenderArgs, loaded: &Loaded) -> Result<ExportSpec> {
     let model = &loaded.model;
     let size = parse_size(&args.size)?;
     if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= 240.0) {
@@ -231,6 +230,15 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         info: vec![loaded.origin.clone()],
         cancel: Some(interrupt::flag()),
     };
+    Ok(spec)
+}
+
+/// The `render` command.
+pub fn run(args: &RenderArgs) -> Result<()> {
+    let loaded = args.source.load_full()?;
+    let model = &loaded.model;
+    let spec = export_spec(args, &loaded)?;
+    let (frames, size) = (spec.frames, spec.size);
     if !args.no_png {
         let stale = remove_stale_frames(&args.out, frames)?;
         if stale > 0 {

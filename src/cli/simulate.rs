@@ -9,6 +9,7 @@ use clap::Args;
 
 use rotorscope::analysis::transient::RecordSink;
 use rotorscope::analysis::transient::{Record, RunSpec, run_into};
+use rotorscope::model::Model;
 use rotorscope::report::CsvStream;
 use rotorscope::report::arrow::ArrowStream;
 use rotorscope::report::write_record;
@@ -42,6 +43,41 @@ pub struct SimulateArgs {
     /// Output file: .csv or .json.
     #[arg(long, default_value = "run.csv")]
     out: PathBuf,
+}
+
+/// Refuses a record too big for where it goes: a JSON record is held in memory until
+/// written, a CSV or Arrow record streams to disk.
+fn check_size(model: &Model, spec: &RunSpec, duration: f64, ext: &str) -> Result<()> {
+    // Size the output before running: a JSON record is held in memory until written, a CSV
+    // streams to disk.
+    let samples = (duration / model.integrator.dt / spec.stride as f64).floor() + 1.0;
+    let joints: usize = model.rotors.iter().map(|r| r.joints().count()).sum();
+    let columns = spec.nodes.len() * spec.dofs.len()
+        + 2 * model.bearings.len()
+        + 2 * joints
+        + model.rotors.len()
+        + 2;
+    let values = samples * columns as f64;
+    let (limit, what) = if ext == "json" {
+        (MAX_JSON_VALUES, "in memory (JSON)")
+    } else {
+        (MAX_CSV_VALUES, "on disk")
+    };
+    if values > limit {
+        bail!(
+            "--duration {duration} s at --stride {}: {samples:.3e} samples of {columns} columns, \
+             about {:.1} GiB {what}; at most {limit:e} values (record every n-th step with a \
+             larger --stride, or simulate less{})",
+            spec.stride,
+            values * 14.0 / (1u64 << 30) as f64,
+            if ext == "json" {
+                "; a .csv streams to disk"
+            } else {
+                ""
+            }
+        );
+    }
+    Ok(())
 }
 
 /// The `simulate` command.
@@ -82,35 +118,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     if let Some(s) = args.stride {
         spec.stride = s;
     }
-    // Size the output before running: a JSON record is held in memory until written, a CSV
-    // streams to disk.
-    let samples = (duration / model.integrator.dt / spec.stride as f64).floor() + 1.0;
-    let joints: usize = model.rotors.iter().map(|r| r.joints().count()).sum();
-    let columns = spec.nodes.len() * spec.dofs.len()
-        + 2 * model.bearings.len()
-        + 2 * joints
-        + model.rotors.len()
-        + 2;
-    let values = samples * columns as f64;
-    let (limit, what) = if ext == "json" {
-        (MAX_JSON_VALUES, "in memory (JSON)")
-    } else {
-        (MAX_CSV_VALUES, "on disk")
-    };
-    if values > limit {
-        bail!(
-            "--duration {duration} s at --stride {}: {samples:.3e} samples of {columns} columns, \
-             about {:.1} GiB {what}; at most {limit:e} values (record every n-th step with a \
-             larger --stride, or simulate less{})",
-            spec.stride,
-            values * 14.0 / (1u64 << 30) as f64,
-            if ext == "json" {
-                "; a .csv streams to disk"
-            } else {
-                ""
-            }
-        );
-    }
+    check_size(model, &spec, duration, &ext)?;
     let total = (duration / model.integrator.dt).round() as u64;
     let pb = progress_bar(total, "simulate");
     // Only runs that take more than about a second of wall time show a bar.

@@ -62,8 +62,8 @@ pub struct SweepArgs {
     out: PathBuf,
 }
 
-/// The `sweep` command.
-pub fn run(a: &SweepArgs) -> Result<()> {
+/// Checks the flags that need no model; returns the number of speeds.
+fn check_flags(a: &SweepArgs) -> Result<f64> {
     for (name, v) in [
         ("--from", a.from),
         ("--to", a.to),
@@ -97,6 +97,12 @@ pub fn run(a: &SweepArgs) -> Result<()> {
             show(a.to)
         );
     }
+    Ok(count)
+}
+
+/// The `sweep` command.
+pub fn run(a: &SweepArgs) -> Result<()> {
+    let count = check_flags(a)?;
     let loaded = a.source.load_full()?;
     let model = &loaded.model;
     loaded.check_time_step(a.to, "--to")?;

@@ -86,6 +86,18 @@ pub fn write_campbell(
             })?
             .as_bytes(),
     )?;
+    campbell_figure(out, model, rpm, c, to)
+}
+
+/// The figure `campbell` (PNG and SVG): the tracked modes by whirl, the excitation lines and
+/// the 1x crossings.
+fn campbell_figure(
+    out: &Path,
+    model: &Model,
+    rpm: &[f64],
+    c: &Campbell,
+    to: f64,
+) -> Result<(), ReportError> {
     let fmax = c
         .branches
         .iter()

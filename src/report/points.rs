@@ -209,43 +209,9 @@ fn write_tables(
         });
     }
     write_atomic(&out.join(format!("{stem}.csv")), csv.as_bytes())?;
-    let df = pts
-        .iter()
-        .map(|p| p.df_hz)
-        .find(|d| *d > 0.0)
-        .unwrap_or(0.0);
-    let js = SweepJson {
-        rotorscope_version: env!("CARGO_PKG_VERSION"),
-        scenario: &model.name,
-        source: &prov.source,
-        overrides: &prov.overrides,
-        output_node: format!("{label} x"),
-        amplitude_measure: "half peak-to-peak of x over each window, m",
-        kind: meta.kind,
-        settings: meta.settings.iter().cloned().collect(),
-        spectral_resolution_hz: df,
-        complete: meta.complete,
-        missing_rpm: meta.missing_rpm.clone(),
-        failed: failed
-            .iter()
-            .map(|f| Failed {
-                reference_rpm: f.reference_rpm,
-                error: f.error.clone(),
-            })
-            .collect(),
-        peaks: peaks.to_vec(),
-        rows,
-    };
-    write_atomic(
-        &out.join(format!("{stem}.json")),
-        serde_json::to_string_pretty(&js)
-            .map_err(|source| ReportError::Json {
-                path: out.join(format!("{stem}.json")),
-                source,
-            })?
-            .as_bytes(),
-    )?;
-    Ok(())
+    write_json(
+        out, stem, model, prov, label, pts, rows, failed, peaks, meta,
+    )
 }
 
 /// `cascade.csv`, the spectra in long form.
@@ -370,5 +336,59 @@ fn write_figures(
         1,
     ));
     line_chart(&out.join("stiffness"), &kc)?;
+    Ok(())
+}
+
+/// `STEM.json`: the provenance, the settings, the peaks, the missing and failed speeds and the
+/// rows.
+#[allow(clippy::too_many_arguments)] // each is one distinct part of the report
+fn write_json(
+    out: &Path,
+    stem: &str,
+    model: &Model,
+    prov: &Provenance,
+    label: &str,
+    pts: &[SpeedPoint],
+    rows: Vec<SweepRow>,
+    failed: &[Failed],
+    peaks: &[Peak],
+    meta: &PointsMeta,
+) -> Result<(), ReportError> {
+    let df = pts
+        .iter()
+        .map(|p| p.df_hz)
+        .find(|d| *d > 0.0)
+        .unwrap_or(0.0);
+    let js = SweepJson {
+        rotorscope_version: env!("CARGO_PKG_VERSION"),
+        scenario: &model.name,
+        source: &prov.source,
+        overrides: &prov.overrides,
+        output_node: format!("{label} x"),
+        amplitude_measure: "half peak-to-peak of x over each window, m",
+        kind: meta.kind,
+        settings: meta.settings.iter().cloned().collect(),
+        spectral_resolution_hz: df,
+        complete: meta.complete,
+        missing_rpm: meta.missing_rpm.clone(),
+        failed: failed
+            .iter()
+            .map(|f| Failed {
+                reference_rpm: f.reference_rpm,
+                error: f.error.clone(),
+            })
+            .collect(),
+        peaks: peaks.to_vec(),
+        rows,
+    };
+    write_atomic(
+        &out.join(format!("{stem}.json")),
+        serde_json::to_string_pretty(&js)
+            .map_err(|source| ReportError::Json {
+                path: out.join(format!("{stem}.json")),
+                source,
+            })?
+            .as_bytes(),
+    )?;
     Ok(())
 }
