@@ -447,6 +447,17 @@ fn no_answer_is_invented_for_bad_windows_sizes_and_names() {
         ),
         (&["modes", "--set", "gravity.g=nan"], "gravity.g"),
         (&["modes", scenario.to_str().unwrap()], "listed twice"),
+        // A tiny element gave modes of garbage; now it is refused by name.
+        (
+            &[
+                "modes",
+                "--preset",
+                "friswell-5-9-1",
+                "--set",
+                "rotor.1.element.1.length=1e-12",
+            ],
+            "element[1].length",
+        ),
     ];
     for (args, want) in cases {
         let out = rotorscope(args);

@@ -7,6 +7,9 @@ use super::{Ctx, ScenarioError, check_name, finite, non_negative, positive, requ
 use crate::model::elements::{Material, RigidDisk, ShaftElement};
 use crate::model::{BoltedJoint, DampingModel, Disk, Rotor, Segment};
 
+/// Shortest beam element, as a fraction of its outer diameter.
+const MIN_LENGTH_PER_DIAMETER: f64 = 0.05;
+
 /// Builds rotor `ri` of the file from `rs`; `before` are the rotors already built (names
 /// are unique) and `node_offset` the global index of its first node.
 pub(super) fn build_rotor(
@@ -116,6 +119,18 @@ fn element_segment(
                 "(m)",
             )?;
             let od = positive(ctx, &espan, &format!("{f}.outer_diameter"), od)?;
+            if l < MIN_LENGTH_PER_DIAMETER * od {
+                return Err(ctx.err(
+                    Some(espan),
+                    format!("{f}.length"),
+                    crate::model::show(l),
+                    format!(
+                        "is below {MIN_LENGTH_PER_DIAMETER} of its outer diameter ({od} m): a beam \
+                         element this short is a disk, not a shaft, and its stiffness (∝ 1/L³) \
+                         would swamp the model's; join it to a neighbour or model it as a disk"
+                    ),
+                ));
+            }
             let id = non_negative(
                 ctx,
                 &espan,
