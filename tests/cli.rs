@@ -674,6 +674,9 @@ fn ctrl_c_keeps_what_finished_marks_it_and_exits_130() {
     }
     let csv = std::fs::read_to_string(sweep_dir.join("sweep.csv")).unwrap();
     assert!(csv.contains("# INCOMPLETE"));
+    // The figures say so too, in their titles.
+    let svg = std::fs::read_to_string(sweep_dir.join("amplitude.svg")).unwrap();
+    assert!(svg.contains("INCOMPLETE"), "the figure's title marks it");
     assert!(
         std::fs::read_dir(&sweep_dir).unwrap().all(|e| !e
             .unwrap()

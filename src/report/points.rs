@@ -256,9 +256,17 @@ fn write_figures(
         .map(|p| p.df_hz)
         .find(|d| *d > 0.0)
         .unwrap_or(0.0);
-    // Figures.
+    // Figures: an incomplete run says so in every title.
+    let mark = if meta.complete {
+        String::new()
+    } else {
+        format!(" — INCOMPLETE: {} speeds not run or failed", gaps.len())
+    };
     let mut chart = Chart::new(
-        &format!("{}: amplitude-frequency curve at {label} (x)", model.name),
+        &format!(
+            "{}: amplitude-frequency curve at {label} (x){mark}",
+            model.name
+        ),
         meta.x_label,
         "half peak-to-peak amplitude, µm",
     );
@@ -305,7 +313,7 @@ fn write_figures(
             }
         }
         let map = ColorMap {
-            title: format!("{}: cascade of {label} x", model.name),
+            title: format!("{}: cascade of {label} x{mark}", model.name),
             x_label: "reference (HP) speed, rpm".into(),
             y_label: "frequency, Hz".into(),
             z_label: "amplitude, dB re max".into(),
@@ -319,7 +327,7 @@ fn write_figures(
     }
     let mut kc = Chart::new(
         &format!(
-            "{}: bolted-joint secant bending stiffness range",
+            "{}: bolted-joint secant bending stiffness range{mark}",
             model.name
         ),
         meta.x_label,
