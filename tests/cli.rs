@@ -21,6 +21,17 @@ fn tmp(name: &str) -> std::path::PathBuf {
     dir.join(name)
 }
 
+/// Each case must fail, say what it names, and not panic.
+fn assert_refused(cases: &[(&[&str], &str)]) {
+    for (args, want) in cases {
+        let out = rotorscope(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} must fail");
+        assert!(err.contains(want), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
+
 fn tmp_dir(name: &str) -> std::path::PathBuf {
     let dir = tmp(name);
     std::fs::create_dir_all(&dir).unwrap();
@@ -120,13 +131,7 @@ fn bad_input_gets_clear_errors() {
             "cannot read scenario file",
         ),
     ];
-    for (args, want) in cases {
-        let out = rotorscope(args);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{args:?} must fail");
-        assert!(err.contains(want), "{args:?}: {err}");
-        assert!(!err.contains("panicked"), "{args:?}: {err}");
-    }
+    assert_refused(cases);
 }
 
 #[test]
@@ -459,13 +464,7 @@ fn no_answer_is_invented_for_bad_windows_sizes_and_names() {
             "element[1].length",
         ),
     ];
-    for (args, want) in cases {
-        let out = rotorscope(args);
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success(), "{args:?} must fail");
-        assert!(err.contains(want), "{args:?}: {err}");
-        assert!(!err.contains("panicked"), "{args:?}: {err}");
-    }
+    assert_refused(cases);
 }
 
 #[test]

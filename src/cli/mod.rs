@@ -253,6 +253,25 @@ impl Loaded {
         }
         Ok(())
     }
+
+    /// The speed profile of `--rpm` / `--run-up` (as [`speed_profile`]), refused when the time
+    /// step cannot resolve its highest speed, naming the flag that set it.
+    pub fn checked_profile(
+        &self,
+        rpm: Option<f64>,
+        run_up: Option<&str>,
+        with_seconds: bool,
+        duration: f64,
+    ) -> Result<SpeedProfile> {
+        let profile = speed_profile(rpm, run_up, with_seconds, duration, &self.model)?;
+        let flag = if run_up.is_some() {
+            "--run-up"
+        } else {
+            "--rpm"
+        };
+        self.check_time_step(profile.max_rpm(), flag)?;
+        Ok(profile)
+    }
 }
 
 /// Parses `ROTOR:NODE` for `flag` (e.g. `--node`) against `model`.

@@ -14,7 +14,7 @@ use rotorscope::solver::newmark::SpeedProfile;
 
 use super::interrupt::{self, Interrupted};
 use super::outln;
-use super::{Loaded, Source, parse_node, parse_size, progress_bar, speed_profile};
+use super::{Loaded, Source, parse_node, parse_size, progress_bar};
 
 /// Longest settling run before the first frame, simulated s.
 const MAX_SETTLE_S: f64 = 600.0;
@@ -140,15 +140,7 @@ fn export_spec(args: &RenderArgs, loaded: &Loaded) -> Result<ExportSpec> {
     if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= 240.0) {
         bail!("--fps {}: give 1 to 240 frames per second", args.fps);
     }
-    let profile = speed_profile(args.rpm, args.run_up.as_deref(), true, 0.0, model)?;
-    loaded.check_time_step(
-        profile.max_rpm(),
-        if args.run_up.is_some() {
-            "--run-up"
-        } else {
-            "--rpm"
-        },
-    )?;
+    let profile = loaded.checked_profile(args.rpm, args.run_up.as_deref(), true, 0.0)?;
     let ramp = matches!(profile, SpeedProfile::RunUp { .. });
     let frames = args.frames.unwrap_or(if ramp {
         (12.0 * args.fps).round() as u64

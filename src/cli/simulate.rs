@@ -16,7 +16,7 @@ use rotorscope::report::write_record;
 use rotorscope::solver::newmark::Integrator;
 
 use super::interrupt::{self, Interrupted};
-use super::{Source, progress_bar, speed_profile};
+use super::{Source, progress_bar};
 
 /// Most values a JSON record may hold (it is kept in memory until written: about 3.6 GiB).
 const MAX_JSON_VALUES: f64 = 1.5e8;
@@ -100,15 +100,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     if !(duration.is_finite() && duration > 0.0) {
         bail!("--duration {duration}: give a simulated time in seconds, greater than 0");
     }
-    let profile = speed_profile(args.rpm, args.run_up.as_deref(), false, duration, model)?;
-    loaded.check_time_step(
-        profile.max_rpm(),
-        if args.run_up.is_some() {
-            "--run-up"
-        } else {
-            "--rpm"
-        },
-    )?;
+    let profile = loaded.checked_profile(args.rpm, args.run_up.as_deref(), false, duration)?;
     if args.stride == Some(0) {
         bail!("--stride 0: record every n-th step with n of 1 or more");
     }
