@@ -131,6 +131,42 @@ fn joint_with_phi0_not_positive() {
 }
 
 #[test]
+fn a_mesh_too_fine_for_the_dense_solver_is_refused_before_it_is_built() {
+    let limit = rotorscope::model::scenario::MAX_ELEMENTS_PER_ROTOR;
+    // 10⁹ elements once asked for ~100 GB and was killed for memory.
+    let msg = err(&BASE.replace("repeat = 4", "repeat = 1000000000"));
+    has_all(
+        &msg,
+        &[
+            "case.toml:9:",
+            "rotor[A].element[1].repeat",
+            "1000000000",
+            &format!("more than {limit} elements"),
+        ],
+    );
+    // The limit counts every entry: two entries that each fit but not together.
+    let two = BASE.replace(
+        "repeat = 4",
+        &format!(
+            "repeat = {}\n\n[[rotor.element]]\nlength = 0.1\nouter_diameter = 0.02\nrepeat = 2",
+            limit - 1
+        ),
+    );
+    has_all(
+        &err(&two),
+        &[
+            "case.toml:14:",
+            "element[2].repeat",
+            "= 2",
+            &format!("({} before this entry)", limit - 1),
+        ],
+    );
+    // Exactly the limit is accepted.
+    let at = BASE.replace("repeat = 4", &format!("repeat = {limit}"));
+    assert_eq!(parse("case.toml", &at).unwrap().n_dof(), 4 * (limit + 1));
+}
+
+#[test]
 fn unknown_key() {
     let msg = err(&BASE.replace("repeat = 4", "repeat = 4\nlenght = 3"));
     has_all(&msg, &["case.toml:10:", "unknown field", "lenght"]);

@@ -59,27 +59,39 @@ fn numeric_paths(text: &str) -> Vec<(String, String, String)> {
     out
 }
 
-fn bad_value() -> impl Strategy<Value = String> {
-    prop_oneof![
-        prop::sample::select(vec![
-            "nan",
-            "inf",
-            "-inf",
-            "0",
-            "0.0",
-            "-1",
-            "-1.0",
-            "1e300",
-            "-1e300",
-            "1e-300",
-            "5e-324",
-            "1",
-            "2",
-            "1000000000",
-        ])
-        .prop_map(str::to_string),
-        any::<f64>().prop_map(|v| format!("{v:e}")),
-    ]
+/// The values that break programs, tried on every numeric field of every preset.
+const BAD_VALUES: [&str; 14] = [
+    "nan",
+    "inf",
+    "-inf",
+    "0",
+    "0.0",
+    "-1",
+    "-1.0",
+    "1e300",
+    "-1e300",
+    "1e-300",
+    "5e-324",
+    "1",
+    "2",
+    "1000000000",
+];
+
+/// Sets `path` of preset `p` to `value`: the file is refused with an error that names the
+/// field or its line, or the model it gives is exercised without a panic.
+fn check_one(p: &rotorscope::model::presets::Preset, path: &str, key: &str, value: &str) {
+    let set = format!("{path}={value}");
+    match parse_with_overrides(p.file, p.source, std::slice::from_ref(&set)) {
+        Ok(model) => exercise(&model),
+        Err(e) => {
+            let text = e.to_string();
+            assert!(
+                e.line.is_some() || text.contains(key),
+                "{}: {set}: the error names neither a line nor the field: {text}",
+                p.name
+            );
+        }
+    }
 }
 
 /// Runs what a command would: assembly, a Newmark start and a few steps.
@@ -103,26 +115,16 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
 
     #[test]
-    fn every_numeric_field_takes_every_bad_value(
+    fn every_numeric_field_takes_arbitrary_floats(
         preset in 0..PRESETS.len(),
         pick in any::<prop::sample::Index>(),
-        value in bad_value(),
+        value in any::<f64>(),
     ) {
         let p = &PRESETS[preset];
         let paths = numeric_paths(p.source);
         prop_assume!(!paths.is_empty());
         let (path, key, _) = &paths[pick.index(paths.len())];
-        let set = format!("{path}={value}");
-        match parse_with_overrides(p.file, p.source, std::slice::from_ref(&set)) {
-            Ok(model) => exercise(&model),
-            Err(e) => {
-                let text = e.to_string();
-                prop_assert!(
-                    e.line.is_some() || text.contains(key.as_str()),
-                    "{set}: the error names neither a line nor the field: {text}"
-                );
-            }
-        }
+        check_one(p, path, key, &format!("{value:e}"));
     }
 
     #[test]
@@ -150,6 +152,23 @@ proptest! {
             exercise(&model);
         }
     }
+}
+
+/// Every numeric field of every preset, set to each of the values that break programs (a
+/// `repeat = 1000000000` once asked for 10⁹ elements and was killed for memory; a random
+/// pick of fields and values found it only on some runs).
+#[test]
+fn every_numeric_field_takes_every_bad_value() {
+    let mut tried = 0;
+    for p in PRESETS {
+        for (path, key, _) in numeric_paths(p.source) {
+            for value in BAD_VALUES {
+                check_one(p, &path, &key, value);
+                tried += 1;
+            }
+        }
+    }
+    assert!(tried > 1000, "only {tried} cases tried");
 }
 
 /// The property tests above reach the fields: the walk finds the numeric fields of every

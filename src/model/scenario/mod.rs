@@ -15,6 +15,7 @@ mod settings;
 use std::fmt;
 
 pub use overrides::parse_with_overrides;
+pub use rotor::MAX_ELEMENTS_PER_ROTOR;
 pub use schema::*;
 
 use super::{GlobalNode, Model, Rotor};

@@ -10,6 +10,12 @@ use crate::model::{BoltedJoint, DampingModel, Disk, Rotor, Segment};
 /// Shortest beam element, as a fraction of its outer diameter.
 const MIN_LENGTH_PER_DIAMETER: f64 = 0.05;
 
+/// Most elements (beams and joints, repeats counted) in one rotor. The integrator keeps a
+/// dense inverse of each rotor's effective stiffness, so memory grows as the square of this
+/// and a factorisation as its cube: 400 elements are 1604 DOF, 20 MiB per dense matrix;
+/// a mesh study of the paper's rotors converges long before (see tests/physics).
+pub const MAX_ELEMENTS_PER_ROTOR: usize = 400;
+
 /// Builds rotor `ri` of the file from `rs`; `before` are the rotors already built (names
 /// are unique) and `node_offset` the global index of its first node.
 pub(super) fn build_rotor(
@@ -52,6 +58,19 @@ pub(super) fn build_rotor(
     let mut z = vec![z_start];
     for (ei, es) in r.element.iter().enumerate() {
         let (seg, repeat) = element_segment(ctx, &rname, ei, es, mat)?;
+        if repeat > MAX_ELEMENTS_PER_ROTOR - segments.len() {
+            return Err(ctx.err(
+                Some(key_span(ctx, es.span(), "repeat")),
+                format!("{rname}.element[{}].repeat", ei + 1),
+                repeat,
+                format!(
+                    "would give the rotor more than {MAX_ELEMENTS_PER_ROTOR} elements \
+                     ({} before this entry); the solver is dense per rotor, so a finer \
+                     mesh than that costs memory and time without changing the answer",
+                    segments.len()
+                ),
+            ));
+        }
         for _ in 0..repeat {
             let last = *z.last().unwrap_or(&z_start);
             z.push(last + seg.length());
@@ -73,6 +92,30 @@ pub(super) fn build_rotor(
         disks,
         first_node: node_offset,
     })
+}
+
+/// The span of the line `key = ...` in the table whose header spans `header` (up to the
+/// next header), or the header's span where the key is not written on a line of its own.
+fn key_span(ctx: &Ctx, header: std::ops::Range<usize>, key: &str) -> std::ops::Range<usize> {
+    let body_start = ctx
+        .src
+        .get(header.end..)
+        .and_then(|rest| rest.find('\n'))
+        .map_or(ctx.src.len(), |i| header.end + i + 1);
+    let mut at = body_start;
+    for line in ctx.src[body_start..].split_inclusive('\n') {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            break;
+        }
+        if t.strip_prefix(key)
+            .is_some_and(|rest| rest.trim_start().starts_with('='))
+        {
+            return at..at + line.len();
+        }
+        at += line.len();
+    }
+    header
 }
 
 /// Element `ei` (0-based) of rotor `rname`, whose material is `mat` unless the element names
