@@ -286,22 +286,30 @@ fn sweep_campbell_and_plot_write_their_files() {
 fn render_writes_frames_and_refuses_bad_flags() {
     let dir = tmp("render-frames");
     let gif = tmp("render.gif");
-    let out = rotorscope(&[
-        "render",
-        "--run-up",
-        "1400:1600:0.05",
-        "--frames",
-        "3",
-        "--size",
-        "200x120",
-        "--out",
-        dir.to_str().unwrap(),
-        "--gif",
-        gif.to_str().unwrap(),
-    ]);
+    // Without XDG_RUNTIME_DIR (ssh, cron, containers), as a user meets it: Mesa's
+    // device-select layer used to print "error: XDG_RUNTIME_DIR is invalid" twice.
+    let out = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("NODEVICE_SELECT")
+        .args([
+            "render",
+            "--run-up",
+            "1400:1600:0.05",
+            "--frames",
+            "3",
+            "--size",
+            "200x120",
+            "--out",
+            dir.to_str().unwrap(),
+            "--gif",
+            gif.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(stderr.contains("adapter:"), "prints the adapter: {stderr}");
+    assert!(!stderr.contains("error"), "no spurious errors: {stderr}");
     for i in 1..=3 {
         let img = image::open(dir.join(format!("frame_{i:05}.png"))).unwrap();
         assert_eq!((img.width(), img.height()), (200, 120));
@@ -731,6 +739,43 @@ fn ctrl_c_keeps_what_finished_marks_it_and_exits_130() {
     assert!(reader.custom_metadata()["status"].starts_with("incomplete: interrupted"));
     let n: usize = reader.map(|b| b.unwrap().num_rows()).sum();
     assert!(n > 10, "the samples recorded are kept: {n}");
+    // The same as JSON (streamed through a spill file): valid, its status in the settings,
+    // and no temporary left beside it.
+    let run = tmp_dir("sigint-json").join("run.json");
+    let out = interrupted(
+        &[
+            "simulate",
+            "--duration",
+            "60",
+            "--out",
+            run.to_str().unwrap(),
+        ],
+        std::time::Duration::from_millis(1500),
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&run).unwrap()).unwrap();
+    let status = j["settings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|kv| kv[0] == "status")
+        .unwrap();
+    assert!(
+        status[1]
+            .as_str()
+            .unwrap()
+            .starts_with("incomplete: interrupted")
+    );
+    let n = j["data"]["t_s"].as_array().unwrap().len();
+    assert!(n > 10, "the samples recorded are kept: {n}");
+    let left = std::fs::read_dir(run.parent().unwrap()).unwrap().count();
+    assert_eq!(left, 1, "only run.json is left");
     // A Campbell diagram: the speeds done, marked incomplete.
     let cd = tmp_dir("sigint-campbell");
     let out = interrupted(

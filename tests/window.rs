@@ -31,6 +31,9 @@ fn display() -> Display {
             server: None,
         };
     }
+    // Tests run in parallel: one at a time picks a number and waits for its server.
+    static PICK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _pick = PICK.lock().unwrap_or_else(|e| e.into_inner());
     let n = (90..140)
         .find(|n| !Path::new(&format!("/tmp/.X11-unix/X{n}")).exists())
         .expect("a free X display number");
@@ -162,4 +165,73 @@ fn without_a_display_the_viewer_says_so_and_points_at_render() {
         stderr.contains("cannot open a window") && stderr.contains("rotorscope render"),
         "{stderr}"
     );
+}
+
+#[test]
+fn ctrl_c_closes_the_viewer_cleanly_and_exits_130() {
+    use std::io::{BufRead, BufReader};
+    let d = display();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+        .args(["view", "--size", "640x400"])
+        .env("DISPLAY", &d.name)
+        .env("XDG_RUNTIME_DIR", runtime_dir())
+        .env_remove("WAYLAND_DISPLAY")
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::sync_channel::<String>(1000);
+    std::thread::Builder::new()
+        .name("viewer stderr".into())
+        .spawn(move || {
+            for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+                let _ = tx.send(line);
+            }
+        })
+        .unwrap();
+    let mut seen = Vec::new();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while !seen.iter().any(|l: &String| l.contains("adapter:")) {
+        let left = deadline.saturating_duration_since(std::time::Instant::now());
+        match rx.recv_timeout(left) {
+            Ok(l) => seen.push(l),
+            Err(_) => {
+                let _ = child.kill();
+                panic!("the viewer never opened: {seen:?}");
+            }
+        }
+    }
+    // Let it draw, then Ctrl-C.
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if std::time::Instant::now() > deadline + std::time::Duration::from_secs(30) {
+            let _ = child.kill();
+            panic!("the viewer did not close after Ctrl-C");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    seen.extend(rx.try_iter());
+    let text = seen.join("\n");
+    assert_eq!(status.code(), Some(130), "{text}");
+    let closed = text
+        .lines()
+        .find_map(|l| l.split("the viewer closed after ").nth(1))
+        .unwrap_or_else(|| panic!("says what was interrupted: {text}"));
+    let frames: u64 = closed
+        .split_whitespace()
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap();
+    assert!(frames > 0, "{text}");
+    assert!(text.contains("interrupted"), "{text}");
+    assert!(!text.contains("panicked"), "{text}");
 }

@@ -34,6 +34,13 @@ pub struct BenchArgs {
     render_frames: u64,
 }
 
+impl BenchArgs {
+    /// Whether this bench opens a GPU adapter.
+    pub fn renders(&self) -> bool {
+        cfg!(feature = "render") && !self.no_render && self.render_frames > 0
+    }
+}
+
 #[cfg(feature = "render")]
 fn bench_render(frames: Option<u64>) -> Result<Option<serde_json::Value>> {
     match frames {

@@ -32,7 +32,9 @@ pub fn install() {
             eprintln!("\ninterrupted: no file was left half-written");
             std::process::exit(EXIT_INTERRUPTED);
         }
-        eprintln!("\nstopping after the step in progress (Ctrl-C again to quit at once)…");
+        eprintln!(
+            "\nstopping after the step or frame in progress, keeping what is done (Ctrl-C again to quit at once)…"
+        );
     });
 }
 

@@ -7,6 +7,7 @@
 mod bench;
 mod campbell;
 mod compare;
+mod gpu_env;
 pub mod interrupt;
 mod modes;
 mod plot;
@@ -43,6 +44,26 @@ pub struct Cli {
     /// Without a command: the viewer where there is a display, else this help.
     #[command(subcommand)]
     command: Option<Command>,
+}
+
+impl Cli {
+    /// Sets up the process environment the command needs before any thread starts: for the
+    /// commands that open a GPU adapter, Mesa's device-select layer is turned off where it
+    /// would print spurious errors ([`gpu_env`]; this may re-execute the program).
+    pub fn prepare_environment(&self) {
+        let gpu = match &self.command {
+            None => true,
+            #[cfg(feature = "render")]
+            Some(Command::Render(_)) => true,
+            #[cfg(feature = "gui")]
+            Some(Command::View(_)) => true,
+            Some(Command::Bench(a)) => a.renders(),
+            Some(_) => false,
+        };
+        if gpu {
+            gpu_env::quiet_device_select();
+        }
+    }
 }
 
 #[derive(Subcommand)]

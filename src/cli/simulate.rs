@@ -8,20 +8,18 @@ use anyhow::{Result, bail};
 use clap::Args;
 
 use rotorscope::analysis::transient::RecordSink;
-use rotorscope::analysis::transient::{Record, RunSpec, run_into};
+use rotorscope::analysis::transient::{RunSpec, run_into};
 use rotorscope::model::Model;
-use rotorscope::report::CsvStream;
 use rotorscope::report::arrow::ArrowStream;
-use rotorscope::report::write_record;
+use rotorscope::report::{CsvStream, JsonStream};
 use rotorscope::solver::newmark::Integrator;
 
 use super::interrupt::{self, Interrupted};
 use super::{Source, progress_bar};
 
-/// Most values a JSON record may hold (it is kept in memory until written: about 3.6 GiB).
-const MAX_JSON_VALUES: f64 = 1.5e8;
-/// Most values a CSV record may hold (streamed to disk: about 140 GiB).
-const MAX_CSV_VALUES: f64 = 1e10;
+/// Most values a record may hold (streamed to disk: about 140 GiB of CSV, 80 GiB of Arrow,
+/// 220 GiB of JSON and its spill).
+const MAX_VALUES: f64 = 1e10;
 
 /// Options of `simulate`.
 #[derive(Args)]
@@ -40,16 +38,14 @@ pub struct SimulateArgs {
     /// Record every n-th step (default: the scenario's record.stride).
     #[arg(long)]
     stride: Option<usize>,
-    /// Output file: .csv or .json.
+    /// Output file: .csv or .json (text), or .arrow (Arrow IPC / Feather); all stream to disk.
     #[arg(long, default_value = "run.csv")]
     out: PathBuf,
 }
 
-/// Refuses a record too big for where it goes: a JSON record is held in memory until
-/// written, a CSV or Arrow record streams to disk.
-fn check_size(model: &Model, spec: &RunSpec, duration: f64, ext: &str) -> Result<()> {
-    // Size the output before running: a JSON record is held in memory until written, a CSV
-    // streams to disk.
+/// Refuses a record too big for the disk, sized before running (every format streams to
+/// disk as it is computed).
+fn check_size(model: &Model, spec: &RunSpec, duration: f64) -> Result<()> {
     let samples = (duration / model.integrator.dt / spec.stride as f64).floor() + 1.0;
     let joints: usize = model.rotors.iter().map(|r| r.joints().count()).sum();
     let columns = spec.nodes.len() * spec.dofs.len()
@@ -58,23 +54,13 @@ fn check_size(model: &Model, spec: &RunSpec, duration: f64, ext: &str) -> Result
         + model.rotors.len()
         + 2;
     let values = samples * columns as f64;
-    let (limit, what) = if ext == "json" {
-        (MAX_JSON_VALUES, "in memory (JSON)")
-    } else {
-        (MAX_CSV_VALUES, "on disk")
-    };
-    if values > limit {
+    if values > MAX_VALUES {
         bail!(
             "--duration {duration} s at --stride {}: {samples:.3e} samples of {columns} columns, \
-             about {:.1} GiB {what}; at most {limit:e} values (record every n-th step with a \
-             larger --stride, or simulate less{})",
+             about {:.1} GiB on disk; at most {MAX_VALUES:e} values (record every n-th step \
+             with a larger --stride, or simulate less)",
             spec.stride,
             values * 14.0 / (1u64 << 30) as f64,
-            if ext == "json" {
-                "; a .csv streams to disk"
-            } else {
-                ""
-            }
         );
     }
     Ok(())
@@ -110,7 +96,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     if let Some(s) = args.stride {
         spec.stride = s;
     }
-    check_size(model, &spec, duration, &ext)?;
+    check_size(model, &spec, duration)?;
     let total = (duration / model.integrator.dt).round() as u64;
     let pb = progress_bar(total, "simulate");
     // Only runs that take more than about a second of wall time show a bar.
@@ -122,7 +108,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     let mut integ = Integrator::new(model, spec.profile)?;
     let mut progress = |s, _| pb.set_position(s);
     let mut sink = match ext.as_str() {
-        "json" => Sink::Memory(Record::default()),
+        "json" => Sink::Json(JsonStream::create(out)?),
         "csv" => Sink::Csv(CsvStream::create(out)?),
         _ => Sink::Arrow(Box::new(ArrowStream::create(out)?)),
     };
@@ -156,7 +142,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         ),
     ]);
     match sink {
-        Sink::Memory(record) => write_record(out, &record, &prov)?,
+        Sink::Json(s) => s.finish(&prov)?,
         Sink::Csv(s) => s.finish(&prov)?,
         Sink::Arrow(s) => s.finish(&prov)?,
     }
@@ -187,10 +173,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     }
 }
 
-/// Where the samples go: a JSON record built in memory, or a CSV or Arrow file streamed to
-/// disk.
+/// Where the samples go: a CSV, JSON or Arrow file, streamed to disk.
 enum Sink {
-    Memory(Record),
+    Json(JsonStream),
     Csv(CsvStream),
     Arrow(Box<ArrowStream>),
 }
@@ -198,7 +183,7 @@ enum Sink {
 impl Sink {
     fn as_sink(&mut self) -> &mut dyn RecordSink {
         match self {
-            Sink::Memory(r) => r,
+            Sink::Json(s) => s,
             Sink::Csv(s) => s,
             Sink::Arrow(s) => s.as_mut(),
         }
@@ -207,7 +192,7 @@ impl Sink {
     /// Samples and columns written.
     fn size(&self) -> (usize, usize) {
         match self {
-            Sink::Memory(r) => (r.len(), r.columns.len()),
+            Sink::Json(s) => (s.rows(), s.column_count()),
             Sink::Csv(s) => (s.rows(), s.column_count()),
             Sink::Arrow(s) => (s.rows(), s.column_count()),
         }

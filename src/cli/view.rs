@@ -7,6 +7,7 @@ use clap::Args;
 
 use rotorscope::ui::{self, ViewerOptions};
 
+use super::interrupt::{self, Interrupted};
 use super::outln;
 use super::render::{SceneArgs, scene_options};
 use super::{Source, parse_size, reference_rpm};
@@ -69,12 +70,27 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         last_frame: args.last_frame.clone(),
         bench: args.bench,
         teaching: args.teaching,
+        cancel: Some(interrupt::flag()),
     };
     if args.bench.is_some() {
         // The benchmark runs at real time.
         opts.exit_after = None;
     }
+    interrupt::stoppable();
     let report = ui::run(opts)?;
+    if report.interrupted {
+        let recording = report.recording.as_ref().map_or(String::new(), |(dir, n)| {
+            format!(
+                "; the recording in {} keeps its {n} whole frames",
+                dir.display()
+            )
+        });
+        return Err(Interrupted(format!(
+            "the viewer closed after {} frames{recording}",
+            report.frames
+        ))
+        .into());
+    }
     if args.bench.is_some() {
         if args.json {
             outln!("{}", serde_json::to_string_pretty(&report)?);

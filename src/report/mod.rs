@@ -16,7 +16,7 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-pub use record::{CsvStream, Provenance, write_record};
+pub use record::{CsvStream, JsonStream, Provenance, write_record};
 
 /// An output that could not be written or read back.
 #[derive(Debug, thiserror::Error)]

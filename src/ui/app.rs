@@ -297,6 +297,7 @@ impl App {
         }
         self.report.frames = self.frames;
         self.report.dropped = self.sim.dropped();
+        self.report.recording = self.recording.clone();
         if let Some(g) = &self.gfx {
             self.report.size = [g.config.width, g.config.height];
         }
@@ -369,7 +370,16 @@ impl ApplicationHandler for App {
         }
     }
 
-    fn about_to_wait(&mut self, _el: &ActiveEventLoop) {
+    fn about_to_wait(&mut self, el: &ActiveEventLoop) {
+        if self
+            .opts
+            .cancel
+            .is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed))
+        {
+            self.report.interrupted = true;
+            el.exit();
+            return;
+        }
         if let Some(g) = &self.gfx {
             g.window.request_redraw();
         }

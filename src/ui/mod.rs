@@ -92,6 +92,9 @@ pub struct ViewerOptions {
     pub bench: Option<f64>,
     /// Start in teaching mode.
     pub teaching: bool,
+    /// Set (by a Ctrl-C or SIGTERM handler) to close the viewer cleanly; the report then
+    /// says it was interrupted.
+    pub cancel: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
 /// What a viewer run measured.
@@ -111,6 +114,10 @@ pub struct ViewerReport {
     pub size: [u32; 2],
     /// Whether the last frame was read from the window's surface (else offscreen).
     pub captured_from_surface: bool,
+    /// Whether `cancel` closed the viewer.
+    pub interrupted: bool,
+    /// A PNG recording in progress when it closed: its folder and the frames it holds.
+    pub recording: Option<(PathBuf, u64)>,
 }
 
 struct Gfx {
