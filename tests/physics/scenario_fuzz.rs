@@ -77,20 +77,48 @@ const BAD_VALUES: [&str; 14] = [
     "1000000000",
 ];
 
-/// Sets `path` of preset `p` to `value`: the file is refused with an error that names the
-/// field or its line, or the model it gives is exercised without a panic.
-fn check_one(p: &rotorscope::model::presets::Preset, path: &str, key: &str, value: &str) {
-    let set = format!("{path}={value}");
-    match parse_with_overrides(p.file, p.source, std::slice::from_ref(&set)) {
-        Ok(model) => exercise(&model),
-        Err(e) => {
-            let text = e.to_string();
-            assert!(
-                e.line.is_some() || text.contains(key),
-                "{}: {set}: the error names neither a line nor the field: {text}",
-                p.name
-            );
+/// Longest a case may run before it counts as a hang (each takes milliseconds).
+const CASE_LIMIT: std::time::Duration = std::time::Duration::from_secs(30);
+
+/// Runs `f` on a thread of its own and returns its result; fails the test, naming `what`,
+/// if it panics or is still running after [`CASE_LIMIT`] (a hang).
+fn within_limit<T: Send + 'static>(what: &str, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = std::sync::mpsc::sync_channel(1);
+    std::thread::Builder::new()
+        .name("fuzz case".into())
+        .spawn(move || {
+            let _ = tx.send(f());
+        })
+        .unwrap();
+    match rx.recv_timeout(CASE_LIMIT) {
+        Ok(v) => v,
+        Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+            panic!("{what}: still running after {CASE_LIMIT:?}: a hang")
         }
+        Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => panic!("{what}: panicked"),
+    }
+}
+
+/// Sets `path` of preset `p` to `value`: the file is refused with an error that names the
+/// field or its line, or the model it gives is exercised without a panic or a hang.
+fn check_one(p: &'static rotorscope::model::presets::Preset, path: &str, key: &str, value: &str) {
+    let set = format!("{path}={value}");
+    let what = format!("{}: {set}", p.name);
+    let case = set.clone();
+    let refused = within_limit(&what, move || {
+        match parse_with_overrides(p.file, p.source, std::slice::from_ref(&case)) {
+            Ok(model) => {
+                exercise(&model);
+                None
+            }
+            Err(e) => Some((e.line, e.to_string())),
+        }
+    });
+    if let Some((line, text)) = refused {
+        assert!(
+            line.is_some() || text.contains(key),
+            "{what}: the error names neither a line nor the field: {text}"
+        );
     }
 }
 
@@ -147,10 +175,12 @@ proptest! {
                 }
             }
         }
-        let text = String::from_utf8_lossy(&bytes);
-        if let Ok(model) = parse("mutated.toml", &text) {
-            exercise(&model);
-        }
+        let text = String::from_utf8_lossy(&bytes).into_owned();
+        within_limit("a mutated scenario", move || {
+            if let Ok(model) = parse("mutated.toml", &text) {
+                exercise(&model);
+            }
+        });
     }
 }
 
