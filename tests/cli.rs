@@ -65,6 +65,101 @@ fn presets_and_modes_json() {
 }
 
 #[test]
+fn check_dt_and_accuracy_say_how_accurate_the_run_is() {
+    // The paper's dt at 1530 rpm: the estimate on the console and in the file's header.
+    let csv = tmp("checked.csv");
+    let out = rotorscope(&[
+        "simulate",
+        "--rpm",
+        "1530",
+        "--duration",
+        "1.5",
+        "--check-dt",
+        "--check-window",
+        "0.5",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("time-step error at dt = 6.25e-5 s"),
+        "{stderr}"
+    );
+    let line = |text: &str, what: &str| {
+        text.lines()
+            .find(|l| l.contains(what))
+            .unwrap_or_else(|| panic!("no {what:?} in {text}"))
+            .to_string()
+    };
+    let forces = line(&stderr, "bearing forces:");
+    let percent: f64 = forces
+        .split_whitespace()
+        .nth(2)
+        .and_then(|p| p.trim_end_matches('%').parse().ok())
+        .unwrap_or_else(|| panic!("{forces}"));
+    assert!((1.0..10.0).contains(&percent), "{forces}");
+    assert!(forces.contains("observed order"), "{forces}");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(line(&text, "# dt_check:").contains("second order observed"));
+    assert!(line(&text, "# dt_error_bearing_force:").contains('%'));
+    assert!(line(&text, "# dt_error_displacement:").contains('%'));
+    // --accuracy picks a finer dt that keeps the output interval, and says why.
+    let out = rotorscope(&[
+        "simulate",
+        "--rpm",
+        "1530",
+        "--duration",
+        "1",
+        "--accuracy",
+        "1%",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let chosen = line(&stderr, "--accuracy 1%: dt = ");
+    assert!(
+        chosen.contains("the output every 6.25e-5 s as before"),
+        "{chosen}"
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let dt: f64 = line(&text, "# dt_s:")
+        .trim_start_matches("# dt_s:")
+        .trim()
+        .parse()
+        .unwrap();
+    assert!(
+        dt < 6.25e-5 && ((6.25e-5 / dt).round() - 6.25e-5 / dt).abs() < 1e-9,
+        "{dt}"
+    );
+    let rows = text.lines().filter(|l| !l.starts_with('#')).count() - 1;
+    assert_eq!(rows, 16001, "the output interval is kept");
+    // Bad targets, and a response that is not smooth in dt.
+    assert_refused(&[
+        (&["simulate", "--accuracy", "0%"], "--accuracy 0%"),
+        (&["simulate", "--accuracy", "60%"], "below 50%"),
+        (&["simulate", "--accuracy", "abc"], "such as 1%"),
+        (
+            &["simulate", "--check-dt", "--check-window", "0"],
+            "--check-window 0",
+        ),
+        (
+            &[
+                "simulate",
+                "--rpm",
+                "3000",
+                "--accuracy",
+                "0.5%",
+                "--out",
+                csv.to_str().unwrap(),
+            ],
+            "not smooth in the time step",
+        ),
+    ]);
+}
+
+#[test]
 fn simulate_writes_csv_and_json_with_provenance() {
     let csv = tmp("run.csv");
     let out = rotorscope(&[

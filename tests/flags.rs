@@ -33,7 +33,7 @@ const CASES: &[Case] = &[
             "--duration",
             "0.01",
         ],
-        reals: &["--rpm", "--duration"],
+        reals: &["--rpm", "--duration", "--accuracy"],
         counts: &["--stride"],
     },
     Case {

@@ -45,3 +45,44 @@ fn the_counter_sees_allocations() {
     });
     assert!(info.count_total >= 1);
 }
+
+/// Allocations of recording `duration` s of paper-study into a record, through the
+/// time-step check's window tee and snapshot: what is sized up front, nothing per step.
+fn allocations_of_a_recorded_run(duration: f64) -> u64 {
+    use rotorscope::analysis::accuracy::{Snapshot, WindowTee};
+    use rotorscope::analysis::transient::{Record, RunSpec, run_into_observed};
+    let model = presets::load("paper-study", &[]).unwrap();
+    let mut spec = RunSpec::constant(&model, 1530.0);
+    spec.duration = duration;
+    let mut integ = Integrator::new(&model, spec.profile).unwrap();
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let rows = (duration / model.integrator.dt) as usize + 2;
+    let mut record = Record::default();
+    let mut snap = Snapshot::new(100, integ.q().len());
+    let mut result = Ok(None);
+    let info = allocation_counter::measure(|| {
+        let mut tee = WindowTee::new(&mut record, duration / 2.0, rows / 2 + 2);
+        result = run_into_observed(
+            &mut integ,
+            &model,
+            &spec,
+            &never,
+            &mut |_, _| {},
+            &mut tee,
+            &mut snap,
+        );
+        std::hint::black_box(&tee);
+    });
+    assert!(result.unwrap().is_none());
+    assert_eq!(record.len(), rows - 1);
+    info.count_total
+}
+
+#[test]
+fn recording_with_the_time_step_check_allocates_nothing_per_step() {
+    // Twice the steps, the same allocations: the setup's, none per step or sample.
+    assert_eq!(
+        allocations_of_a_recorded_run(0.1),
+        allocations_of_a_recorded_run(0.2)
+    );
+}

@@ -1,6 +1,7 @@
 //! Analyses: modes, Campbell diagrams, transient runs, sweeps, run-ups and spectra. They
 //! return data; [`crate::report`] writes it.
 
+pub mod accuracy;
 pub mod campbell;
 pub mod modes;
 pub mod runup;

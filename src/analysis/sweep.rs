@@ -58,6 +58,20 @@ pub struct SpeedPoint {
     pub df_hz: f64,
     /// Set if the solver failed at this speed.
     pub error: Option<String>,
+    /// Where the speed's run started (to run it again, e.g. at another time step).
+    pub start: Option<SpeedStart>,
+}
+
+/// How a speed's run started: from the previous speed's state (continuation) or from rest,
+/// at rotor angle `theta0`, settling `settle_s` before its record window.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpeedStart {
+    /// Displacements (m, rad) and velocities carried over; `None` from rest.
+    pub state: Option<(nalgebra::DVector<f64>, nalgebra::DVector<f64>)>,
+    /// Reference rotor angle at the start, rad.
+    pub theta0: f64,
+    /// Settling before the record window, s.
+    pub settle_s: f64,
 }
 
 /// Follows the first bolted joint's relative angle Φ and secant stiffness over a window.
@@ -174,6 +188,7 @@ pub fn reduce_window(
         spectrum,
         df_hz: df,
         error: None,
+        start: None,
     }
 }
 
@@ -189,6 +204,7 @@ fn failed_point(model: &Model, rpm: f64, error: String) -> SpeedPoint {
         spectrum: Vec::new(),
         df_hz: 0.0,
         error: Some(error),
+        start: None,
     }
 }
 
@@ -258,12 +274,19 @@ fn run_chunk(
             spec.first_settle_s
         };
         let result = (|| -> Result<SpeedPoint, SolverError> {
-            if continue_from {
+            let state = if continue_from {
                 let (q, v) = (integ.q().clone(), integ.v().clone());
                 integ.restart(profile, Some((&q, &v)))?;
+                Some((q, v))
             } else {
                 integ.restart(profile, None)?;
-            }
+                None
+            };
+            let start = SpeedStart {
+                state,
+                theta0,
+                settle_s: settle,
+            };
             for _ in 0..(settle / dt).round() as usize {
                 integ.step()?;
             }
@@ -273,15 +296,9 @@ fn run_chunk(
                 *x = integ.q()[out_dof];
                 watch.observe(integ.q());
             }
-            Ok(reduce_window(
-                model,
-                rpm,
-                &xbuf,
-                dt,
-                spec.fmax_hz,
-                &watch,
-                &mut plan,
-            ))
+            let mut point = reduce_window(model, rpm, &xbuf, dt, spec.fmax_hz, &watch, &mut plan);
+            point.start = Some(start);
+            Ok(point)
         })();
         match result {
             Ok(p) => {
@@ -431,14 +448,10 @@ pub fn find_peaks(rpm: &[f64], amp: &[f64], window: f64, min_ratio: f64) -> Vec<
         if !is_max || i == 0 || i + 1 == rpm.len() || amp[i] < min_ratio * lo {
             continue;
         }
-        // Parabola through the three points around the maximum.
-        let (x0, x1, x2) = (rpm[i - 1], rpm[i], rpm[i + 1]);
-        let (y0, y1, y2) = (amp[i - 1], amp[i], amp[i + 1]);
-        let denom = (x0 - x1) * (x0 - x2) * (x1 - x2);
-        let a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / denom;
-        let b = (x2 * x2 * (y0 - y1) + x1 * x1 * (y2 - y0) + x0 * x0 * (y1 - y2)) / denom;
-        let xv = if a < 0.0 { -b / (2.0 * a) } else { x1 };
-        let xv = xv.clamp(x0, x2);
+        let xv = parabola_vertex(
+            [rpm[i - 1], rpm[i], rpm[i + 1]],
+            [amp[i - 1], amp[i], amp[i + 1]],
+        );
         out.push(Peak {
             rpm: xv,
             amplitude_m: amp[i],
@@ -446,6 +459,74 @@ pub fn find_peaks(rpm: &[f64], amp: &[f64], window: f64, min_ratio: f64) -> Vec<
         });
     }
     out
+}
+
+/// The speed of the maximum of the parabola through three points around a local maximum
+/// (the middle one where the parabola opens upwards), within the three speeds.
+pub fn parabola_vertex(x: [f64; 3], y: [f64; 3]) -> f64 {
+    let [x0, x1, x2] = x;
+    let [y0, y1, y2] = y;
+    let denom = (x0 - x1) * (x0 - x2) * (x1 - x2);
+    let a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / denom;
+    let b = (x2 * x2 * (y0 - y1) + x1 * x1 * (y2 - y0) + x0 * x0 * (y1 - y2)) / denom;
+    let xv = if a < 0.0 { -b / (2.0 * a) } else { x1 };
+    xv.clamp(x0, x2)
+}
+
+/// Runs the speed of `point` again as the sweep ran it (same start, settle and window) with
+/// the time step multiplied by `factor`: the time-step check of a sweep. `None` for a point
+/// that did not run (it has no start).
+pub fn rerun_point(
+    model: &Model,
+    spec: &SweepSpec,
+    point: &SpeedPoint,
+    factor: f64,
+) -> Option<Result<SpeedPoint, SolverError>> {
+    let start = point.start.as_ref()?;
+    Some(rerun_from(model, spec, point.rpm, start, factor))
+}
+
+fn rerun_from(
+    model: &Model,
+    spec: &SweepSpec,
+    rpm: f64,
+    start: &SpeedStart,
+    factor: f64,
+) -> Result<SpeedPoint, SolverError> {
+    let mut m = model.clone();
+    let dt = model.integrator.dt * factor;
+    m.integrator.dt = dt;
+    let profile = SpeedProfile::ConstantFrom {
+        rpm,
+        theta0: start.theta0,
+    };
+    let mut integ = Integrator::new(&m, profile)?;
+    match &start.state {
+        Some((q, v)) => integ.restart(profile, Some((q, v)))?,
+        None => integ.restart(profile, None)?,
+    }
+    for _ in 0..(start.settle_s / dt).round() as usize {
+        integ.step()?;
+    }
+    let n_rec = (spec.record_s / dt).round() as usize;
+    let mut xbuf = vec![0.0; n_rec];
+    let mut plan = SpectrumPlan::new(n_rec);
+    let mut watch = JointWatch::new(&m);
+    let out_dof = spec.output.index * DOF_PER_NODE;
+    for x in xbuf.iter_mut() {
+        integ.step()?;
+        *x = integ.q()[out_dof];
+        watch.observe(integ.q());
+    }
+    Ok(reduce_window(
+        &m,
+        rpm,
+        &xbuf,
+        dt,
+        spec.fmax_hz,
+        &watch,
+        &mut plan,
+    ))
 }
 
 #[cfg(test)]

@@ -270,6 +270,30 @@ pub fn run_into(
     progress: &mut dyn FnMut(u64, u64),
     sink: &mut dyn RecordSink,
 ) -> Result<Option<SolverError>, SinkError> {
+    run_into_observed(integ, model, spec, cancel, progress, sink, &mut ())
+}
+
+/// Sees the integrator before the first step and after every step of a run (e.g. to take
+/// its state at a chosen step); it must not allocate.
+pub trait StepObserver {
+    /// Called with the integrator after a step (and once before the first).
+    fn after_step(&mut self, integ: &Integrator);
+}
+
+impl StepObserver for () {
+    fn after_step(&mut self, _integ: &Integrator) {}
+}
+
+/// [`run_into`], with `observer` shown the integrator before the first step and after each.
+pub fn run_into_observed(
+    integ: &mut Integrator,
+    model: &Model,
+    spec: &RunSpec,
+    cancel: &AtomicBool,
+    progress: &mut dyn FnMut(u64, u64),
+    sink: &mut dyn RecordSink,
+    observer: &mut dyn StepObserver,
+) -> Result<Option<SolverError>, SinkError> {
     let (probes, names) = probes(model, integ, spec);
     let total = (spec.duration / integ.dt()).round() as u64;
     let stride = spec.stride.max(1) as u64;
@@ -289,11 +313,13 @@ pub fn run_into(
         record(integ, sink)?;
     }
     let mut error = None;
+    observer.after_step(integ);
     for s in 1..=total {
         if let Err(e) = integ.step() {
             error = Some(e);
             break;
         }
+        observer.after_step(integ);
         if s % stride == 0 {
             record(integ, sink)?;
         }

@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 
 use rotorscope::analysis::transient::RecordSink;
@@ -16,6 +16,8 @@ use rotorscope::solver::newmark::Integrator;
 
 use super::interrupt::{self, Interrupted};
 use super::{Source, progress_bar};
+use rotorscope::analysis::accuracy;
+use rotorscope::model::show;
 
 /// Most values a record may hold (streamed to disk: about 140 GiB of CSV, 80 GiB of Arrow,
 /// 220 GiB of JSON and its spill).
@@ -41,6 +43,69 @@ pub struct SimulateArgs {
     /// Output file: .csv or .json (text), or .arrow (Arrow IPC / Feather); all stream to disk.
     #[arg(long, default_value = "run.csv")]
     out: PathBuf,
+    /// Estimate the time-step error of every recorded channel (Richardson: the end of the run
+    /// again at dt/2, and at 2·dt for the order), printed and written to the file's header.
+    #[arg(long)]
+    check_dt: bool,
+    /// With --check-dt or --accuracy: the window whose error is estimated, the last SECONDS of
+    /// the run.
+    #[arg(long, value_name = "SECONDS", default_value_t = accuracy::DEFAULT_WINDOW_S)]
+    check_window: f64,
+    /// Choose dt so that the estimated error of displacements and bearing forces stays below
+    /// TOL (e.g. 1% or 0.01): the largest dt that divides the output interval, from a short
+    /// trial; implies --check-dt.
+    #[arg(long, value_name = "TOL")]
+    accuracy: Option<String>,
+}
+
+/// Parses an accuracy target: `1%`, `0.5 %` or a fraction such as `0.01`.
+fn parse_tolerance(text: &str) -> Result<f64> {
+    let t = text.trim();
+    let value = match t.strip_suffix('%') {
+        Some(p) => p.trim().parse::<f64>().map(|v| v / 100.0),
+        None => t.parse::<f64>(),
+    };
+    match value {
+        Ok(v) if v.is_finite() && v > 0.0 && v < 0.5 => Ok(v),
+        Ok(v) => bail!(
+            "--accuracy {text}: give a relative error above 0 and below 50% (e.g. 1% or 0.01), \
+             not {}",
+            rotorscope::model::show(v)
+        ),
+        Err(_) => bail!("--accuracy {text}: give a relative error such as 1% or 0.01"),
+    }
+}
+
+/// Applies `--accuracy`: a model whose dt meets the target and the stride that keeps the
+/// output interval; prints the choice and why.
+fn choose_step(model: &Model, spec: &mut RunSpec, text: &str) -> Result<Model> {
+    let tol = parse_tolerance(text)?;
+    eprintln!(
+        "--accuracy {text}: measuring the time-step error on the first {} s of the run…",
+        rotorscope::model::show(spec.duration.min(accuracy::TRIAL_S))
+    );
+    let choice = accuracy::choose_dt(model, spec, tol, interrupt::flag())
+        .with_context(|| format!("--accuracy {text}"))?;
+    if interrupt::requested() {
+        return Err(Interrupted("the run had not started; nothing was written".into()).into());
+    }
+    eprintln!(
+        "--accuracy {text}: dt = {:e} s, stride {} (the output every {:e} s as before): at the \
+         scenario's dt = {:e} s the estimated error was {}; at the chosen dt {} (worst {}, \
+         trial of {} s)",
+        choice.dt_s,
+        choice.stride,
+        choice.dt_s * choice.stride as f64,
+        model.integrator.dt,
+        accuracy::percent(choice.error_at_scenario_dt),
+        accuracy::percent(choice.error_at_chosen_dt),
+        choice.worst,
+        rotorscope::model::show(choice.trial_s)
+    );
+    let mut chosen = model.clone();
+    chosen.integrator.dt = choice.dt_s;
+    spec.stride = choice.stride;
+    Ok(chosen)
 }
 
 /// Refuses a record too big for the disk, sized before running (every format streams to
@@ -81,7 +146,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         );
     }
     let loaded = args.source.load_full()?;
-    let model = &loaded.model;
+    let mut model = &loaded.model;
     let duration = args.duration.unwrap_or(model.integrator.duration);
     if !(duration.is_finite() && duration > 0.0) {
         bail!("--duration {duration}: give a simulated time in seconds, greater than 0");
@@ -96,7 +161,30 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
     if let Some(s) = args.stride {
         spec.stride = s;
     }
+    if !(args.check_window.is_finite() && args.check_window > 0.0) {
+        bail!(
+            "--check-window {}: give the length of the checked window in seconds, greater than 0",
+            args.check_window
+        );
+    }
+    interrupt::stoppable();
+    let chosen;
+    if let Some(text) = &args.accuracy {
+        chosen = choose_step(model, &mut spec, text)?;
+        model = &chosen;
+    }
     check_size(model, &spec, duration)?;
+    let check = (args.check_dt || args.accuracy.is_some())
+        .then(|| {
+            accuracy::plan(
+                model,
+                &spec.profile,
+                duration,
+                spec.stride,
+                args.check_window,
+            )
+        })
+        .transpose()?;
     let total = (duration / model.integrator.dt).round() as u64;
     let pb = progress_bar(total, "simulate");
     // Only runs that take more than about a second of wall time show a bar.
@@ -104,7 +192,6 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         pb.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     let started = std::time::Instant::now();
-    interrupt::stoppable();
     let mut integ = Integrator::new(model, spec.profile)?;
     let mut progress = |s, _| pb.set_position(s);
     let mut sink = match ext.as_str() {
@@ -112,20 +199,38 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         "csv" => Sink::Csv(CsvStream::create(out)?),
         _ => Sink::Arrow(Box::new(ArrowStream::create(out)?)),
     };
-    let error = run_into(
-        &mut integ,
-        model,
-        &spec,
-        interrupt::flag(),
-        &mut progress,
-        sink.as_sink(),
-    )
+    let checked = match &check {
+        Some(plan) => accuracy::run_into_checked(
+            &mut integ,
+            model,
+            &spec,
+            plan,
+            interrupt::flag(),
+            &mut progress,
+            sink.as_sink(),
+        ),
+        None => run_into(
+            &mut integ,
+            model,
+            &spec,
+            interrupt::flag(),
+            &mut progress,
+            sink.as_sink(),
+        )
+        .map(|solver_error| accuracy::Checked {
+            solver_error,
+            report: None,
+        }),
+    }
     .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", out.display()))?;
     pb.finish_and_clear();
+    let error = checked.solver_error;
+    let dt_lines = check_lines(checked.report.as_ref());
     let (samples, n_columns) = sink.size();
     let last_t = integ.time();
-    let stopped = error.is_none() && interrupt::requested();
-    let prov = loaded.provenance(vec![
+    let finished = last_t >= duration - 0.5 * model.integrator.dt;
+    let stopped = error.is_none() && interrupt::requested() && !finished;
+    let mut settings = vec![
         ("speed".into(), format!("{profile:?}")),
         ("dt_s".into(), model.integrator.dt.to_string()),
         ("duration_s".into(), duration.to_string()),
@@ -140,7 +245,9 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                 Some(e) => format!("stopped: {e}"),
             },
         ),
-    ]);
+    ];
+    settings.extend(dt_lines.iter().flat_map(|(s, _)| s.iter().cloned()));
+    let prov = loaded.provenance(settings);
     match sink {
         Sink::Json(s) => s.finish(&prov)?,
         Sink::Csv(s) => s.finish(&prov)?,
@@ -163,6 +270,18 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                 n_columns,
                 total
             );
+            if let Some((_, lines)) = &dt_lines {
+                for l in lines {
+                    eprintln!("{l}");
+                }
+            }
+            if interrupt::requested() {
+                return Err(Interrupted(format!(
+                    "the run finished and {} holds it whole; its time-step check was not",
+                    out.display()
+                ))
+                .into());
+            }
             Ok(())
         }
         Some(e) => bail!(
@@ -170,6 +289,45 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             samples,
             out.display()
         ),
+    }
+}
+
+/// The time-step check as header settings and console lines; `None` without a check.
+type DtLines = Option<(Vec<(String, String)>, Vec<String>)>;
+
+/// Renders the time-step check's outcome (or why there is none).
+fn check_lines(report: Option<&Result<accuracy::DtReport, accuracy::AccuracyError>>) -> DtLines {
+    match report? {
+        Ok(r) => {
+            let p = &r.plan;
+            let run_steps = (p.end_s / p.dt_s).round().max(1.0);
+            let mut lines = vec![format!(
+                "time-step error at dt = {:e} s (Richardson against dt/2 and 2·dt over t = {}–{} \
+                 s; the checks start at t = {} s, {} s before the window, where the slowest mode \
+                 decays in {} s; they cost {} steps, {:.0}% of the run's):",
+                p.dt_s,
+                show(p.window_from_s),
+                show(p.end_s),
+                show(p.restart_s()),
+                show(p.window_from_s - p.restart_s()),
+                show(p.decay_time_s),
+                p.extra_steps(),
+                100.0 * p.extra_steps() as f64 / run_steps
+            )];
+            if let accuracy::Verdict::Unverified(why) = &r.verdict {
+                lines.push(format!(
+                    "  order not verified ({why}); the figures assume second order"
+                ));
+            }
+            lines.extend(r.lines().into_iter().map(|l| format!("  {l}")));
+            Some((r.settings(), lines))
+        }
+        Err(e) => Some((
+            vec![("dt_check".into(), format!("failed: {e}"))],
+            vec![format!(
+                "warning: {e}; the record is whole, its time-step error unknown"
+            )],
+        )),
     }
 }
 

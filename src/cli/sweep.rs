@@ -7,6 +7,7 @@ use std::sync::Mutex;
 use anyhow::{Result, bail};
 use clap::Args;
 
+use rotorscope::analysis::accuracy;
 use rotorscope::analysis::sweep::{SpeedPoint, SweepSpec, curve_peaks, run_sweep, window_problem};
 use rotorscope::report::points::{PointsMeta, write_points};
 
@@ -60,6 +61,11 @@ pub struct SweepArgs {
     /// Output folder.
     #[arg(long, default_value = "sweep")]
     out: PathBuf,
+    /// Estimate the time-step error of the ends and of the three speeds around each peak
+    /// (each run again from its own start at dt/2 and 2·dt): amplitudes, 1×, the joint's
+    /// range and the peak speeds; printed and written to sweep.json and sweep.csv.
+    #[arg(long)]
+    check_dt: bool,
 }
 
 /// Checks the flags that need no model; returns the number of speeds.
@@ -169,6 +175,41 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         missing_rpm: missing_rpm.clone(),
     };
     let peaks = curve_peaks(&pts, Some(&spec.speeds_rpm));
+    let mut meta = meta;
+    let mut check_lines = Vec::new();
+    if a.check_dt && complete {
+        let checked =
+            pool.install(|| accuracy::check_sweep(model, &spec, &pts, &peaks, interrupt::flag()));
+        match checked {
+            Ok(c) => {
+                check_lines.push(format!(
+                    "time-step error at dt = {:e} s (Richardson: {} speeds run again from their \
+                     own starts at dt/2 and 2·dt, about {:.0} speeds-worth of work; error carried \
+                     in from earlier speeds by continuation is not seen):",
+                    c.dt_s,
+                    c.points.len(),
+                    c.cost_speeds
+                ));
+                check_lines.extend(c.lines().into_iter().map(|l| format!("  {l}")));
+                meta.settings
+                    .push(("dt_check".into(), serde_json::to_value(&c)?));
+            }
+            Err(accuracy::AccuracyError::Interrupted) => {
+                return Err(Interrupted(
+                    "the sweep finished but its time-step check did not; nothing was written"
+                        .into(),
+                )
+                .into());
+            }
+            Err(e) => {
+                check_lines.push(format!(
+                    "warning: {e}; the sweep is whole, its time-step error unknown"
+                ));
+                meta.settings
+                    .push(("dt_check".into(), format!("failed: {e}").into()));
+            }
+        }
+    }
     let prov = loaded.provenance(Vec::new());
     write_points(&a.out, "sweep", model, &prov, output, &pts, &peaks, &meta)?;
     outln!(
@@ -187,6 +228,9 @@ pub fn run(a: &SweepArgs) -> Result<()> {
             p.rpm,
             p.amplitude_m * 1e6
         );
+    }
+    for l in &check_lines {
+        eprintln!("{l}");
     }
     for p in pts.iter().filter(|p| p.error.is_some()) {
         eprintln!("{} rpm: {}", p.rpm, p.error.as_deref().unwrap_or(""));

@@ -8,6 +8,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod accuracy;
 mod analyses;
 mod friswell;
 mod linear_model;

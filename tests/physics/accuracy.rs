@@ -1,0 +1,321 @@
+//! The time-step error estimate (`--check-dt`) and the step chosen for an accuracy target
+//! (`--accuracy`), against known answers: the exact discrete steady state of a linear rotor,
+//! and runs of the paper's model at a sixteenth of its step.
+
+use std::sync::OnceLock;
+use std::sync::atomic::AtomicBool;
+
+use nalgebra::{Complex, DMatrix, DVector};
+use rotorscope::analysis::accuracy::{
+    ChannelKind, DtReport, Verdict, choose_dt, plan, run_into_checked,
+};
+use rotorscope::analysis::transient::{Record, RunSpec, simulate};
+use rotorscope::model::presets;
+use rotorscope::model::scenario::parse;
+use rotorscope::model::{DOF_PER_NODE, Model};
+use rotorscope::solver::assembly::{AssemblyOptions, System};
+use rotorscope::solver::newmark::Integrator;
+
+/// Runs `model` at constant `rpm` for `duration` s with the time-step check over the last
+/// second: the record and the check.
+fn checked_run(model: &Model, rpm: f64, duration: f64, stride: usize) -> (Record, DtReport) {
+    let mut spec = RunSpec::constant(model, rpm);
+    spec.duration = duration;
+    spec.stride = stride;
+    let p = plan(model, &spec.profile, duration, stride, 1.0).unwrap();
+    let mut integ = Integrator::new(model, spec.profile).unwrap();
+    let mut record = Record::default();
+    let never = AtomicBool::new(false);
+    let checked = run_into_checked(
+        &mut integ,
+        model,
+        &spec,
+        &p,
+        &never,
+        &mut |_, _| {},
+        &mut record,
+    )
+    .unwrap();
+    assert!(checked.solver_error.is_none());
+    (record, checked.report.unwrap().unwrap())
+}
+
+/// friswell-5-9-1 with mass-proportional damping (every mode decays at α/2 = 10/s, so 3 s
+/// leave e⁻³⁰ of the start) and an unbalance on disk 2.
+fn damped_linear_rotor() -> Model {
+    let src = presets::find("friswell-5-9-1")
+        .unwrap()
+        .source
+        .replace(
+            "material = { E = 211e9, G = 81.2e9, rho = 7810.0 }",
+            "material = { E = 211e9, G = 81.2e9, rho = 7810.0 }\ndamping = { alpha = 20.0, beta = 0.0 }",
+        )
+        .replace("jp = 0.805082", "jp = 0.805082\neccentricity = 1e-4\nphase_deg = 30.0");
+    parse("damped.toml", &src).unwrap()
+}
+
+/// The steady response `X` (complex amplitudes, `q = Re(X e^{iΩt})`) of a linear model to its
+/// unbalance at reference speed Ω (rad/s), with the time derivative taken at `s_freq`:
+/// `(K − s² M + i s (C + Ω G)) X = F(Ω)`. With `s_freq = Ω` it is the exact response; with the
+/// trapezoidal rule's warped frequency `(2/Δt) tan(ΩΔt/2)` it is Newmark's (average
+/// acceleration) exact discrete steady state, whose period error is (ΩΔt)²/12.
+fn unbalance_response(model: &Model, omega: f64, s_freq: f64) -> DVector<Complex<f64>> {
+    let sys = System::assemble(model, AssemblyOptions::LINEAR).unwrap();
+    let (m, k, c) = sys.dense();
+    let speeds: Vec<f64> = model.rotors.iter().map(|r| r.speed_ratio * omega).collect();
+    let g = sys.gyroscopic_dense(&speeds);
+    let n = sys.n_dof;
+    let i = Complex::new(0.0, 1.0);
+    let a = DMatrix::from_fn(n, n, |r, col| {
+        Complex::new(k[(r, col)] - s_freq * s_freq * m[(r, col)], 0.0)
+            + i * s_freq * (c[(r, col)] + g[(r, col)])
+    });
+    let mut f = DVector::from_element(n, Complex::new(0.0, 0.0));
+    for r in &model.rotors {
+        for d in &r.disks {
+            let w = r.speed_ratio * omega;
+            let me = d.body.mass * d.eccentricity * w * w;
+            let dof = (r.first_node + d.node) * DOF_PER_NODE;
+            let e = Complex::from_polar(me, d.phase);
+            f[dof] += e;
+            f[dof + 1] += -i * e;
+        }
+    }
+    a.lu().solve(&f).unwrap()
+}
+
+#[test]
+fn on_a_linear_rotor_the_estimate_is_the_known_newmark_error() {
+    let model = damped_linear_rotor();
+    let rpm = 4000.0;
+    let omega = rpm * std::f64::consts::TAU / 60.0;
+    let dt = model.integrator.dt;
+    let (record, report) = checked_run(&model, rpm, 3.0, 1);
+    assert_eq!(report.verdict, Verdict::Trusted, "{:?}", report.verdict);
+    let exact = unbalance_response(&model, omega, omega);
+    let warped = unbalance_response(&model, omega, 2.0 / dt * (omega * dt / 2.0).tan());
+    let t = record.column("t_s").unwrap();
+    let mut checked = 0;
+    for r in &model.rotors {
+        for node in 0..r.node_z.len() {
+            let label = format!("{}:{}", r.name, node + 1);
+            for (comp, off) in [("x", 0), ("y", 1)] {
+                let name = format!("{label}_{comp}_m");
+                let Some(x) = record.column(&name) else {
+                    continue;
+                };
+                let dof = (r.first_node + node) * DOF_PER_NODE + off;
+                let at = |z: &DVector<Complex<f64>>, t: f64| {
+                    (z[dof] * Complex::from_polar(1.0, omega * t)).re
+                };
+                let amp = exact[dof].norm();
+                let (mut vs_discrete, mut vs_exact) = (0.0_f64, 0.0_f64);
+                for (k, &tk) in t.iter().enumerate() {
+                    if tk >= 2.0 - 1e-9 {
+                        vs_discrete = vs_discrete.max((x[k] - at(&warped, tk)).abs());
+                        vs_exact = vs_exact.max((x[k] - at(&exact, tk)).abs());
+                    }
+                }
+                // The run is Newmark's discrete steady state to round-off...
+                assert!(
+                    vs_discrete < 1e-6 * amp,
+                    "{name}: {vs_discrete:e} of {amp:e}"
+                );
+                // ...its error is the warping's, well above round-off...
+                let true_error = (warped[dof] - exact[dof]).norm();
+                assert!((vs_exact - true_error).abs() < 0.01 * true_error);
+                assert!(true_error > 1e-5 * amp, "{name}: {true_error:e} of {amp:e}");
+                // ...and the Richardson estimate finds it within 10%.
+                let est = report.channels.iter().find(|c| c.name == name).unwrap();
+                let ratio = est.error / true_error;
+                assert!(
+                    (0.9..1.1).contains(&ratio),
+                    "{name}: estimated {:e}, known {true_error:e}",
+                    est.error
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked >= 4, "{checked} channels checked");
+}
+
+/// paper-study at `rpm`, 2 s from rest: the run at the paper's dt with its check, and the
+/// same at dt/16 (recorded at the same times).
+fn paper_runs(rpm: f64) -> &'static (Model, Record, DtReport, Record) {
+    static R1530: OnceLock<(Model, Record, DtReport, Record)> = OnceLock::new();
+    static R3000: OnceLock<(Model, Record, DtReport, Record)> = OnceLock::new();
+    let cell = if rpm < 2000.0 { &R1530 } else { &R3000 };
+    cell.get_or_init(|| {
+        let model = presets::load("paper-study", &[]).unwrap();
+        let (record, report) = checked_run(&model, rpm, 2.0, 1);
+        let mut fine = model.clone();
+        fine.integrator.dt /= 16.0;
+        let mut spec = RunSpec::constant(&fine, rpm);
+        spec.duration = 2.0;
+        spec.stride = 16;
+        let (reference, err) = simulate(&fine, &spec, |_, _| {});
+        assert!(err.is_none());
+        (model, record, report, reference)
+    })
+}
+
+/// The worst relative difference of the significant channels of `kind` over the last
+/// second, as the check defines it (each channel against its own peak; channels with a peak
+/// under 1% of the kind's largest left out).
+fn worst_difference(a: &Record, reference: &Record, kind: ChannelKind) -> f64 {
+    let t = reference.column("t_s").unwrap();
+    let mut per = Vec::new();
+    for c in &reference.columns {
+        if ChannelKind::of(&c.name) != Some(kind) {
+            continue;
+        }
+        let x = a.column(&c.name).unwrap();
+        let (mut d, mut p) = (0.0_f64, 0.0_f64);
+        for k in 0..t.len() {
+            if t[k] >= 1.0 - 1e-9 {
+                d = d.max((x[k] - c.values[k]).abs());
+                p = p.max(c.values[k].abs());
+            }
+        }
+        per.push((d, p));
+    }
+    let top = per.iter().map(|x| x.1).fold(0.0, f64::max);
+    per.iter()
+        .filter(|(_, p)| *p >= 0.01 * top && *p > 0.0)
+        .map(|(d, p)| d / p)
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn at_1530_rpm_the_estimate_predicts_the_difference_to_a_sixteenth_of_the_step() {
+    let (_, record, report, reference) = paper_runs(1530.0);
+    assert_eq!(report.verdict, Verdict::Trusted, "{:?}", report.verdict);
+    for kind in [ChannelKind::Displacement, ChannelKind::BearingForce] {
+        let actual = worst_difference(record, reference, kind);
+        let est = report.kinds.iter().find(|k| k.kind == kind).unwrap();
+        let ratio = est.relative / actual;
+        assert!(
+            (1.0 / 1.5..1.5).contains(&ratio),
+            "{}: estimated {:.3}%, against dt/16 {:.3}%",
+            kind.label(),
+            100.0 * est.relative,
+            100.0 * actual
+        );
+        // The paper's step is not free: the bearing forces are off by several percent.
+        if kind == ChannelKind::BearingForce {
+            assert!(est.relative > 0.01, "{}", est.relative);
+        }
+    }
+}
+
+#[test]
+fn at_3000_rpm_where_the_response_is_not_smooth_in_the_step_no_figure_is_given() {
+    let (model, record, report, reference) = paper_runs(3000.0);
+    let Verdict::Untrusted(why) = &report.verdict else {
+        panic!("{:?}", report.verdict);
+    };
+    assert!(why.contains("not smooth"), "{why}");
+    assert!(report.lines()[0].starts_with("no estimate"));
+    // Rightly: the run at dt differs from dt/16 by far more than any second-order estimate
+    // from dt/2 could say, since halving the step changes the answer by about as much.
+    let actual = worst_difference(record, reference, ChannelKind::Displacement);
+    assert!(actual > 0.1, "{actual}");
+    let spec = RunSpec::constant(model, 3000.0);
+    let never = AtomicBool::new(false);
+    let err = choose_dt(
+        model,
+        &RunSpec {
+            duration: 2.0,
+            ..spec
+        },
+        0.005,
+        &never,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("not smooth"), "{err}");
+}
+
+#[test]
+fn accuracy_half_a_percent_at_1530_rpm_meets_its_target() {
+    let (model, _, _, reference) = paper_runs(1530.0);
+    let mut spec = RunSpec::constant(model, 1530.0);
+    spec.duration = 2.0;
+    spec.stride = 1;
+    let never = AtomicBool::new(false);
+    let choice = choose_dt(model, &spec, 0.005, &never).unwrap();
+    // The output interval is kept: dt divides it.
+    assert!((choice.dt_s * choice.stride as f64 - model.integrator.dt).abs() < 1e-15);
+    assert!(choice.stride > 1 && choice.error_at_chosen_dt <= 0.005);
+    let mut chosen = model.clone();
+    chosen.integrator.dt = choice.dt_s;
+    spec.stride = choice.stride;
+    let (run, err) = simulate(&chosen, &spec, |_, _| {});
+    assert!(err.is_none());
+    for kind in [ChannelKind::Displacement, ChannelKind::BearingForce] {
+        let actual = worst_difference(&run, reference, kind);
+        assert!(
+            actual < 0.005,
+            "{} at dt = {:e}: {:.3}% from dt/16",
+            kind.label(),
+            choice.dt_s,
+            100.0 * actual
+        );
+    }
+}
+
+#[test]
+fn a_sweep_check_finds_the_known_error_of_the_linear_rotors_1x_amplitude() {
+    use rotorscope::analysis::accuracy::check_sweep;
+    use rotorscope::analysis::sweep::{SpeedPoint, SweepSpec, run_sweep};
+    let model = damped_linear_rotor();
+    let dt = model.integrator.dt;
+    // Speeds of whole hertz below, at and above the first critical (~13.8 Hz): a 1 s window
+    // holds whole periods, so the 1x amplitude has no leakage and is the steady amplitude.
+    let spec = SweepSpec {
+        speeds_rpm: vec![780.0, 840.0, 900.0],
+        settle_s: 2.0,
+        first_settle_s: 2.0,
+        record_s: 1.0,
+        continuation: true,
+        output: model.node(0, 2),
+        fmax_hz: 100.0,
+        threads: 1,
+    };
+    let never = AtomicBool::new(false);
+    let pts = std::sync::Mutex::new(Vec::<SpeedPoint>::new());
+    run_sweep(&model, &spec, &never, &|p| pts.lock().unwrap().push(p));
+    let mut pts = pts.into_inner().unwrap();
+    pts.sort_by(|a, b| a.rpm.total_cmp(&b.rpm));
+    let check = check_sweep(&model, &spec, &pts, &[], &never).unwrap();
+    assert_eq!(check.verdict, Verdict::Trusted, "{:?}", check.verdict);
+    let dof = 2 * DOF_PER_NODE;
+    assert_eq!(check.points.len(), 2, "the ends");
+    for pc in &check.points {
+        let omega = pc.rpm * std::f64::consts::TAU / 60.0;
+        let exact = unbalance_response(&model, omega, omega)[dof].norm();
+        let warped =
+            unbalance_response(&model, omega, 2.0 / dt * (omega * dt / 2.0).tan())[dof].norm();
+        let q = pc
+            .quantities
+            .iter()
+            .find(|q| q.name == "one_x_shaft_m")
+            .unwrap();
+        // The sweep's 1x is the discrete steady amplitude...
+        assert!(
+            (q.value - warped).abs() < 1e-6 * warped,
+            "{} vs {warped}",
+            q.value
+        );
+        // ...and its estimated error is the known one within 10%.
+        let known = (warped - exact).abs();
+        assert!(known > 1e-6 * exact, "{known:e}");
+        let ratio = q.error / known;
+        assert!(
+            (0.9..1.1).contains(&ratio),
+            "{} rpm: {:e} vs {known:e}",
+            pc.rpm,
+            q.error
+        );
+    }
+}
