@@ -135,6 +135,71 @@ fn check_dt_and_accuracy_say_how_accurate_the_run_is() {
     );
     let rows = text.lines().filter(|l| !l.starts_with('#')).count() - 1;
     assert_eq!(rows, 16001, "the output interval is kept");
+    // A sweep's and a run-up's checks go to their JSON; an export's to its overlay.
+    let sd = tmp_dir("checked-sweep");
+    let out = rotorscope(&[
+        "sweep",
+        "--from",
+        "1400",
+        "--to",
+        "1700",
+        "--check-dt",
+        "--out",
+        sd.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(line(&stderr, "time-step error at dt").contains("speeds run again"));
+    assert!(line(&stderr, "peak at").contains("its speed"), "{stderr}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sd.join("sweep.json")).unwrap()).unwrap();
+    let check = &j["settings"]["dt_check"];
+    assert_eq!(check["verdict"]["verdict"], "trusted", "{check}");
+    assert!(
+        check["peaks"][0]["rpm_error"].as_f64().unwrap().abs() < 5.0,
+        "{check}"
+    );
+    let rd = tmp_dir("checked-runup");
+    let out = rotorscope(&[
+        "runup",
+        "--from",
+        "1300",
+        "--to",
+        "1700",
+        "--duration",
+        "4",
+        "--check-dt",
+        "--out",
+        rd.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(line(&stderr, "time-step error at dt").contains("windows run again"));
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(rd.join("runup.json")).unwrap()).unwrap();
+    assert!(
+        j["settings"]["dt_check"]["points"]
+            .as_array()
+            .unwrap()
+            .len()
+            >= 2
+    );
+    let fd = tmp_dir("checked-render");
+    let out = rotorscope(&[
+        "render",
+        "--rpm",
+        "1530",
+        "--frames",
+        "2",
+        "--size",
+        "320x200",
+        "--check-dt",
+        "--out",
+        fd.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(line(&stderr, "bearing forces:").contains('%'), "{stderr}");
     // Bad targets, and a response that is not smooth in dt.
     assert_refused(&[
         (&["simulate", "--accuracy", "0%"], "--accuracy 0%"),

@@ -7,7 +7,7 @@ use clap::Args;
 use serde::Serialize;
 
 use rotorscope::analysis::sweep::{SweepSpec, run_sweep};
-use rotorscope::model::{Model, presets};
+use rotorscope::model::{Model, presets, show};
 use rotorscope::solver::newmark::SpeedProfile;
 
 use super::outln;
@@ -32,6 +32,10 @@ pub struct BenchArgs {
     /// Frames of the render benchmark (1280x720).
     #[arg(long, default_value_t = 150)]
     render_frames: u64,
+    /// Also time `simulate --check-dt`'s extra work: paper-study at 1530 rpm for 2, 20 and 60
+    /// simulated s, with and without the check (about a minute).
+    #[arg(long)]
+    check_dt: bool,
 }
 
 impl BenchArgs {
@@ -67,6 +71,71 @@ struct BenchReport {
     sweep: Option<SweepBench>,
     #[serde(skip_serializing_if = "Option::is_none")]
     render: Option<serde_json::Value>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    check_dt: Vec<CheckBench>,
+}
+
+#[derive(Serialize)]
+struct CheckBench {
+    scenario: String,
+    hp_rpm: f64,
+    duration_s: f64,
+    run_seconds: f64,
+    checked_seconds: f64,
+    extra_share: f64,
+    restart_s: f64,
+    window_s: f64,
+}
+
+/// Times a run of `duration` s with and without its time-step check (last second).
+fn bench_check(model: &Model, duration: f64) -> Result<CheckBench> {
+    use rotorscope::analysis::accuracy;
+    use rotorscope::analysis::transient::{RunSpec, run_into};
+    struct Nothing;
+    impl rotorscope::analysis::transient::RecordSink for Nothing {
+        fn columns(
+            &mut self,
+            _: &[String],
+            _: usize,
+        ) -> Result<(), rotorscope::analysis::transient::SinkError> {
+            Ok(())
+        }
+        fn row(&mut self, _: &[f64]) -> Result<(), rotorscope::analysis::transient::SinkError> {
+            Ok(())
+        }
+    }
+    let rpm = 1530.0;
+    let mut spec = RunSpec::constant(model, rpm);
+    spec.duration = duration;
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let start = std::time::Instant::now();
+    let mut integ = rotorscope::solver::newmark::Integrator::new(model, spec.profile)?;
+    let failed = run_into(
+        &mut integ,
+        model,
+        &spec,
+        &never,
+        &mut |_, _| {},
+        &mut Nothing,
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    if let Some(e) = failed {
+        bail!("{e}");
+    }
+    let run_seconds = start.elapsed().as_secs_f64();
+    let start = std::time::Instant::now();
+    let report = accuracy::check_run(model, &spec, accuracy::DEFAULT_WINDOW_S, &never)?;
+    let checked_seconds = start.elapsed().as_secs_f64();
+    Ok(CheckBench {
+        scenario: model.name.clone(),
+        hp_rpm: rpm,
+        duration_s: duration,
+        run_seconds,
+        checked_seconds,
+        extra_share: (checked_seconds - run_seconds) / run_seconds,
+        restart_s: report.plan.restart_s(),
+        window_s: report.plan.end_s - report.plan.window_from_s,
+    })
 }
 
 #[derive(Serialize)]
@@ -214,8 +283,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         None
     };
     let render = bench_render(render)?;
+    let check_dt = if args.check_dt {
+        [2.0, 20.0, 60.0]
+            .into_iter()
+            .map(|d| bench_check(&model, d))
+            .collect::<Result<Vec<_>>>()?
+    } else {
+        Vec::new()
+    };
     let report = BenchReport {
         render,
+        check_dt,
         rotorscope_version: env!("CARGO_PKG_VERSION"),
         machine: machine(),
         threads: 1,
@@ -270,6 +348,20 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 s.seconds,
                 s.seconds_per_speed_per_thread,
                 s.peak_rss_mib
+            );
+        }
+        for c in &report.check_dt {
+            outln!(
+                "check-dt ({}, {} rpm, {} s): run {:.2} s, with the check {:.2} s: +{:.0}% \
+                 (restart at {} s, window {} s)",
+                c.scenario,
+                c.hp_rpm,
+                c.duration_s,
+                c.run_seconds,
+                c.checked_seconds,
+                100.0 * c.extra_share,
+                show(c.restart_s),
+                show(c.window_s)
             );
         }
         if let Some(r) = &report.render {

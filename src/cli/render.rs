@@ -6,14 +6,16 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 
+use rotorscope::analysis::accuracy;
 use rotorscope::export::{ExportError, ExportSpec, MAX_STEPS_PER_FRAME, Progress, export};
-use rotorscope::model::Model;
+use rotorscope::model::{Model, show};
 use rotorscope::report::remove_stale_frames;
 use rotorscope::scene::SceneOptions;
 use rotorscope::solver::newmark::SpeedProfile;
 
 use super::interrupt::{self, Interrupted};
 use super::outln;
+use super::simulate::check_lines;
 use super::{Loaded, Source, parse_node, parse_size, progress_bar};
 
 /// Longest settling run before the first frame, simulated s.
@@ -61,6 +63,11 @@ pub struct RenderArgs {
     /// Name the parts in the 3D view (teaching labels).
     #[arg(long)]
     pub labels: bool,
+    /// Before the export, estimate the time-step error of the simulation it shows (the same
+    /// run, checked at dt/2 and 2·dt over the exported span, at least its last 0.5 s); printed
+    /// and shown in the overlay.
+    #[arg(long)]
+    pub check_dt: bool,
 }
 
 /// What the picture shows; shared by `render` and `view`.
@@ -225,12 +232,49 @@ fn export_spec(args: &RenderArgs, loaded: &Loaded) -> Result<ExportSpec> {
     Ok(spec)
 }
 
+/// Shortest stretch of an export's simulation whose time-step error is compared, s.
+const MIN_CHECK_WINDOW_S: f64 = 0.5;
+
+/// Checks the time step of the simulation an export shows (its settling and its frames, the
+/// frames' span compared) and adds the result to the overlay.
+fn check_export(model: &Model, spec: &mut ExportSpec) -> Result<()> {
+    let shown = spec.frames as f64 * spec.sim_time_per_frame;
+    let mut run = rotorscope::analysis::transient::RunSpec::constant(model, spec.profile.max_rpm());
+    run.profile = spec.profile;
+    run.duration = spec.settle + shown;
+    run.stride = 1;
+    eprintln!(
+        "checking the time step of the {} simulated s the export shows…",
+        show(run.duration)
+    );
+    // Short exports show a few milliseconds: the comparison takes at least the last half
+    // second (many revolutions), where the largest differences are not one sample's luck.
+    let window = shown.max(MIN_CHECK_WINDOW_S).min(run.duration);
+    let report = accuracy::check_run(model, &run, window, interrupt::flag());
+    if interrupt::requested() {
+        return Err(Interrupted("no frame was written".into()).into());
+    }
+    if let Ok(r) = &report {
+        spec.info.push(r.overlay_line());
+    }
+    if let Some((_, lines)) = check_lines(Some(&report)) {
+        for l in lines {
+            eprintln!("{l}");
+        }
+    }
+    Ok(())
+}
+
 /// The `render` command.
 pub fn run(args: &RenderArgs) -> Result<()> {
     let loaded = args.source.load_full()?;
     let model = &loaded.model;
-    let spec = export_spec(args, &loaded)?;
+    let mut spec = export_spec(args, &loaded)?;
     let (frames, size) = (spec.frames, spec.size);
+    interrupt::stoppable();
+    if args.check_dt {
+        check_export(model, &mut spec)?;
+    }
     if !args.no_png {
         let stale = remove_stale_frames(&args.out, frames)?;
         if stale > 0 {
@@ -240,7 +284,6 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             );
         }
     }
-    interrupt::stoppable();
     let pb = progress_bar(frames, "render");
     let report = export(
         model,

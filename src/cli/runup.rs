@@ -6,12 +6,14 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use clap::Args;
 
-use rotorscope::analysis::runup::{RunupSpec, run_up};
+use rotorscope::analysis::accuracy;
+use rotorscope::analysis::runup::{RunupSpec, WindowStarts, run_up_keeping_starts};
 use rotorscope::analysis::sweep::{curve_peaks, window_problem};
 use rotorscope::report::points::{PointsMeta, write_points};
 
 use super::interrupt::{self, Interrupted};
 use super::outln;
+use super::sweep::points_check_lines;
 use super::{Source, output_node, progress_bar};
 use rotorscope::model::show;
 
@@ -43,6 +45,11 @@ pub struct RunupArgs {
     /// Output folder.
     #[arg(long, default_value = "runup")]
     out: PathBuf,
+    /// Estimate the time-step error of the last window and of the three around each crossing
+    /// (run again at dt/2 and 2·dt from a window start three decay times before them):
+    /// amplitudes, 1×, the joint's range and the crossing speeds.
+    #[arg(long)]
+    check_dt: bool,
 }
 
 /// The `runup` command.
@@ -92,10 +99,17 @@ pub fn run(a: &RunupArgs) -> Result<()> {
     let total = (duration / model.integrator.dt).round() as u64;
     let pb = progress_bar(total, "run-up");
     interrupt::stoppable();
-    let (pts, err) = run_up(model, &spec, interrupt::flag(), |s, _| pb.set_position(s));
+    let mut starts = a.check_dt.then(|| WindowStarts::new(model, &spec));
+    let (pts, err) = run_up_keeping_starts(
+        model,
+        &spec,
+        interrupt::flag(),
+        |s, _| pb.set_position(s),
+        starts.as_mut(),
+    );
     let stopped = interrupt::requested();
     pb.finish_and_clear();
-    let meta = PointsMeta {
+    let mut meta = PointsMeta {
         kind: "run-up",
         x_label: "reference (HP) speed during the run-up, rpm",
         settings: vec![
@@ -109,6 +123,40 @@ pub fn run(a: &RunupArgs) -> Result<()> {
         missing_rpm: Vec::new(),
     };
     let peaks = curve_peaks(&pts, None);
+    let mut check_lines = Vec::new();
+    if let Some(starts) = &starts
+        && meta.complete
+    {
+        match accuracy::check_runup(model, &spec, &pts, &peaks, starts, interrupt::flag()) {
+            Ok(c) => {
+                check_lines = points_check_lines(
+                    &c,
+                    &format!(
+                        "{} windows run again at dt/2 and 2·dt from window starts three decay \
+                         times before them, {:.0}% of the run-up's steps",
+                        c.points.len(),
+                        100.0 * c.cost_speeds
+                    ),
+                );
+                meta.settings
+                    .push(("dt_check".into(), serde_json::to_value(&c)?));
+            }
+            Err(accuracy::AccuracyError::Interrupted) => {
+                return Err(Interrupted(
+                    "the run-up finished but its time-step check did not; nothing was written"
+                        .into(),
+                )
+                .into());
+            }
+            Err(e) => {
+                check_lines.push(format!(
+                    "warning: {e}; the run-up is whole, its time-step error unknown"
+                ));
+                meta.settings
+                    .push(("dt_check".into(), format!("failed: {e}").into()));
+            }
+        }
+    }
     let prov = loaded.provenance(Vec::new());
     write_points(&a.out, "runup", model, &prov, output, &pts, &peaks, &meta)?;
     for p in &peaks {
@@ -117,6 +165,9 @@ pub fn run(a: &RunupArgs) -> Result<()> {
             p.rpm,
             p.amplitude_m * 1e6
         );
+    }
+    for l in &check_lines {
+        eprintln!("{l}");
     }
     outln!(
         "wrote {}/runup.csv, runup.json, cascade.csv, amplitude, cascade, stiffness (.png, .svg)",

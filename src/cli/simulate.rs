@@ -293,27 +293,45 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
 }
 
 /// The time-step check as header settings and console lines; `None` without a check.
-type DtLines = Option<(Vec<(String, String)>, Vec<String>)>;
+pub(super) type DtLines = Option<(Vec<(String, String)>, Vec<String>)>;
 
 /// Renders the time-step check's outcome (or why there is none).
-fn check_lines(report: Option<&Result<accuracy::DtReport, accuracy::AccuracyError>>) -> DtLines {
+pub(super) fn check_lines(
+    report: Option<&Result<accuracy::DtReport, accuracy::AccuracyError>>,
+) -> DtLines {
     match report? {
         Ok(r) => {
             let p = &r.plan;
             let run_steps = (p.end_s / p.dt_s).round().max(1.0);
+            let decay = if p.decay_time_s > 1e6 {
+                "the slowest mode is undamped".to_string()
+            } else {
+                format!("the slowest mode decays in {} s", show(p.decay_time_s))
+            };
+            let start = if p.restart_s() == 0.0 {
+                format!("the checks rerun the run from its start ({decay})")
+            } else {
+                format!(
+                    "the checks start at t = {} s, three decay times before the window ({decay})",
+                    show(p.restart_s())
+                )
+            };
             let mut lines = vec![format!(
                 "time-step error at dt = {:e} s (Richardson against dt/2 and 2·dt over t = {}–{} \
-                 s; the checks start at t = {} s, {} s before the window, where the slowest mode \
-                 decays in {} s; they cost {} steps, {:.0}% of the run's):",
+                 s; {start}; they cost {} steps, {:.0}% of the run's):",
                 p.dt_s,
                 show(p.window_from_s),
                 show(p.end_s),
-                show(p.restart_s()),
-                show(p.window_from_s - p.restart_s()),
-                show(p.decay_time_s),
                 p.extra_steps(),
                 100.0 * p.extra_steps() as f64 / run_steps
             )];
+            if r.kinds.is_empty() {
+                lines.push(
+                    "  every recorded channel is zero over the window: there is no error to \
+                     estimate"
+                        .into(),
+                );
+            }
             if let accuracy::Verdict::Unverified(why) = &r.verdict {
                 lines.push(format!(
                     "  order not verified ({why}); the figures assume second order"

@@ -106,6 +106,16 @@ fn check_flags(a: &SweepArgs) -> Result<f64> {
     Ok(count)
 }
 
+/// The console lines of a sweep's or run-up's time-step check; `how` says what was run again.
+pub(super) fn points_check_lines(c: &accuracy::PointsCheck, how: &str) -> Vec<String> {
+    let mut lines = vec![format!(
+        "time-step error at dt = {:e} s (Richardson: {how}):",
+        c.dt_s
+    )];
+    lines.extend(c.lines().into_iter().map(|l| format!("  {l}")));
+    lines
+}
+
 /// The `sweep` command.
 pub fn run(a: &SweepArgs) -> Result<()> {
     let count = check_flags(a)?;
@@ -182,15 +192,16 @@ pub fn run(a: &SweepArgs) -> Result<()> {
             pool.install(|| accuracy::check_sweep(model, &spec, &pts, &peaks, interrupt::flag()));
         match checked {
             Ok(c) => {
-                check_lines.push(format!(
-                    "time-step error at dt = {:e} s (Richardson: {} speeds run again from their \
-                     own starts at dt/2 and 2·dt, about {:.0} speeds-worth of work; error carried \
-                     in from earlier speeds by continuation is not seen):",
-                    c.dt_s,
-                    c.points.len(),
-                    c.cost_speeds
-                ));
-                check_lines.extend(c.lines().into_iter().map(|l| format!("  {l}")));
+                check_lines = points_check_lines(
+                    &c,
+                    &format!(
+                        "{} speeds run again from their own starts at dt/2 and 2·dt, about {:.0} \
+                         speeds-worth of work; error carried in from earlier speeds by \
+                         continuation is not seen",
+                        c.points.len(),
+                        c.cost_speeds
+                    ),
+                );
                 meta.settings
                     .push(("dt_check".into(), serde_json::to_value(&c)?));
             }

@@ -319,3 +319,63 @@ fn a_sweep_check_finds_the_known_error_of_the_linear_rotors_1x_amplitude() {
         );
     }
 }
+
+#[test]
+fn a_run_up_check_predicts_the_difference_to_a_sixteenth_of_the_step() {
+    use rotorscope::analysis::accuracy::check_runup;
+    use rotorscope::analysis::runup::{RunupSpec, WindowStarts, run_up, run_up_keeping_starts};
+    use rotorscope::analysis::sweep::curve_peaks;
+    // The damped linear rotor through its first critical (~826 rpm).
+    let model = damped_linear_rotor();
+    let spec = RunupSpec {
+        from_rpm: 500.0,
+        to_rpm: 1100.0,
+        duration_s: 4.0,
+        output: model.node(0, 2),
+        window_s: 0.1,
+        fmax_hz: 100.0,
+    };
+    let never = AtomicBool::new(false);
+    let mut starts = WindowStarts::new(&model, &spec);
+    let (pts, err) = run_up_keeping_starts(&model, &spec, &never, |_, _| {}, Some(&mut starts));
+    assert!(err.is_none());
+    let peaks = curve_peaks(&pts, None);
+    assert_eq!(peaks.len(), 1, "{peaks:?}");
+    let check = check_runup(&model, &spec, &pts, &peaks, &starts, &never).unwrap();
+    assert_eq!(check.verdict, Verdict::Trusted, "{:?}", check.verdict);
+    let mut fine = model.clone();
+    fine.integrator.dt /= 16.0;
+    let (reference, err) = run_up(&fine, &spec, &never, |_, _| {});
+    assert!(err.is_none());
+    let mut compared = 0;
+    for pc in &check.points {
+        let i = pts.iter().position(|p| p.rpm == pc.rpm).unwrap();
+        for (q, (at, conv)) in pc.quantities.iter().zip([
+            (pts[i].half_pp, reference[i].half_pp),
+            (pts[i].one_x[0], reference[i].one_x[0]),
+        ]) {
+            let actual = (at - conv).abs();
+            if actual < 1e-4 * conv.abs() {
+                continue;
+            }
+            let ratio = q.error / actual;
+            assert!(
+                (1.0 / 1.5..1.5).contains(&ratio),
+                "{} at {} rpm: estimated {:e}, against dt/16 {actual:e}",
+                q.name,
+                pc.rpm,
+                q.error
+            );
+            compared += 1;
+        }
+    }
+    assert!(compared >= 3, "{compared} quantities compared");
+    // The crossing's speed: estimated against the dt/16 run-up's.
+    let fine_peaks = curve_peaks(&reference, None);
+    let actual = peaks[0].rpm - fine_peaks[0].rpm;
+    let est = check.peaks[0].rpm_error;
+    assert!(
+        actual.abs() < 1e-3 || (est / actual - 1.0).abs() < 0.5,
+        "crossing speed error: estimated {est}, against dt/16 {actual}"
+    );
+}

@@ -24,9 +24,11 @@ use crate::model::Model;
 use crate::solver::assembly::{AssemblyOptions, System};
 use crate::solver::newmark::SpeedProfile;
 
+mod runup;
 mod series;
 mod sweep;
 
+pub use runup::*;
 pub use series::*;
 pub use sweep::*;
 

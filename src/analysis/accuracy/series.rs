@@ -187,6 +187,32 @@ impl DtReport {
             .collect()
     }
 
+    /// One short line for a picture's overlay: the displacements' and bearing forces' errors.
+    pub fn overlay_line(&self) -> String {
+        if matches!(self.verdict, Verdict::Untrusted(_)) {
+            return format!(
+                "dt = {:e} s: time-step error not estimable (not smooth in dt)",
+                self.plan.dt_s
+            );
+        }
+        let parts: Vec<String> = self
+            .kinds
+            .iter()
+            .filter(|k| {
+                matches!(
+                    k.kind,
+                    ChannelKind::Displacement | ChannelKind::BearingForce
+                )
+            })
+            .map(|k| format!("{} {}", k.kind.label(), percent(k.relative)))
+            .collect();
+        format!(
+            "time-step error (dt = {:e} s): {}",
+            self.plan.dt_s,
+            parts.join(", ")
+        )
+    }
+
     /// `(key, value)` pairs for file headers (`dt_error_bearing_force = 3.9%` ...).
     pub fn settings(&self) -> Vec<(String, String)> {
         let mut out = vec![(
@@ -474,30 +500,22 @@ pub struct DtChoice {
     pub trial_s: f64,
 }
 
-/// The trial's check at the model's own `dt`.
-fn trial(
+/// Runs `spec` on `model` (recording nothing) and checks its time step over the last
+/// `window` s: what a command that shows a run without recording it (an export) reports.
+pub fn check_run(
     model: &Model,
     spec: &RunSpec,
     window: f64,
     cancel: &AtomicBool,
 ) -> Result<DtReport, AccuracyError> {
-    let duration = spec.duration.min(TRIAL_S);
-    let plan = plan(
-        model,
-        &spec.profile,
-        duration,
-        spec.stride,
-        window.min(duration / 2.0),
-    )?;
+    let plan = plan(model, &spec.profile, spec.duration, spec.stride, window)?;
     let run = RunSpec {
-        duration,
         record_from: 0.0,
         ..spec.clone()
     };
-    let mut integ = Integrator::new(model, spec.profile).map_err(|source| AccuracyError::Run {
-        dt: model.integrator.dt,
-        source,
-    })?;
+    let dt = model.integrator.dt;
+    let mut integ =
+        Integrator::new(model, spec.profile).map_err(|source| AccuracyError::Run { dt, source })?;
     let checked = run_into_checked(
         &mut integ,
         model,
@@ -509,12 +527,25 @@ fn trial(
     )
     .map_err(|e| AccuracyError::Empty(e.to_string()))?;
     if let Some(source) = checked.solver_error {
-        return Err(AccuracyError::Run {
-            dt: model.integrator.dt,
-            source,
-        });
+        return Err(AccuracyError::Run { dt, source });
     }
-    let report = checked.report.ok_or(AccuracyError::Interrupted)??;
+    checked.report.ok_or(AccuracyError::Interrupted)?
+}
+
+/// The trial's check at the model's own `dt`: the run's first [`TRIAL_S`] s, its second half
+/// compared (or the last `window` s, if shorter).
+fn trial(
+    model: &Model,
+    spec: &RunSpec,
+    window: f64,
+    cancel: &AtomicBool,
+) -> Result<DtReport, AccuracyError> {
+    let duration = spec.duration.min(TRIAL_S);
+    let run = RunSpec {
+        duration,
+        ..spec.clone()
+    };
+    let report = check_run(model, &run, window.min(duration / 2.0), cancel)?;
     if let Verdict::Untrusted(why) = &report.verdict {
         return Err(AccuracyError::NoChoice(why.clone()));
     }

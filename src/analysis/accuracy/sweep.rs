@@ -49,10 +49,11 @@ pub struct PeakCheck {
     pub amplitude_relative: f64,
 }
 
-/// The time-step check of a sweep: its ends and the three speeds around each peak, each run
-/// again from its own start at `dt/2` and `2·dt`.
+/// The time-step check of a sweep (its ends and the three speeds around each peak, each run
+/// again from its own start) or of a run-up (its last window and the three around each
+/// crossing, run again from a window start before them), at `dt/2` and `2·dt`.
 #[derive(Debug, Clone, Serialize)]
-pub struct SweepCheck {
+pub struct PointsCheck {
     /// The sweep's step, s.
     pub dt_s: f64,
     /// Per checked speed.
@@ -61,12 +62,13 @@ pub struct SweepCheck {
     pub peaks: Vec<PeakCheck>,
     /// Whether to believe it.
     pub verdict: Verdict,
-    /// Extra cost, in speeds-worth of the sweep's own steps.
+    /// Extra cost: for a sweep in speeds-worth of its own steps, for a run-up as a share of
+    /// its steps.
     pub cost_speeds: f64,
 }
 
 /// Compares a quantity at dt, dt/2 and 2·dt.
-fn quantity(name: String, at: f64, half: f64, double: Option<f64>) -> QuantityError {
+pub(super) fn quantity(name: String, at: f64, half: f64, double: Option<f64>) -> QuantityError {
     let fine = (at - half).abs();
     let observed_order = double
         .filter(|d| d.is_finite() && (d - at).abs() >= MATERIAL * at.abs() && fine > 0.0)
@@ -82,7 +84,7 @@ fn quantity(name: String, at: f64, half: f64, double: Option<f64>) -> QuantityEr
 }
 
 /// The quantities of a sweep point, named.
-fn point_quantities(model: &Model, p: &SpeedPoint) -> Vec<(String, f64)> {
+pub(super) fn point_quantities(model: &Model, p: &SpeedPoint) -> Vec<(String, f64)> {
     let mut out = vec![("half_pp_m".to_string(), p.half_pp)];
     for (r, a) in model.rotors.iter().zip(&p.one_x) {
         out.push((format!("one_x_{}_m", r.name), *a));
@@ -164,7 +166,7 @@ fn rerun_all(
 
 /// Each peak's speed and amplitude errors, from the three speeds around it at `dt` and
 /// `dt/2` (the parabola's vertex moved by the step).
-fn peak_checks(
+pub(super) fn peak_checks(
     pts: &[SpeedPoint],
     peak_at: &[(&Peak, usize)],
     points: &[PointCheck],
@@ -194,6 +196,30 @@ fn peak_checks(
     out
 }
 
+/// Unverified where the `2·dt` runs could not be made (`no_double` says why), else trusted
+/// unless a quantity does not converge in the step.
+pub(super) fn points_verdict(points: &[PointCheck], no_double: Option<String>) -> Verdict {
+    if let Some(why) = no_double {
+        return Verdict::Unverified(why);
+    }
+    not_smooth(
+        points
+            .iter()
+            .flat_map(|p| {
+                p.quantities.iter().filter_map(move |q| {
+                    q.observed_order.filter(|o| !converging(Some(*o))).map(|o| {
+                        format!(
+                            "{} at {} rpm converges at order {o:.2}",
+                            q.name,
+                            crate::model::show(p.rpm)
+                        )
+                    })
+                })
+            })
+            .collect(),
+    )
+}
+
 /// Checks the time step of a finished sweep `pts` (speed order) with its `peaks`: the first
 /// and last speeds and the three around each peak run again at `dt/2` and `2·dt` from the
 /// start each had in the sweep (on the rayon pool the caller installed).
@@ -203,7 +229,7 @@ pub fn check_sweep(
     pts: &[SpeedPoint],
     peaks: &[Peak],
     cancel: &AtomicBool,
-) -> Result<SweepCheck, AccuracyError> {
+) -> Result<PointsCheck, AccuracyError> {
     let (chosen, peak_at) = chosen_speeds(pts, peaks);
     if chosen.is_empty() {
         return Err(AccuracyError::Empty("no finished speed to check".into()));
@@ -233,31 +259,13 @@ pub fn check_sweep(
         halves.insert(i, half.half_pp);
     }
     let peaks = peak_checks(pts, &peak_at, &points, &halves);
-    let verdict = match no_double {
-        Some(why) => Verdict::Unverified(why),
-        None => not_smooth(
-            points
-                .iter()
-                .flat_map(|p| {
-                    p.quantities.iter().filter_map(move |q| {
-                        q.observed_order.filter(|o| !converging(Some(*o))).map(|o| {
-                            format!(
-                                "{} at {} rpm converges at order {o:.2}",
-                                q.name,
-                                crate::model::show(p.rpm)
-                            )
-                        })
-                    })
-                })
-                .collect(),
-        ),
-    };
+    let verdict = points_verdict(&points, no_double);
     let per_speed = if matches!(verdict, Verdict::Unverified(_)) {
         2.0
     } else {
         2.5
     };
-    Ok(SweepCheck {
+    Ok(PointsCheck {
         dt_s: model.integrator.dt,
         points,
         peaks,
@@ -266,7 +274,7 @@ pub fn check_sweep(
     })
 }
 
-impl SweepCheck {
+impl PointsCheck {
     /// Console lines: per checked speed its worst quantity, per peak its speed and amplitude
     /// errors (or why no figure is given).
     pub fn lines(&self) -> Vec<String> {
