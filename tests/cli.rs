@@ -225,6 +225,94 @@ fn check_dt_and_accuracy_say_how_accurate_the_run_is() {
 }
 
 #[test]
+fn unbalance_writes_the_linear_response_its_figures_and_margins() {
+    let dir = tmp_dir("unbalance");
+    let out = rotorscope(&[
+        "unbalance",
+        "--from",
+        "1000",
+        "--to",
+        "3200",
+        "--step",
+        "10",
+        "--node",
+        "HP:3",
+        "--operating",
+        "2400:3000",
+        "--shape-at",
+        "1514",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("Hertz bearings at their tangent stiffness"),
+        "{stdout}"
+    );
+    // The LP unbalance excites the 1514 rpm critical that `campbell` lists, lightly damped
+    // (AF near 1/(2ζ) = 100), well below the operating range.
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("peak at 151") && l.contains("LP unbalance"))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    assert!(
+        line.contains("AF 10") && line.contains("meets it"),
+        "{line}"
+    );
+    assert!(
+        stdout.contains("DOES NOT MEET"),
+        "a resonance near the range: {stdout}"
+    );
+    for f in [
+        "unbalance.csv",
+        "unbalance.json",
+        "bode_amplitude.png",
+        "bode_amplitude.svg",
+        "bode_phase.png",
+        "polar.png",
+        "shape_1514rpm.png",
+    ] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("unbalance.json")).unwrap())
+            .unwrap();
+    assert_eq!(j["spools"], serde_json::json!(["LP", "HP"]));
+    let peaks = j["peaks"].as_array().unwrap();
+    assert!(peaks.iter().any(|p| p["margin"]["position"] == "inside"));
+    let csv = std::fs::read_to_string(dir.join("unbalance.csv")).unwrap();
+    let header = csv.lines().find(|l| !l.starts_with('#')).unwrap();
+    assert!(
+        header.starts_with("rpm,node,spool,x_amplitude_m,x_phase_deg"),
+        "{header}"
+    );
+    assert!(csv.lines().any(|l| l.contains(",HP:3,sum,")));
+    assert_refused(&[
+        (
+            &["unbalance", "--operating", "100:200", "--from", "300"],
+            "inside the swept speeds",
+        ),
+        (&["unbalance", "--operating", "3000"], "MIN:MAX"),
+        (&["unbalance", "--operating", "3000:2000"], "MIN ≤ MAX"),
+        (&["unbalance", "--shape-at", "9000"], "--shape-at 9000"),
+        (
+            &["unbalance", "--to", "100"],
+            "--to 100 is below --from 300",
+        ),
+        (&["unbalance", "--node", "XX:1"], "--node"),
+        (
+            &["unbalance", "--preset", "friswell-5-9-1"],
+            "no disk has an eccentricity",
+        ),
+    ]);
+}
+
+#[test]
 fn simulate_writes_csv_and_json_with_provenance() {
     let csv = tmp("run.csv");
     let out = rotorscope(&[

@@ -27,6 +27,19 @@ const CASES: &[Case] = &[
     },
     Case {
         base: &[
+            "unbalance",
+            "--from",
+            "1000",
+            "--to",
+            "1100",
+            "--step",
+            "50",
+        ],
+        reals: &["--from", "--to", "--step", "--shape-at"],
+        counts: &[],
+    },
+    Case {
+        base: &[
             "simulate",
             "--preset",
             "friswell-5-9-1",

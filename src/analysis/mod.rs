@@ -8,3 +8,4 @@ pub mod runup;
 pub mod spectrum;
 pub mod sweep;
 pub mod transient;
+pub mod unbalance;

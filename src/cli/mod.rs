@@ -17,6 +17,7 @@ mod render;
 mod runup;
 mod simulate;
 mod sweep;
+mod unbalance;
 #[cfg(feature = "gui")]
 mod view;
 
@@ -85,6 +86,10 @@ enum Command {
     /// Campbell diagram and critical speeds.
     #[command(allow_negative_numbers = true)]
     Campbell(campbell::CampbellArgs),
+    /// Linear unbalance response in the frequency domain: Bode, polar, deflected shapes, peaks
+    /// with amplification factors and API separation margins.
+    #[command(allow_negative_numbers = true)]
+    Unbalance(unbalance::UnbalanceArgs),
     /// Draw the figures of a `simulate` CSV: orbits, time histories, spectra, joint stiffness.
     #[command(allow_negative_numbers = true)]
     Plot(plot::PlotArgs),
@@ -154,6 +159,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Sweep(a) => sweep::run(&a),
         Command::Runup(a) => runup::run(&a),
         Command::Campbell(a) => campbell::run(&a),
+        Command::Unbalance(a) => unbalance::run(&a),
         Command::Plot(a) => plot::run(&a),
         Command::Compare(a) => compare::run(&a),
         #[cfg(feature = "render")]

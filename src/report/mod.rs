@@ -11,6 +11,7 @@ pub mod plot;
 pub mod points;
 pub mod record;
 pub mod run_figures;
+pub mod unbalance;
 
 use std::fs::File;
 use std::io::{BufWriter, Write};

@@ -16,3 +16,4 @@ mod scenario_errors;
 mod scenario_fuzz;
 mod sim;
 mod transient;
+mod unbalance;
