@@ -313,6 +313,67 @@ fn unbalance_writes_the_linear_response_its_figures_and_margins() {
 }
 
 #[test]
+fn compare_overlays_a_sweep_and_the_linear_response_and_says_where_they_part() {
+    let sw = tmp_dir("cmp-sweep");
+    let ub = tmp_dir("cmp-linear");
+    let fig = tmp("cmp-figure");
+    let run = |args: &[&str]| {
+        let out = rotorscope(args);
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    run(&[
+        "sweep",
+        "--from",
+        "1700",
+        "--to",
+        "2000",
+        "--step",
+        "20",
+        "--out",
+        sw.to_str().unwrap(),
+    ]);
+    run(&[
+        "unbalance",
+        "--from",
+        "1700",
+        "--to",
+        "2000",
+        "--step",
+        "5",
+        "--node",
+        "HP:3",
+        "--out",
+        ub.to_str().unwrap(),
+    ]);
+    let said = run(&[
+        "compare",
+        sw.to_str().unwrap(),
+        ub.to_str().unwrap(),
+        "--out",
+        fig.to_str().unwrap(),
+    ]);
+    // The hardening Hertz contacts move the 1818 rpm linear resonance up: the curves part
+    // there by a large factor.
+    let line = said
+        .lines()
+        .find(|l| l.contains("largest departure"))
+        .unwrap_or_else(|| panic!("{said}"));
+    let ratio: f64 = line
+        .split("amplitude is ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|r| r.parse().ok())
+        .unwrap();
+    assert!(!(0.5..2.0).contains(&ratio), "{line}");
+    assert!(fig.with_extension("png").exists() && fig.with_extension("svg").exists());
+}
+
+#[test]
 fn simulate_writes_csv_and_json_with_provenance() {
     let csv = tmp("run.csv");
     let out = rotorscope(&[

@@ -1,18 +1,20 @@
-//! `rotorscope compare`: the amplitude curves of several sweeps in one figure.
+//! `rotorscope compare`: the amplitude curves of several sweeps in one figure, with linear
+//! unbalance responses (`unbalance` folders) beside them.
 
 use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 use clap::Args;
 
-use rotorscope::report::run_figures::compare_sweeps;
+use rotorscope::report::run_figures::compare_with_linear;
 
 use super::outln;
 
 /// Options of `compare`.
 #[derive(Args)]
 pub struct CompareArgs {
-    /// Sweep output folders (each with a sweep.csv).
+    /// Sweep output folders (each with a sweep.csv) and linear unbalance response folders
+    /// (each with an unbalance.csv, drawn dashed at the sweeps' nodes).
     dirs: Vec<PathBuf>,
     /// Output figure, without extension (PNG and SVG are written).
     #[arg(long, default_value = "compare")]
@@ -30,7 +32,11 @@ pub fn run(a: &CompareArgs) -> Result<()> {
     if a.dirs.is_empty() {
         bail!("give one or more sweep folders");
     }
-    for w in compare_sweeps(&a.dirs, &a.out, a.from, a.to)? {
+    let (written, notes) = compare_with_linear(&a.dirs, &a.out, a.from, a.to)?;
+    for n in notes {
+        outln!("{n}");
+    }
+    for w in written {
         outln!("wrote {}", w.display());
     }
     Ok(())

@@ -292,12 +292,160 @@ fn stiffness_figures(run: &RunTable, out: &Path) -> Result<Vec<PathBuf>, ReportE
 /// Overlays the amplitude–frequency curves of the sweep folders `dirs` (each with a
 /// `sweep.csv`) between `from` and `to` rpm in the figure `out` (PNG and SVG); returns the
 /// files written.
+/// The x amplitude of each node of an `unbalance.csv` against speed: the spools' sum bound
+/// where there are several, else the one spool's |X|, m.
+fn read_unbalance(path: &Path) -> Result<Vec<(String, Vec<(f64, f64)>)>, ReportError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ReportError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| read_err(path, format!("no {name} column")))
+    };
+    let (ir, inode, ispool, ix) = (
+        col("rpm")?,
+        col("node")?,
+        col("spool")?,
+        col("x_amplitude_m")?,
+    );
+    let mut rows: Vec<(String, String, f64, f64)> = Vec::new();
+    for (k, l) in lines.enumerate() {
+        let f: Vec<&str> = l.split(',').collect();
+        let num = |i: usize| {
+            f.get(i)
+                .and_then(|v| v.parse::<f64>().ok())
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| read_err(path, format!("row {}: a number is missing or bad", k + 1)))
+        };
+        let text = |i: usize| f.get(i).map(|s| s.to_string()).unwrap_or_default();
+        rows.push((text(inode), text(ispool), num(ir)?, num(ix)?));
+    }
+    let spools: Vec<&String> = {
+        let mut v: Vec<&String> = rows.iter().map(|r| &r.1).collect();
+        v.sort();
+        v.dedup();
+        v
+    };
+    let want = if spools.iter().any(|s| *s == "sum") {
+        "sum".to_string()
+    } else {
+        spools.first().map(|s| s.to_string()).unwrap_or_default()
+    };
+    let mut out: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for (node, spool, rpm, x) in rows {
+        if spool != want {
+            continue;
+        }
+        match out.iter_mut().find(|(n, _)| *n == node) {
+            Some((_, pts)) => pts.push((rpm, x)),
+            None => out.push((node, vec![(rpm, x)])),
+        }
+    }
+    Ok(out)
+}
+
+/// Where a nonlinear sweep parts from the linear response of the same node: the speed of the
+/// largest ratio of their amplitudes (the linear curve interpolated at the sweep's speeds),
+/// and that ratio.
+pub fn largest_departure(sweep: &[(f64, f64)], linear: &[(f64, f64)]) -> Option<(f64, f64)> {
+    let at = |r: f64| {
+        let j = linear.iter().position(|p| p.0 >= r)?;
+        if j == 0 {
+            return (linear[0].0 == r).then_some(linear[0].1);
+        }
+        let (a, b) = (linear[j - 1], linear[j]);
+        Some(a.1 + (b.1 - a.1) * (r - a.0) / (b.0 - a.0))
+    };
+    sweep
+        .iter()
+        .filter_map(|&(r, a)| at(r).filter(|l| *l > 0.0).map(|l| (r, a / l)))
+        .max_by(|x, y| (x.1.ln().abs()).total_cmp(&y.1.ln().abs()))
+}
+
+/// Overlays sweeps (folders with `sweep.csv`) and linear unbalance responses (folders with
+/// `unbalance.csv`, drawn dashed at the sweeps' nodes): where they part is where the
+/// nonlinearity matters. Returns the figures written and, per sweep and linear response of
+/// the same node, the largest departure (see [`largest_departure`]).
+pub fn compare_with_linear(
+    dirs: &[PathBuf],
+    out: &Path,
+    from: Option<f64>,
+    to: Option<f64>,
+) -> Result<(Vec<PathBuf>, Vec<String>), ReportError> {
+    let (sweeps, linear): (Vec<&PathBuf>, Vec<&PathBuf>) = dirs
+        .iter()
+        .partition(|d| !d.join("unbalance.csv").exists() || d.join("sweep.csv").exists());
+    let sweep_dirs: Vec<PathBuf> = sweeps.into_iter().cloned().collect();
+    let mut chart = sweep_chart(&sweep_dirs, from, to)?;
+    let nodes: Vec<String> = chart.nodes.clone();
+    let mut notes = Vec::new();
+    let (lo, hi) = (
+        from.unwrap_or(f64::NEG_INFINITY),
+        to.unwrap_or(f64::INFINITY),
+    );
+    for d in linear {
+        let name = d
+            .file_name()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        for (node, pts) in read_unbalance(&d.join("unbalance.csv"))? {
+            if !nodes.is_empty() && !nodes.contains(&node) {
+                continue;
+            }
+            for (sweep_name, sweep_node, curve) in &chart.curves {
+                if *sweep_node == node
+                    && let Some((rpm, ratio)) = largest_departure(curve, &pts)
+                {
+                    notes.push(format!(
+                        "{sweep_name} against {name} at {node} x: the largest departure is at \
+                         {rpm:.0} rpm, where the nonlinear amplitude is {ratio:.2} times the \
+                         linear one"
+                    ));
+                }
+            }
+            chart.chart.series.push(Series {
+                name: format!("{name} (linear, {node} x)"),
+                points: pts
+                    .iter()
+                    .filter(|p| p.0 >= lo && p.0 <= hi)
+                    .map(|p| (p.0, p.1 * 1e6))
+                    .collect(),
+                mark: super::plot::Mark::Dashed,
+                color: chart.chart.series.len() as i32,
+            });
+        }
+    }
+    Ok((line_chart(out, &chart.chart)?, notes))
+}
+
+/// A sweep overlay in the making: the chart, its nodes, and each sweep's curve (m).
+struct SweepChart {
+    chart: Chart,
+    nodes: Vec<String>,
+    curves: Vec<(String, String, Vec<(f64, f64)>)>,
+}
+
+/// Overlays the amplitude curves of the sweeps in `dirs` (each with a `sweep.csv`) in one
+/// figure `out` (`.png` and `.svg`).
 pub fn compare_sweeps(
     dirs: &[PathBuf],
     out: &Path,
     from: Option<f64>,
     to: Option<f64>,
 ) -> Result<Vec<PathBuf>, ReportError> {
+    Ok(line_chart(out, &sweep_chart(dirs, from, to)?.chart)?)
+}
+
+fn sweep_chart(
+    dirs: &[PathBuf],
+    from: Option<f64>,
+    to: Option<f64>,
+) -> Result<SweepChart, ReportError> {
     let mut chart = Chart::new(
         "amplitude-frequency curves",
         "reference (HP) speed, rpm",
@@ -305,6 +453,7 @@ pub fn compare_sweeps(
     );
     let mut nodes: Vec<String> = Vec::new();
     let mut names = Vec::new();
+    let mut curves = Vec::new();
     for d in dirs {
         let (header, cols) = read_csv(&d.join("sweep.csv"))?;
         let rpm = &cols[0];
@@ -319,7 +468,12 @@ pub fn compare_sweeps(
             .unwrap_or_default();
         let lo = from.unwrap_or(f64::NEG_INFINITY);
         let hi = to.unwrap_or(f64::INFINITY);
-        names.push((name, node.clone()));
+        names.push((name.clone(), node.clone()));
+        curves.push((
+            name,
+            node.clone(),
+            rpm.iter().copied().zip(cols[j].iter().copied()).collect(),
+        ));
         if !nodes.contains(&node) {
             nodes.push(node);
         }
@@ -346,5 +500,9 @@ pub fn compare_sweeps(
     } else {
         format!("amplitude-frequency curves at {} (x)", nodes.join(""))
     };
-    Ok(line_chart(out, &chart)?)
+    Ok(SweepChart {
+        chart,
+        nodes,
+        curves,
+    })
 }
