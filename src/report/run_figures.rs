@@ -292,9 +292,12 @@ fn stiffness_figures(run: &RunTable, out: &Path) -> Result<Vec<PathBuf>, ReportE
 /// Overlays the amplitude–frequency curves of the sweep folders `dirs` (each with a
 /// `sweep.csv`) between `from` and `to` rpm in the figure `out` (PNG and SVG); returns the
 /// files written.
+/// A node's label and its curve `(rpm, amplitude in m)`.
+type NodeCurve = (String, Vec<(f64, f64)>);
+
 /// The x amplitude of each node of an `unbalance.csv` against speed: the spools' sum bound
 /// where there are several, else the one spool's |X|, m.
-fn read_unbalance(path: &Path) -> Result<Vec<(String, Vec<(f64, f64)>)>, ReportError> {
+fn read_unbalance(path: &Path) -> Result<Vec<NodeCurve>, ReportError> {
     let text = std::fs::read_to_string(path).map_err(|source| ReportError::Io {
         path: path.to_path_buf(),
         source,
@@ -336,7 +339,7 @@ fn read_unbalance(path: &Path) -> Result<Vec<(String, Vec<(f64, f64)>)>, ReportE
     } else {
         spools.first().map(|s| s.to_string()).unwrap_or_default()
     };
-    let mut out: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    let mut out: Vec<NodeCurve> = Vec::new();
     for (node, spool, rpm, x) in rows {
         if spool != want {
             continue;
@@ -397,7 +400,7 @@ pub fn compare_with_linear(
             if !nodes.is_empty() && !nodes.contains(&node) {
                 continue;
             }
-            for (sweep_name, sweep_node, curve) in &chart.curves {
+            for (sweep_name, (sweep_node, curve)) in &chart.curves {
                 if *sweep_node == node
                     && let Some((rpm, ratio)) = largest_departure(curve, &pts)
                 {
@@ -427,7 +430,8 @@ pub fn compare_with_linear(
 struct SweepChart {
     chart: Chart,
     nodes: Vec<String>,
-    curves: Vec<(String, String, Vec<(f64, f64)>)>,
+    /// Per sweep: its name, its node and its curve (rpm, m).
+    curves: Vec<(String, NodeCurve)>,
 }
 
 /// Overlays the amplitude curves of the sweeps in `dirs` (each with a `sweep.csv`) in one
@@ -471,8 +475,10 @@ fn sweep_chart(
         names.push((name.clone(), node.clone()));
         curves.push((
             name,
-            node.clone(),
-            rpm.iter().copied().zip(cols[j].iter().copied()).collect(),
+            (
+                node.clone(),
+                rpm.iter().copied().zip(cols[j].iter().copied()).collect(),
+            ),
         ));
         if !nodes.contains(&node) {
             nodes.push(node);
