@@ -8,6 +8,7 @@
 //! does not flip for elliptical modes the way a sign at one node does.
 
 use faer::Mat;
+use nalgebra::DMatrix;
 use num_complex::Complex64;
 use serde::Serialize;
 
@@ -83,7 +84,8 @@ pub struct Mode {
     pub whirl: Whirl,
     /// Forward share of the orbit over all nodes, 0..1.
     pub forward_share: f64,
-    /// Share of the mode's translational amplitude² on each rotor, in rotor order.
+    /// Share of the mode's kinetic energy on each rotor (mass-weighted, translations and
+    /// tilts), in rotor order.
     pub rotor_share: Vec<f64>,
     /// Index of the rotor with the largest share.
     pub dominant_rotor: usize,
@@ -103,7 +105,7 @@ pub fn modes(
     let n = system.n_dof;
     let (m, k, c) = system.dense();
     let damp = c + system.gyroscopic_dense(speeds);
-    let chol = m.cholesky().ok_or(ModesError::SingularMass)?;
+    let chol = m.clone().cholesky().ok_or(ModesError::SingularMass)?;
     let mk = chol.solve(&k);
     let mc = chol.solve(&damp);
     // Scaled state x = [q, q̇/s] with s ≈ the largest natural frequency: the two blocks of A
@@ -141,7 +143,7 @@ pub fn modes(
                 Complex64::new(v.re, v.im)
             })
             .collect();
-        let mode = describe(model, lam, shape);
+        let mode = describe(model, &m, lam, shape);
         if mode.damping_ratio < OVERDAMPED {
             out.push(mode);
         }
@@ -153,7 +155,33 @@ pub fn modes(
     Ok(out)
 }
 
-fn describe(model: &Model, lam: Complex64, mut shape: Vec<Complex64>) -> Mode {
+/// The mode's kinetic energy on each rotor, `Re(q_rᴴ M_r q_r)` over the rotor's block of the
+/// mass matrix `m` (translations and tilts; the rotors share no mass), as shares of the whole.
+fn kinetic_shares(model: &Model, m: &DMatrix<f64>, shape: &[Complex64]) -> Vec<f64> {
+    let mut per_rotor = vec![0.0; model.rotors.len()];
+    for (ri, r) in model.rotors.iter().enumerate() {
+        let (o, len) = (r.first_node * DOF_PER_NODE, r.n_nodes() * DOF_PER_NODE);
+        let mut t = 0.0_f64;
+        for a in o..o + len {
+            for b in o..o + len {
+                let mab = m[(a, b)];
+                if mab != 0.0 {
+                    t += mab * (shape[a].conj() * shape[b]).re;
+                }
+            }
+        }
+        per_rotor[ri] = t.max(0.0);
+    }
+    let total: f64 = per_rotor.iter().sum();
+    if total > 0.0 {
+        for s in &mut per_rotor {
+            *s /= total;
+        }
+    }
+    per_rotor
+}
+
+fn describe(model: &Model, m: &DMatrix<f64>, lam: Complex64, mut shape: Vec<Complex64>) -> Mode {
     let n_nodes = shape.len() / DOF_PER_NODE;
     // Normalise: largest translation 1, real.
     let mut big = Complex64::new(0.0, 0.0);
@@ -172,22 +200,15 @@ fn describe(model: &Model, lam: Complex64, mut shape: Vec<Complex64>) -> Mode {
     }
     let i = Complex64::new(0.0, 1.0);
     let (mut fw, mut bw) = (0.0, 0.0);
-    let mut per_rotor = vec![0.0; model.rotors.len()];
-    for (ri, r) in model.rotors.iter().enumerate() {
+    for r in &model.rotors {
         for node in 0..r.n_nodes() {
             let o = (r.first_node + node) * DOF_PER_NODE;
             let (x, y) = (shape[o], shape[o + 1]);
             fw += (x + i * y).norm_sqr();
             bw += (x - i * y).norm_sqr();
-            per_rotor[ri] += x.norm_sqr() + y.norm_sqr();
         }
     }
-    let total: f64 = per_rotor.iter().sum();
-    if total > 0.0 {
-        for s in &mut per_rotor {
-            *s /= total;
-        }
-    }
+    let per_rotor = kinetic_shares(model, m, &shape);
     let dominant_rotor = per_rotor
         .iter()
         .enumerate()

@@ -562,3 +562,35 @@ fn a_refined_mesh_keeps_the_parts_in_place_and_converges() {
         );
     }
 }
+
+/// The rotor share of a mode is its kinetic energy on each rotor (mass-weighted, tilts
+/// included), not its summed squared translations: checked against `Re(q_rᴴ M_r q_r)` from the
+/// assembled mass matrix, and the dominant rotor is the one with more energy.
+#[test]
+fn a_modes_rotor_share_is_its_kinetic_energy() {
+    use rotorscope::analysis::modes::modes;
+    use rotorscope::solver::assembly::{AssemblyOptions, System};
+    let model = rotorscope::model::presets::load("paper-study", &[]).unwrap();
+    let sys = System::assemble(&model, AssemblyOptions::LINEAR).unwrap();
+    let (m, _, _) = sys.dense();
+    let found = modes(&model, &sys, &[0.0, 0.0], Some(6)).unwrap();
+    for md in &found {
+        // The share from the shape and the mass matrix, directly.
+        let q = &md.shape;
+        let energy = |ri: usize| {
+            let r = &model.rotors[ri];
+            let (o, len) = (r.first_node * 4, r.n_nodes() * 4);
+            let mut t = 0.0;
+            for a in o..o + len {
+                for b in o..o + len {
+                    t += m[(a, b)] * (q[a].conj() * q[b]).re;
+                }
+            }
+            t
+        };
+        let (e0, e1) = (energy(0), energy(1));
+        assert!((md.rotor_share[0] - e0 / (e0 + e1)).abs() < 1e-12);
+        assert!((md.rotor_share.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert_eq!(md.dominant_rotor, usize::from(e1 > e0));
+    }
+}
