@@ -179,8 +179,22 @@ pub struct Rotor {
     pub node_z: Vec<f64>,
     /// Disks.
     pub disks: Vec<Disk>,
+    /// Second sections on beam segments (sleeves), any number per segment.
+    pub sleeves: Vec<Sleeve>,
     /// Global index of this rotor's first node.
     pub first_node: usize,
+}
+
+/// A second section on the node pair of a beam segment: its mass, rotary and polar inertia
+/// always, its bending and shear stiffness only if `stiffness`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sleeve {
+    /// The beam segment it sits on (0-based).
+    pub segment: usize,
+    /// Its section, as a shaft element of the segment's length.
+    pub element: ShaftElement,
+    /// Whether it adds stiffness.
+    pub stiffness: bool,
 }
 
 impl Rotor {
@@ -575,12 +589,22 @@ impl Model {
             let mut map = vec![0];
             let mut segments = Vec::new();
             let mut z = vec![r.node_z[0]];
-            for seg in &r.segments {
+            let mut sleeves = Vec::new();
+            for (si, seg) in r.segments.iter().enumerate() {
                 match seg {
                     Segment::Beam(b) => {
                         let mut piece = *b;
                         piece.length = b.length / factor as f64;
                         for _ in 0..factor {
+                            for sl in r.sleeves.iter().filter(|sl| sl.segment == si) {
+                                let mut e = sl.element;
+                                e.length = piece.length;
+                                sleeves.push(Sleeve {
+                                    segment: segments.len(),
+                                    element: e,
+                                    stiffness: sl.stiffness,
+                                });
+                            }
                             segments.push(Segment::Beam(piece));
                             let last = z[z.len() - 1];
                             z.push(last + piece.length);
@@ -595,6 +619,7 @@ impl Model {
                 map.push(segments.len());
             }
             r.segments = segments;
+            r.sleeves = sleeves;
             r.node_z = z;
             for d in &mut r.disks {
                 d.node = map[d.node];

@@ -173,6 +173,20 @@ fn rotor_block(model: &Model, ri: usize) -> RotorBlock {
             }
         }
     }
+    for sl in &r.sleeves {
+        let o = sl.segment * DOF_PER_NODE;
+        let (me, ge) = (sl.element.mass_matrix(), sl.element.gyroscopic());
+        let ke = sl.stiffness.then(|| sl.element.stiffness());
+        for a in 0..8 {
+            for bb in 0..8 {
+                m[(o + a, o + bb)] += me[(a, bb)];
+                g[(o + a, o + bb)] += ge[(a, bb)];
+                if let Some(ke) = &ke {
+                    k[(o + a, o + bb)] += ke[(a, bb)];
+                }
+            }
+        }
+    }
     for d in &r.disks {
         let o = d.node * DOF_PER_NODE;
         let (md, gd) = (d.body.mass_matrix(), d.body.gyroscopic());

@@ -594,3 +594,111 @@ fn a_modes_rotor_share_is_its_kinetic_energy() {
         assert_eq!(md.dominant_rotor, usize::from(e1 > e0));
     }
 }
+
+/// A sleeve on a beam element adds exactly its mass and its diametral inertia (a rigid
+/// translation and a rigid tilt of the assembled mass matrix), no stiffness unless asked,
+/// and with `stiffness = true` exactly the stiffness of its own section.
+#[test]
+fn a_sleeve_adds_its_mass_and_inertia_and_stiffness_only_when_asked() {
+    use rotorscope::model::scenario::parse;
+    use rotorscope::solver::assembly::{AssemblyOptions, System};
+    let base = r#"name = "s"
+[[rotor]]
+name = "A"
+material = { E = 2.1e11, nu = 0.3, rho = 7800.0 }
+
+[[rotor.element]]
+length = 0.2
+outer_diameter = 0.04
+repeat = 2
+
+[[rotor.element]]
+length = 0.3
+outer_diameter = 0.04
+SLEEVE
+
+[[rotor.element]]
+length = 0.2
+outer_diameter = 0.04
+
+[[bearing]]
+name = "b1"
+kind = "linear"
+rotor = "A"
+node = 1
+kxx = 1e7
+kyy = 1e7
+
+[[bearing]]
+name = "b2"
+kind = "linear"
+rotor = "A"
+node = 5
+kxx = 1e7
+kyy = 1e7
+"#;
+    let dense = |src: &str| {
+        let m = parse("s.toml", src).unwrap();
+        let sys = System::assemble(&m, AssemblyOptions::LINEAR).unwrap();
+        sys.dense()
+    };
+    let (m0, k0, _) = dense(&base.replace("SLEEVE", ""));
+    let (m1, k1, _) = dense(&base.replace(
+        "SLEEVE",
+        "sleeve = { outer_diameter = 0.08, inner_diameter = 0.04 }",
+    ));
+    let (m2, k2, _) = dense(&base.replace(
+        "SLEEVE",
+        "sleeve = { outer_diameter = 0.08, inner_diameter = 0.04, stiffness = true }",
+    ));
+    let (ro, ri, l, rho) = (0.04_f64, 0.02_f64, 0.3_f64, 7800.0);
+    let mass = rho * std::f64::consts::PI * (ro * ro - ri * ri) * l;
+    // Diametral inertia about its own centre: m(3(R² + r²) + L²)/12.
+    let jd = mass * (3.0 * (ro * ro + ri * ri) + l * l) / 12.0;
+    let n = m0.nrows();
+    let z = [0.0, 0.2, 0.4, 0.7, 0.9];
+    let zc = 0.55;
+    // Rigid translation in x, and a rigid tilt about the sleeve's centre (x = (z − zc)·β,
+    // slope β at every node).
+    let mut tx = nalgebra::DVector::zeros(n);
+    let mut tilt = nalgebra::DVector::zeros(n);
+    for (i, zi) in z.iter().enumerate() {
+        tx[4 * i] = 1.0;
+        tilt[4 * i] = zi - zc;
+        tilt[4 * i + 3] = 1.0;
+    }
+    let quad =
+        |m: &nalgebra::DMatrix<f64>, v: &nalgebra::DVector<f64>| (v.transpose() * m * v)[(0, 0)];
+    let dm = quad(&m1, &tx) - quad(&m0, &tx);
+    assert!((dm - mass).abs() < 1e-12 * mass, "{dm} vs {mass}");
+    let dj = quad(&m1, &tilt) - quad(&m0, &tilt);
+    assert!((dj - jd).abs() < 1e-9 * jd, "{dj} vs {jd}");
+    assert_eq!(k1, k0, "a mass-only sleeve adds no stiffness");
+    assert_eq!(m2, m1);
+    // With stiffness: K grows by exactly the stiffness of an element of the sleeve's own
+    // section, on the sleeved element's node pair (nodes 3 and 4: DOF 8..16) and nowhere else.
+    let sleeve = rotorscope::model::elements::ShaftElement {
+        length: l,
+        outer_diameter: 0.08,
+        inner_diameter: 0.04,
+        material: parse("s.toml", &base.replace("SLEEVE", "")).unwrap().rotors[0].material,
+        shear: true,
+        rotary_inertia: true,
+    }
+    .stiffness();
+    let dk = &k2 - &k0;
+    for a in 0..n {
+        for b in 0..n {
+            let want = if (8..16).contains(&a) && (8..16).contains(&b) {
+                sleeve[(a - 8, b - 8)]
+            } else {
+                0.0
+            };
+            assert!(
+                (dk[(a, b)] - want).abs() <= 1e-6 * k0[(8, 8)].abs(),
+                "K[{a},{b}] grew by {} instead of {want}",
+                dk[(a, b)]
+            );
+        }
+    }
+}

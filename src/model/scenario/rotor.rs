@@ -5,7 +5,7 @@
 use super::schema::{DampingSpec, DiskSpec, ElementKind, ElementSpec, MaterialSpec, RotorSpec};
 use super::{Ctx, ScenarioError, check_name, finite, non_negative, positive, required};
 use crate::model::elements::{Material, RigidDisk, ShaftElement};
-use crate::model::{BoltedJoint, DampingModel, Disk, Rotor, Segment};
+use crate::model::{BoltedJoint, DampingModel, Disk, Rotor, Segment, Sleeve};
 
 /// Shortest beam element, as a fraction of its outer diameter.
 const MIN_LENGTH_PER_DIAMETER: f64 = 0.05;
@@ -55,9 +55,11 @@ pub(super) fn build_rotor(
         ));
     }
     let mut segments = Vec::new();
+    let mut sleeves = Vec::new();
     let mut z = vec![z_start];
     for (ei, es) in r.element.iter().enumerate() {
         let (seg, repeat) = element_segment(ctx, &rname, ei, es, mat)?;
+        let sleeve = sleeve(ctx, &rname, ei, es, &seg)?;
         if repeat > MAX_ELEMENTS_PER_ROTOR - segments.len() {
             return Err(ctx.err(
                 Some(key_span(ctx, es.span(), "repeat")),
@@ -72,6 +74,13 @@ pub(super) fn build_rotor(
             ));
         }
         for _ in 0..repeat {
+            if let Some((element, stiffness)) = sleeve {
+                sleeves.push(Sleeve {
+                    segment: segments.len(),
+                    element,
+                    stiffness,
+                });
+            }
             let last = *z.last().unwrap_or(&z_start);
             z.push(last + seg.length());
             segments.push(seg);
@@ -90,6 +99,7 @@ pub(super) fn build_rotor(
         segments,
         node_z: z,
         disks,
+        sleeves,
         first_node: node_offset,
     })
 }
@@ -204,6 +214,63 @@ fn element_segment(
         ElementKind::BoltedJoint => bolted_joint(ctx, espan, &f, e)?,
     };
     Ok((seg, e.repeat))
+}
+
+/// The sleeve of element `ei` of rotor `rname`, if it has one: a section of the host beam's
+/// length and (unless given) material, and whether it adds stiffness.
+fn sleeve(
+    ctx: &Ctx,
+    rname: &str,
+    ei: usize,
+    es: &toml::Spanned<ElementSpec>,
+    seg: &Segment,
+) -> Result<Option<(ShaftElement, bool)>, ScenarioError> {
+    let espan = es.span();
+    let Some(sl) = &es.get_ref().sleeve else {
+        return Ok(None);
+    };
+    let f = format!("{rname}.element[{}].sleeve", ei + 1);
+    let Segment::Beam(host) = seg else {
+        return Err(ctx.err(
+            Some(espan),
+            f,
+            "",
+            "a bolted joint has no section to sleeve; put the sleeve on a beam element",
+        ));
+    };
+    let od = positive(
+        ctx,
+        &espan,
+        &format!("{f}.outer_diameter"),
+        sl.outer_diameter,
+    )?;
+    let id = non_negative(
+        ctx,
+        &espan,
+        &format!("{f}.inner_diameter"),
+        sl.inner_diameter.unwrap_or(0.0),
+    )?;
+    if id >= od {
+        return Err(ctx.err(
+            Some(espan),
+            format!("{f}.inner_diameter"),
+            id,
+            format!("must be below the sleeve's outer diameter ({od} m)"),
+        ));
+    }
+    let material = match &sl.material {
+        Some(m) => material(ctx, &espan, &format!("{f}.material"), m)?,
+        None => host.material,
+    };
+    Ok(Some((
+        ShaftElement {
+            outer_diameter: od,
+            inner_diameter: id,
+            material,
+            ..*host
+        },
+        sl.stiffness,
+    )))
 }
 
 /// A bolted-joint element (field prefix `f`, at `espan`): length, the bilinear law's

@@ -141,6 +141,25 @@ pub struct ElementSpec {
     pub cs: Option<f64>,
     /// Joint: rotational damping cθ, N·m·s/rad.
     pub c_theta: Option<f64>,
+    /// Beam: a second section on the same node pair (a sleeve, a bushing, a hub): its mass
+    /// and rotary inertia always, its stiffness only with `stiffness = true`.
+    pub sleeve: Option<SleeveSpec>,
+}
+
+/// `sleeve = { outer_diameter, inner_diameter, material, stiffness }` of a beam element.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SleeveSpec {
+    /// Outer diameter, m.
+    pub outer_diameter: f64,
+    /// Inner diameter, m (default 0).
+    pub inner_diameter: Option<f64>,
+    /// Material (default: the element's).
+    pub material: Option<MaterialSpec>,
+    /// Whether the sleeve also stiffens the shaft (default false: mass only, as a shrunk-on
+    /// part that slips or a loose bushing).
+    #[serde(default)]
+    pub stiffness: bool,
 }
 
 /// The kind of a rotor element.
