@@ -61,6 +61,76 @@ pub struct ShaftElement {
     pub shear: bool,
     /// Include rotary inertia.
     pub rotary_inertia: bool,
+    /// A conical element: its outer and inner diameters at the right-hand node, m (the
+    /// fields above are then those at the left-hand node); `None` for a cylinder.
+    pub taper: Option<Taper>,
+}
+
+/// The right-hand diameters of a conical element, m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Taper {
+    /// Outer diameter at the right-hand node, m.
+    pub outer_diameter: f64,
+    /// Inner diameter at the right-hand node, m.
+    pub inner_diameter: f64,
+}
+
+/// Five-point Gauss–Legendre nodes on [0, 1] and weights: exact for polynomials of degree
+/// up to 9, which covers every integrand of a conical element (section area quadratic and
+/// inertia quartic in z, shape functions cubic).
+const GAUSS5: [(f64, f64); 5] = [
+    (0.046_910_077_030_668_004, 0.118_463_442_528_094_54),
+    (0.230_765_344_947_158_45, 0.239_314_335_249_683_23),
+    (0.5, 0.284_444_444_444_444_45),
+    (0.769_234_655_052_841_6, 0.239_314_335_249_683_23),
+    (0.953_089_922_969_332, 0.118_463_442_528_094_54),
+];
+
+/// The Timoshenko interpolation of one plane at ξ = z/l, DOF order (x1, β1, x2, β2):
+/// displacement `N_t`, its slope `dN_t/dz`, rotation `N_r` and its curvature `dN_r/dz`
+/// (the interdependent interpolation whose shear strain is constant, Friswell et al. §5.4).
+fn timoshenko_shapes(xi: f64, l: f64, p: f64) -> [[f64; 4]; 4] {
+    let d = 1.0 + p;
+    let (x2, x3) = (xi * xi, xi * xi * xi);
+    let nt = [
+        (1.0 - 3.0 * x2 + 2.0 * x3 + p * (1.0 - xi)) / d,
+        l * (xi - 2.0 * x2 + x3 + 0.5 * p * (xi - x2)) / d,
+        (3.0 * x2 - 2.0 * x3 + p * xi) / d,
+        l * (-x2 + x3 + 0.5 * p * (x2 - xi)) / d,
+    ];
+    let dnt = [
+        (-6.0 * xi + 6.0 * x2 - p) / (l * d),
+        (1.0 - 4.0 * xi + 3.0 * x2 + 0.5 * p * (1.0 - 2.0 * xi)) / d,
+        (6.0 * xi - 6.0 * x2 + p) / (l * d),
+        (-2.0 * xi + 3.0 * x2 + 0.5 * p * (2.0 * xi - 1.0)) / d,
+    ];
+    let nr = [
+        6.0 * (x2 - xi) / (l * d),
+        (1.0 - 4.0 * xi + 3.0 * x2 + p * (1.0 - xi)) / d,
+        6.0 * (xi - x2) / (l * d),
+        (-2.0 * xi + 3.0 * x2 + p * xi) / d,
+    ];
+    let dnr = [
+        6.0 * (2.0 * xi - 1.0) / (l * l * d),
+        (-4.0 + 6.0 * xi - p) / (l * d),
+        6.0 * (1.0 - 2.0 * xi) / (l * l * d),
+        (-2.0 + 6.0 * xi + p) / (l * d),
+    ];
+    [nt, dnt, nr, dnr]
+}
+
+/// `Σ_g w_g f(ξ_g) a_i a_j` over the Gauss points, for `a = vec(ξ)`.
+fn gauss_gram(l: f64, mut f: impl FnMut(f64) -> (f64, [f64; 4])) -> Plane4 {
+    let mut out = Plane4::zeros();
+    for &(xi, w) in &GAUSS5 {
+        let (c, a) = f(xi);
+        for i in 0..4 {
+            for j in 0..4 {
+                out[(i, j)] += w * l * c * a[i] * a[j];
+            }
+        }
+    }
+    out
 }
 
 /// Section properties derived from a [`ShaftElement`].
@@ -81,7 +151,24 @@ impl ShaftElement {
     /// `κ = 6(1+ν)(1+m²)² / ((7+6ν)(1+m²)² + (20+12ν)m²)` with `m = d/D`, which reduces to the
     /// paper's `6(1+ν)/(7+6ν)` for a solid shaft.
     pub fn section(&self) -> Section {
-        let (od, id) = (self.outer_diameter, self.inner_diameter);
+        self.section_at(0.5)
+    }
+
+    /// The outer and inner diameters at ξ = z/l along the element (linear in z), m.
+    pub fn diameters_at(&self, xi: f64) -> (f64, f64) {
+        match self.taper {
+            None => (self.outer_diameter, self.inner_diameter),
+            Some(t) => (
+                self.outer_diameter + xi * (t.outer_diameter - self.outer_diameter),
+                self.inner_diameter + xi * (t.inner_diameter - self.inner_diameter),
+            ),
+        }
+    }
+
+    /// Section properties at ξ = z/l (a cylinder's are the same everywhere; a cone's `phi`
+    /// is that of the section at ξ, over the whole length).
+    pub fn section_at(&self, xi: f64) -> Section {
+        let (od, id) = self.diameters_at(xi);
         let area = std::f64::consts::PI * (od * od - id * id) / 4.0;
         let inertia = std::f64::consts::PI * (od.powi(4) - id.powi(4)) / 64.0;
         let nu = self.material.poisson();
@@ -102,13 +189,50 @@ impl ShaftElement {
         }
     }
 
-    /// Mass of the element, kg.
+    /// Mass of the element, kg (Simpson's rule, exact for the quadratic area of a cone).
     pub fn mass(&self) -> f64 {
-        self.material.rho * self.section().area * self.length
+        let a = |xi| self.section_at(xi).area;
+        self.material.rho * self.length * (a(0.0) + 4.0 * a(0.5) + a(1.0)) / 6.0
+    }
+
+    /// The element matrices by Gauss integration of the Timoshenko interpolation over the
+    /// varying section (a cone; for a cylinder the same as the closed forms): stiffness,
+    /// translational mass, and `∫ρI N_rᵀN_r dz` (rotary inertia, half the gyroscopic).
+    fn integrated(&self) -> (Plane4, Plane4, Plane4) {
+        let (l, rho, e, g) = (
+            self.length,
+            self.material.rho,
+            self.material.e,
+            self.material.g,
+        );
+        let p = self.section_at(0.5).phi;
+        let shapes = |xi| timoshenko_shapes(xi, l, p);
+        let bend = gauss_gram(l, |xi| (e * self.section_at(xi).inertia, shapes(xi)[3]));
+        let shear = if self.shear {
+            gauss_gram(l, |xi| {
+                let s = self.section_at(xi);
+                let [_, dnt, nr, _] = shapes(xi);
+                let gamma = [
+                    dnt[0] - nr[0],
+                    dnt[1] - nr[1],
+                    dnt[2] - nr[2],
+                    dnt[3] - nr[3],
+                ];
+                (s.kappa * g * s.area, gamma)
+            })
+        } else {
+            Plane4::zeros()
+        };
+        let trans = gauss_gram(l, |xi| (rho * self.section_at(xi).area, shapes(xi)[0]));
+        let rot = gauss_gram(l, |xi| (rho * self.section_at(xi).inertia, shapes(xi)[2]));
+        (bend + shear, trans, rot)
     }
 
     /// Stiffness matrix, N/m, N/rad, N·m/rad.
     pub fn stiffness(&self) -> Mat8 {
+        if self.taper.is_some() {
+            return embed_planes(&self.integrated().0);
+        }
         let s = self.section();
         let (l, p) = (self.length, s.phi);
         let c = self.material.e * s.inertia / (l.powi(3) * (1.0 + p));
@@ -124,6 +248,14 @@ impl ShaftElement {
 
     /// Mass matrix (translational plus, if enabled, rotary inertia), kg and kg·m².
     pub fn mass_matrix(&self) -> Mat8 {
+        if self.taper.is_some() {
+            let (_, trans, rot) = self.integrated();
+            let mut m = embed_planes(&trans);
+            if self.rotary_inertia {
+                m += embed_planes(&rot);
+            }
+            return m;
+        }
         let s = self.section();
         let (l, p) = (self.length, s.phi);
         let rho = self.material.rho;
@@ -171,8 +303,11 @@ impl ShaftElement {
         if !self.rotary_inertia {
             return Mat8::zeros();
         }
-        let s = self.section();
-        let r = self.rotation_gram() * (2.0 * self.material.rho * s.inertia);
+        let r = if self.taper.is_some() {
+            self.integrated().2 * 2.0
+        } else {
+            self.rotation_gram() * (2.0 * self.material.rho * self.section().inertia)
+        };
         let mut g = Mat8::zeros();
         // G[α_a, β_b] = 2ρI ∫ N_α_a N_β_b dz. With α = −dy/dz the rotation field of the y–z
         // plane is α(z) = N_r · (−y1, α1, −y2, α2), i.e. N_α = −T·N_r, while N_β = N_r.
@@ -284,7 +419,65 @@ mod tests {
             },
             shear: true,
             rotary_inertia: true,
+            taper: None,
         }
+    }
+
+    /// The Gauss-integrated Timoshenko interpolation of a cone, given a "cone" whose two ends
+    /// are the same, reproduces the closed-form cylinder matrices.
+    #[test]
+    fn a_cone_with_equal_ends_is_the_closed_form_cylinder() {
+        for (l, id) in [(0.25, 0.0), (0.08, 0.03), (0.6, 0.02)] {
+            let cyl = ShaftElement {
+                inner_diameter: id,
+                ..steel_element(l)
+            };
+            let cone = ShaftElement {
+                taper: Some(Taper {
+                    outer_diameter: cyl.outer_diameter,
+                    inner_diameter: id,
+                }),
+                ..cyl
+            };
+            for (a, b) in [
+                (cone.stiffness(), cyl.stiffness()),
+                (cone.mass_matrix(), cyl.mass_matrix()),
+                (cone.gyroscopic(), cyl.gyroscopic()),
+            ] {
+                assert!(
+                    (a - b).norm() <= 1e-12 * b.norm(),
+                    "l = {l}: {}",
+                    (a - b).norm() / b.norm()
+                );
+            }
+            assert!((cone.mass() - cyl.mass()).abs() < 1e-12 * cyl.mass());
+        }
+    }
+
+    /// A cone's mass and its rigid-body properties are those of the truncated cone.
+    #[test]
+    fn a_cones_mass_is_the_truncated_cones() {
+        let cone = ShaftElement {
+            taper: Some(Taper {
+                outer_diameter: 0.1,
+                inner_diameter: 0.0,
+            }),
+            ..steel_element(0.4)
+        };
+        let (r0, r1, l) = (0.025_f64, 0.05_f64, 0.4_f64);
+        let exact = 7810.0 * std::f64::consts::PI * l * (r0 * r0 + r0 * r1 + r1 * r1) / 3.0;
+        assert!((cone.mass() - exact).abs() < 1e-12 * exact);
+        let m = cone.mass_matrix();
+        let mut u = SVector::<f64, 8>::zeros();
+        u[0] = 1.0;
+        u[4] = 1.0;
+        assert!(((u.transpose() * m * u)[(0, 0)] - exact).abs() < 1e-12 * exact);
+        let k = cone.stiffness();
+        assert!((k - k.transpose()).norm() <= 1e-9 * k.norm());
+        assert!(
+            (k * u).norm() <= 1e-9 * k.norm(),
+            "a rigid translation has no strain energy"
+        );
     }
 
     #[test]

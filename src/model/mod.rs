@@ -224,12 +224,13 @@ impl Rotor {
         self.n_nodes() * DOF_PER_NODE
     }
 
-    /// Outer diameter drawn at node `i` (m): the largest adjacent beam's.
+    /// Outer diameter drawn at node `i` (m): the largest adjacent beam's there (a cone's at
+    /// its end on that node).
     pub fn outer_diameter_at(&self, i: usize) -> f64 {
         let mut d: f64 = 0.0;
-        for j in [i.wrapping_sub(1), i] {
+        for (j, end) in [(i.wrapping_sub(1), 1.0), (i, 0.0)] {
             if let Some(Segment::Beam(b)) = self.segments.get(j) {
-                d = d.max(b.outer_diameter);
+                d = d.max(b.diameters_at(end).0);
             }
         }
         d
@@ -595,7 +596,20 @@ impl Model {
                     Segment::Beam(b) => {
                         let mut piece = *b;
                         piece.length = b.length / factor as f64;
-                        for _ in 0..factor {
+                        for k in 0..factor {
+                            // A cone splits into shorter cones along its taper.
+                            if b.taper.is_some() {
+                                let (a0, f0) =
+                                    (k as f64 / factor as f64, (k + 1) as f64 / factor as f64);
+                                let ((od0, id0), (od1, id1)) =
+                                    (b.diameters_at(a0), b.diameters_at(f0));
+                                piece.outer_diameter = od0;
+                                piece.inner_diameter = id0;
+                                piece.taper = Some(crate::model::elements::Taper {
+                                    outer_diameter: od1,
+                                    inner_diameter: id1,
+                                });
+                            }
                             for sl in r.sleeves.iter().filter(|sl| sl.segment == si) {
                                 let mut e = sl.element;
                                 e.length = piece.length;

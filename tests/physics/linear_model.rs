@@ -684,6 +684,7 @@ kyy = 1e7
         material: parse("s.toml", &base.replace("SLEEVE", "")).unwrap().rotors[0].material,
         shear: true,
         rotary_inertia: true,
+        taper: None,
     }
     .stiffness();
     let dk = &k2 - &k0;
@@ -700,5 +701,74 @@ kyy = 1e7
                 dk[(a, b)]
             );
         }
+    }
+}
+
+/// A conical shaft converges to finely stepped cylinders: the natural frequencies of cone
+/// meshes approach those of 200 cylinder steps (each at its step's mid diameter), from above
+/// as a Ritz model does, and 64 cones agree with them to 1.5e-4. (Measured: the first
+/// frequency is 400.21, 399.74, 399.56, 399.41, 399.33 rad/s for 4 to 64 cones, and 398.39,
+/// 399.27, 399.30 rad/s for 10, 50, 200 steps; a cone element is exact only for a uniform
+/// section, so it converges more slowly than the cylinders do.)
+#[test]
+fn a_cone_converges_to_finely_stepped_cylinders() {
+    use rotorscope::analysis::modes::undamped_frequencies;
+    use rotorscope::model::scenario::parse;
+    use rotorscope::solver::assembly::{AssemblyOptions, System};
+    let (d0, d1, len) = (0.06_f64, 0.03_f64, 1.0_f64);
+    let scenario = |elements: String, last_node: usize| {
+        format!(
+            "name = \"taper\"\n[[rotor]]\nname = \"A\"\nmaterial = {{ E = 2.1e11, nu = 0.3, rho = 7800.0 }}\n{elements}\n\
+             [[rotor.disk]]\nname = \"d\"\nnode = {mid}\nmass = 5.0\njd = 0.02\njp = 0.04\n\n\
+             [[bearing]]\nname = \"b1\"\nkind = \"linear\"\nrotor = \"A\"\nnode = 1\nkxx = 1e8\nkyy = 1e8\n\n\
+             [[bearing]]\nname = \"b2\"\nkind = \"linear\"\nrotor = \"A\"\nnode = {last_node}\nkxx = 1e8\nkyy = 1e8\n",
+            mid = last_node.div_ceil(2)
+        )
+    };
+    let frequencies = |src: String| {
+        let m = parse("taper.toml", &src).unwrap();
+        let sys = System::assemble(&m, AssemblyOptions::LINEAR).unwrap();
+        undamped_frequencies(&sys).unwrap()[..4].to_vec()
+    };
+    let cones = |n: usize| {
+        let mut e = String::new();
+        for i in 0..n {
+            let (a, b) = (i as f64 / n as f64, (i + 1) as f64 / n as f64);
+            e.push_str(&format!(
+                "\n[[rotor.element]]\nlength = {}\nouter_diameter = {}\nouter_diameter_right = {}\n",
+                len / n as f64,
+                d0 + a * (d1 - d0),
+                d0 + b * (d1 - d0)
+            ));
+        }
+        frequencies(scenario(e, n + 1))
+    };
+    let steps = |n: usize| {
+        let mut e = String::new();
+        for i in 0..n {
+            let mid = (i as f64 + 0.5) / n as f64;
+            e.push_str(&format!(
+                "\n[[rotor.element]]\nlength = {}\nouter_diameter = {}\n",
+                len / n as f64,
+                d0 + mid * (d1 - d0)
+            ));
+        }
+        frequencies(scenario(e, n + 1))
+    };
+    let fine = steps(200);
+    let meshes: Vec<Vec<f64>> = [16, 32, 64].iter().map(|&n| cones(n)).collect();
+    for k in 0..4 {
+        let err: Vec<f64> = meshes.iter().map(|c| (c[k] - fine[k]) / fine[k]).collect();
+        assert!(
+            err[0] > err[1] && err[1] > err[2] && err[2] > 0.0,
+            "mode {}: {err:?}",
+            k + 1
+        );
+        assert!(
+            err[2] < 1.5e-4,
+            "mode {}: 64 cones off by {:e}",
+            k + 1,
+            err[2]
+        );
     }
 }

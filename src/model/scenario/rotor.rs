@@ -4,7 +4,7 @@
 
 use super::schema::{DampingSpec, DiskSpec, ElementKind, ElementSpec, MaterialSpec, RotorSpec};
 use super::{Ctx, ScenarioError, check_name, finite, non_negative, positive, required};
-use crate::model::elements::{Material, RigidDisk, ShaftElement};
+use crate::model::elements::{Material, RigidDisk, ShaftElement, Taper};
 use crate::model::{BoltedJoint, DampingModel, Disk, Rotor, Segment, Sleeve};
 
 /// Shortest beam element, as a fraction of its outer diameter.
@@ -202,6 +202,21 @@ fn element_segment(
                 Some(m) => material(ctx, &espan, &format!("{f}.material"), m)?,
                 None => mat,
             };
+            let taper = taper(ctx, &espan, &f, e, (od, id))?;
+            if let Some(t) = taper
+                && l < MIN_LENGTH_PER_DIAMETER * t.outer_diameter
+            {
+                return Err(ctx.err(
+                    Some(espan),
+                    format!("{f}.length"),
+                    crate::model::show(l),
+                    format!(
+                        "is below {MIN_LENGTH_PER_DIAMETER} of its right-hand outer diameter \
+                         ({} m)",
+                        t.outer_diameter
+                    ),
+                ));
+            }
             Segment::Beam(ShaftElement {
                 length: l,
                 outer_diameter: od,
@@ -209,11 +224,50 @@ fn element_segment(
                 material,
                 shear: true,
                 rotary_inertia: true,
+                taper,
             })
         }
         ElementKind::BoltedJoint => bolted_joint(ctx, espan, &f, e)?,
     };
     Ok((seg, e.repeat))
+}
+
+/// The right-hand diameters of a conical beam (field prefix `f`), whose left-hand ones are
+/// `(od, id)`: `None` for a cylinder (neither right-hand field, or both equal to the left).
+fn taper(
+    ctx: &Ctx,
+    espan: &std::ops::Range<usize>,
+    f: &str,
+    e: &ElementSpec,
+    (od, id): (f64, f64),
+) -> Result<Option<Taper>, ScenarioError> {
+    if e.outer_diameter_right.is_none() && e.inner_diameter_right.is_none() {
+        return Ok(None);
+    }
+    let odr = positive(
+        ctx,
+        espan,
+        &format!("{f}.outer_diameter_right"),
+        e.outer_diameter_right.unwrap_or(od),
+    )?;
+    let idr = non_negative(
+        ctx,
+        espan,
+        &format!("{f}.inner_diameter_right"),
+        e.inner_diameter_right.unwrap_or(id),
+    )?;
+    if idr >= odr {
+        return Err(ctx.err(
+            Some(espan.clone()),
+            format!("{f}.inner_diameter_right"),
+            idr,
+            format!("must be below the right-hand outer diameter ({odr} m)"),
+        ));
+    }
+    Ok((odr != od || idr != id).then_some(Taper {
+        outer_diameter: odr,
+        inner_diameter: idr,
+    }))
 }
 
 /// The sleeve of element `ei` of rotor `rname`, if it has one: a section of the host beam's
@@ -267,6 +321,7 @@ fn sleeve(
             outer_diameter: od,
             inner_diameter: id,
             material,
+            taper: None,
             ..*host
         },
         sl.stiffness,
@@ -285,7 +340,10 @@ fn bolted_joint(
     for (name, present) in [
         ("outer_diameter", e.outer_diameter.is_some()),
         ("inner_diameter", e.inner_diameter.is_some()),
+        ("outer_diameter_right", e.outer_diameter_right.is_some()),
+        ("inner_diameter_right", e.inner_diameter_right.is_some()),
         ("material", e.material.is_some()),
+        ("sleeve", e.sleeve.is_some()),
     ] {
         if present {
             return Err(ctx.err(

@@ -124,6 +124,10 @@ pub struct ElementSpec {
     pub outer_diameter: Option<f64>,
     /// Beam: inner diameter, m (default 0, solid).
     pub inner_diameter: Option<f64>,
+    /// Beam: outer diameter at the right-hand node, m, for a cone (default: `outer_diameter`).
+    pub outer_diameter_right: Option<f64>,
+    /// Beam: inner diameter at the right-hand node, m, for a cone (default: `inner_diameter`).
+    pub inner_diameter_right: Option<f64>,
     /// Number of identical consecutive elements (default 1).
     #[serde(default = "one_usize")]
     pub repeat: usize,
