@@ -183,3 +183,63 @@ fn the_frequency_domain_response_is_the_integrators_steady_state() {
         );
     }
 }
+
+/// A rigid rotor (a stiff, nearly massless shaft with a central disk) on two identical
+/// anisotropic bearings: the disk translates as two independent oscillators, x on 2·kxx and
+/// 2·cxx, y on 2·kyy and 2·cyy, and its orbit is the ellipse they make.
+#[test]
+fn a_rigid_rotor_on_anisotropic_bearings_responds_as_its_closed_form() {
+    let src = JEFFCOTT
+        .replace("E = 2.1e11", "E = 2.1e16")
+        .replace("damping = { alpha = 4.0, beta = 0.0 }\n", "")
+        .replace(
+            "kxx = 1e12\nkyy = 1e12",
+            "kxx = 2e6\nkyy = 5e6\ncxx = 300.0\ncyy = 500.0",
+        );
+    let model = parse("rigid.toml", &src).unwrap();
+    let (m, me, phase) = (10.0, 10.0 * 1e-4, 20f64.to_radians());
+    let (kx, ky, cx, cy) = (2.0 * 2e6, 2.0 * 5e6, 2.0 * 300.0, 2.0 * 500.0);
+    // The shaft's own flexibility, in series with each bearing pair: 48EI/L³ (+ shear).
+    let (e, nu, d, l) = (2.1e16, 0.3, 0.02_f64, 0.6_f64);
+    let area = std::f64::consts::PI * d * d / 4.0;
+    let inertia = std::f64::consts::PI * d.powi(4) / 64.0;
+    let kappa = 6.0 * (1.0 + nu) / (7.0 + 6.0 * nu);
+    let shaft_flex =
+        l.powi(3) / (48.0 * e * inertia) + l / (4.0 * kappa * e / (2.0 * (1.0 + nu)) * area);
+    let i = nalgebra::Complex::new(0.0, 1.0);
+    let speeds: Vec<f64> = [300.0, 5000.0, 6041.0, 7000.0, 9000.0, 9549.0, 12000.0].to_vec();
+    let node = model.node(0, 3);
+    let resp = unbalance_response(&model, &speeds, &[node], &[]).unwrap();
+    for s in &resp.speeds {
+        let w = s.rpm * TAU / 60.0;
+        let f = nalgebra::Complex::from_polar(me * w * w, phase);
+        // Each direction: the bearing pair (with its damping) in series with the shaft; the
+        // shaft's flexibility is 1e-5 of the bearings', kept exact here.
+        let dyn_x = 1.0 / (1.0 / (kx + i * cx * w) + shaft_flex);
+        let dyn_y = 1.0 / (1.0 / (ky + i * cy * w) + shaft_flex);
+        let x = f / (dyn_x - m * w * w);
+        let y = -i * f / (dyn_y - m * w * w);
+        let r = &s.spools[0][0];
+        assert!(
+            (r.x - x).norm() < 1e-6 * x.norm(),
+            "{} rpm: x {} vs {x}",
+            s.rpm,
+            r.x
+        );
+        assert!(
+            (r.y - y).norm() < 1e-6 * y.norm(),
+            "{} rpm: y {} vs {y}",
+            s.rpm,
+            r.y
+        );
+        // The ellipse: forward and backward circles of the two directions.
+        let fw = (x + i * y).norm() / 2.0;
+        let bw = (x.conj() + i * y.conj()).norm() / 2.0;
+        assert!((r.major_m - (fw + bw)).abs() < 1e-6 * (fw + bw));
+        assert!((r.minor_m - (fw - bw).abs()).abs() < 1e-6 * (fw + bw));
+    }
+    // Between the two bearing resonances (√(kx/m), √(ky/m)) the orbit whirls backward.
+    let between = resp.speeds.iter().find(|s| s.rpm == 7000.0).unwrap();
+    let r = between.spools[0][0];
+    assert!(r.backward_m > r.forward_m, "{r:?}");
+}
