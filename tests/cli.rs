@@ -32,6 +32,26 @@ fn assert_refused(cases: &[(&[&str], &str)]) {
     }
 }
 
+/// A 60 s `simulate` into `out`, interrupted after 1.5 s: it must exit 130.
+fn interrupted_simulate(out: &std::path::Path) {
+    let done = interrupted(
+        &[
+            "simulate",
+            "--duration",
+            "60",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        std::time::Duration::from_millis(1500),
+    );
+    assert_eq!(
+        done.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&done.stderr)
+    );
+}
+
 fn tmp_dir(name: &str) -> std::path::PathBuf {
     let dir = tmp(name);
     std::fs::create_dir_all(&dir).unwrap();
@@ -1002,22 +1022,7 @@ fn ctrl_c_keeps_what_finished_marks_it_and_exits_130() {
     );
     // A long simulate: the samples so far, with a status line that says where it stopped.
     let run = tmp("sigint-run.csv");
-    let out = interrupted(
-        &[
-            "simulate",
-            "--duration",
-            "60",
-            "--out",
-            run.to_str().unwrap(),
-        ],
-        std::time::Duration::from_millis(1500),
-    );
-    assert_eq!(
-        out.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    interrupted_simulate(&run);
     let text = std::fs::read_to_string(&run).unwrap();
     assert!(
         text.contains("# status: incomplete: interrupted"),
@@ -1027,22 +1032,7 @@ fn ctrl_c_keeps_what_finished_marks_it_and_exits_130() {
     assert!(rows > 10, "the samples recorded are kept: {rows}");
     // The same as an Arrow IPC file: readable, its status in the metadata.
     let run = tmp("sigint-run.arrow");
-    let out = interrupted(
-        &[
-            "simulate",
-            "--duration",
-            "60",
-            "--out",
-            run.to_str().unwrap(),
-        ],
-        std::time::Duration::from_millis(1500),
-    );
-    assert_eq!(
-        out.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    interrupted_simulate(&run);
     let reader =
         arrow_ipc::reader::FileReader::try_new(std::fs::File::open(&run).unwrap(), None).unwrap();
     assert!(reader.custom_metadata()["status"].starts_with("incomplete: interrupted"));
@@ -1051,22 +1041,7 @@ fn ctrl_c_keeps_what_finished_marks_it_and_exits_130() {
     // The same as JSON (streamed through a spill file): valid, its status in the settings,
     // and no temporary left beside it.
     let run = tmp_dir("sigint-json").join("run.json");
-    let out = interrupted(
-        &[
-            "simulate",
-            "--duration",
-            "60",
-            "--out",
-            run.to_str().unwrap(),
-        ],
-        std::time::Duration::from_millis(1500),
-    );
-    assert_eq!(
-        out.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    interrupted_simulate(&run);
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&run).unwrap()).unwrap();
     let status = j["settings"]

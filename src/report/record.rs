@@ -101,11 +101,7 @@ pub struct CsvStream {
 impl CsvStream {
     /// Starts a record to be written to `path`.
     pub fn create(path: &Path) -> Result<Self, ReportError> {
-        let name = path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "record".into());
-        let body = AtomicFile::create(&path.with_file_name(format!(".{name}.rows")))?;
+        let body = AtomicFile::create(&hidden_beside(path, "rows"))?;
         Ok(Self {
             path: path.to_path_buf(),
             body,

@@ -111,6 +111,11 @@ impl ChannelKind {
         }
     }
 
+    /// Whether `--accuracy` bounds this kind: displacements and bearing forces.
+    pub fn governs(self) -> bool {
+        matches!(self, Self::Displacement | Self::BearingForce)
+    }
+
     /// Plain-words name.
     pub fn label(self) -> &'static str {
         match self {

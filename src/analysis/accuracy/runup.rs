@@ -4,10 +4,8 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use super::sweep::{
-    PointCheck, PointsCheck, peak_checks, point_quantities, points_verdict, quantity,
-};
-use super::{AccuracyError, SETTLE_DECAY_TIMES, Verdict, slowest_decay_time};
+use super::sweep::{PointsCheck, peak_checks, point_check, points_verdict, rerun_cost};
+use super::{AccuracyError, SETTLE_DECAY_TIMES, slowest_decay_time};
 use crate::analysis::runup::{RunupSpec, WindowStarts, profile, rerun_windows};
 use crate::analysis::sweep::{Peak, SpeedPoint};
 use crate::model::Model;
@@ -87,35 +85,18 @@ pub fn check_runup(
             let (Some(h), Some(base)) = (half.get(i - k0), pts.get(i)) else {
                 continue;
             };
-            let hq = point_quantities(model, h);
-            let dq = double
-                .as_ref()
-                .and_then(|d| d.get(i - k0))
-                .map(|d| point_quantities(model, d));
-            let quantities = point_quantities(model, base)
-                .into_iter()
-                .enumerate()
-                .map(|(k, (name, at))| quantity(name, at, hq[k].1, dq.as_ref().map(|d| d[k].1)))
-                .collect();
-            points.push(PointCheck {
-                rpm: base.rpm,
-                quantities,
-            });
+            let d = double.as_ref().and_then(|d| d.get(i - k0));
+            points.push(point_check(model, base, h, d));
             halves.insert(i, h.half_pp);
         }
     }
     let peaks = peak_checks(pts, &peak_at, &points, &halves);
     let verdict = points_verdict(&points, no_double);
-    let factor = if matches!(verdict, Verdict::Unverified(_)) {
-        2.0
-    } else {
-        2.5
-    };
     Ok(PointsCheck {
         dt_s: model.integrator.dt,
+        cost_speeds: rerun_cost(&verdict) * rerun_windows_count as f64 / pts.len().max(1) as f64,
         points,
         peaks,
         verdict,
-        cost_speeds: factor * rerun_windows_count as f64 / pts.len().max(1) as f64,
     })
 }

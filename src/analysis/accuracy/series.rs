@@ -151,12 +151,7 @@ impl DtReport {
     pub fn governing(&self) -> f64 {
         self.kinds
             .iter()
-            .filter(|k| {
-                matches!(
-                    k.kind,
-                    ChannelKind::Displacement | ChannelKind::BearingForce
-                )
-            })
+            .filter(|k| k.kind.governs())
             .map(|k| k.relative)
             .fold(0.0, f64::max)
     }
@@ -198,12 +193,7 @@ impl DtReport {
         let parts: Vec<String> = self
             .kinds
             .iter()
-            .filter(|k| {
-                matches!(
-                    k.kind,
-                    ChannelKind::Displacement | ChannelKind::BearingForce
-                )
-            })
+            .filter(|k| k.kind.governs())
             .map(|k| format!("{} {}", k.kind.label(), percent(k.relative)))
             .collect();
         format!(
@@ -600,12 +590,7 @@ pub fn choose_dt(
             let worst = at
                 .kinds
                 .iter()
-                .filter(|k| {
-                    matches!(
-                        k.kind,
-                        ChannelKind::Displacement | ChannelKind::BearingForce
-                    )
-                })
+                .filter(|k| k.kind.governs())
                 .max_by(|a, b| a.relative.total_cmp(&b.relative))
                 .map(|k| k.worst.clone())
                 .unwrap_or_default();

@@ -196,6 +196,37 @@ pub(super) fn peak_checks(
     out
 }
 
+/// A checked point: the quantities of `base` (at dt) against the same point run again at
+/// `dt/2` and, where it could be, `2·dt`.
+pub(super) fn point_check(
+    model: &Model,
+    base: &SpeedPoint,
+    half: &SpeedPoint,
+    double: Option<&SpeedPoint>,
+) -> PointCheck {
+    let h = point_quantities(model, half);
+    let d = double.map(|d| point_quantities(model, d));
+    let quantities = point_quantities(model, base)
+        .into_iter()
+        .enumerate()
+        .map(|(k, (name, at))| quantity(name, at, h[k].1, d.as_ref().map(|d| d[k].1)))
+        .collect();
+    PointCheck {
+        rpm: base.rpm,
+        quantities,
+    }
+}
+
+/// Steps the reruns take per step of the run they check: 2 at `dt/2`, and ½ more at `2·dt`
+/// unless that could not be made.
+pub(super) fn rerun_cost(verdict: &Verdict) -> f64 {
+    if matches!(verdict, Verdict::Unverified(_)) {
+        2.0
+    } else {
+        2.5
+    }
+}
+
 /// Unverified where the `2·dt` runs could not be made (`no_double` says why), else trusted
 /// unless a quantity does not converge in the step.
 pub(super) fn points_verdict(points: &[PointCheck], no_double: Option<String>) -> Verdict {
@@ -245,32 +276,17 @@ pub fn check_sweep(
     let mut halves = std::collections::HashMap::new();
     for (i, r) in rerun_all(model, spec, pts, &chosen, no_double.is_none(), cancel) {
         let (half, double) = r?;
-        let h = point_quantities(model, &half);
-        let d = double.as_ref().map(|d| point_quantities(model, d));
-        let quantities = point_quantities(model, &pts[i])
-            .into_iter()
-            .enumerate()
-            .map(|(k, (name, at))| quantity(name, at, h[k].1, d.as_ref().map(|d| d[k].1)))
-            .collect();
-        points.push(PointCheck {
-            rpm: pts[i].rpm,
-            quantities,
-        });
+        points.push(point_check(model, &pts[i], &half, double.as_ref()));
         halves.insert(i, half.half_pp);
     }
     let peaks = peak_checks(pts, &peak_at, &points, &halves);
     let verdict = points_verdict(&points, no_double);
-    let per_speed = if matches!(verdict, Verdict::Unverified(_)) {
-        2.0
-    } else {
-        2.5
-    };
     Ok(PointsCheck {
         dt_s: model.integrator.dt,
+        cost_speeds: rerun_cost(&verdict) * chosen.len() as f64,
         points,
         peaks,
         verdict,
-        cost_speeds: per_speed * chosen.len() as f64,
     })
 }
 

@@ -184,20 +184,13 @@ fn element_segment(
                     ),
                 ));
             }
-            let id = non_negative(
+            let id = inner_diameter(
                 ctx,
                 &espan,
                 &format!("{f}.inner_diameter"),
-                e.inner_diameter.unwrap_or(0.0),
+                e.inner_diameter,
+                od,
             )?;
-            if id >= od {
-                return Err(ctx.err(
-                    Some(espan),
-                    format!("{f}.inner_diameter"),
-                    id,
-                    format!("must be below the outer diameter ({od} m)"),
-                ));
-            }
             let material = match &e.material {
                 Some(m) => material(ctx, &espan, &format!("{f}.material"), m)?,
                 None => mat,
@@ -232,6 +225,27 @@ fn element_segment(
     Ok((seg, e.repeat))
 }
 
+/// An inner diameter `field` (default 0): at least 0 and below the outer diameter `od`
+/// it goes with, m.
+fn inner_diameter(
+    ctx: &Ctx,
+    espan: &std::ops::Range<usize>,
+    field: &str,
+    value: Option<f64>,
+    od: f64,
+) -> Result<f64, ScenarioError> {
+    let id = non_negative(ctx, espan, field, value.unwrap_or(0.0))?;
+    if id >= od {
+        return Err(ctx.err(
+            Some(espan.clone()),
+            field,
+            id,
+            format!("must be below the outer diameter it goes with ({od} m)"),
+        ));
+    }
+    Ok(id)
+}
+
 /// The right-hand diameters of a conical beam (field prefix `f`), whose left-hand ones are
 /// `(od, id)`: `None` for a cylinder (neither right-hand field, or both equal to the left).
 fn taper(
@@ -250,20 +264,13 @@ fn taper(
         &format!("{f}.outer_diameter_right"),
         e.outer_diameter_right.unwrap_or(od),
     )?;
-    let idr = non_negative(
+    let idr = inner_diameter(
         ctx,
         espan,
         &format!("{f}.inner_diameter_right"),
-        e.inner_diameter_right.unwrap_or(id),
+        Some(e.inner_diameter_right.unwrap_or(id)),
+        odr,
     )?;
-    if idr >= odr {
-        return Err(ctx.err(
-            Some(espan.clone()),
-            format!("{f}.inner_diameter_right"),
-            idr,
-            format!("must be below the right-hand outer diameter ({odr} m)"),
-        ));
-    }
     Ok((odr != od || idr != id).then_some(Taper {
         outer_diameter: odr,
         inner_diameter: idr,
@@ -298,20 +305,13 @@ fn sleeve(
         &format!("{f}.outer_diameter"),
         sl.outer_diameter,
     )?;
-    let id = non_negative(
+    let id = inner_diameter(
         ctx,
         &espan,
         &format!("{f}.inner_diameter"),
-        sl.inner_diameter.unwrap_or(0.0),
+        sl.inner_diameter,
+        od,
     )?;
-    if id >= od {
-        return Err(ctx.err(
-            Some(espan),
-            format!("{f}.inner_diameter"),
-            id,
-            format!("must be below the sleeve's outer diameter ({od} m)"),
-        ));
-    }
     let material = match &sl.material {
         Some(m) => material(ctx, &espan, &format!("{f}.material"), m)?,
         None => host.material,
