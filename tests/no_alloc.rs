@@ -86,3 +86,28 @@ fn recording_with_the_time_step_check_allocates_nothing_per_step() {
         allocations_of_a_recorded_run(0.2)
     );
 }
+
+#[test]
+fn steps_with_speed_dependent_bearings_do_not_allocate() {
+    let src = presets::find("friswell-5-9-1")
+        .unwrap()
+        .source
+        .replacen(
+            "kxx = 1e6\nkyy = 1e6",
+            "kxx = 1e6\nkyy = 1e6\ntable = { rpm = [0.0, 5000.0], kxx = [1e6, 2e6], cxx = [50.0, 80.0] }",
+            1,
+        );
+    let model = rotorscope::model::scenario::parse("t.toml", &src).unwrap();
+    // Constant speed: the table is still evaluated at every step (a run-up refactors K̂ as
+    // the speed moves, which allocates, tables or not).
+    let mut integ = Integrator::new(&model, SpeedProfile::Constant { rpm: 3000.0 }).unwrap();
+    for _ in 0..200 {
+        integ.step().unwrap();
+    }
+    let info = allocation_counter::measure(|| {
+        for _ in 0..2000 {
+            integ.step().unwrap();
+        }
+    });
+    assert_eq!(info.count_total, 0);
+}

@@ -29,6 +29,9 @@ pub enum ModesError {
     /// The eigensolver did not converge.
     #[error("the eigenvalue solver did not converge")]
     NoConvergence,
+    /// The system at a speed (speed-dependent bearings) did not assemble.
+    #[error("the linear model at this speed: {0}")]
+    Assembly(String),
 }
 
 /// Whirl direction of a mode.
@@ -102,6 +105,28 @@ pub fn modes(
     speeds: &[f64],
     count: Option<usize>,
 ) -> Result<Vec<Mode>, ModesError> {
+    // Speed-dependent bearings: the system at this speed (the reference speed follows from
+    // the first turning rotor's).
+    let at_speed;
+    let system = match model
+        .rotors
+        .iter()
+        .zip(speeds)
+        .find(|(r, _)| r.speed_ratio != 0.0)
+        .filter(|_| model.has_speed_tables())
+    {
+        Some((r, w)) => {
+            let ref_rpm = w / r.speed_ratio * 60.0 / std::f64::consts::TAU;
+            at_speed = System::assemble_at(
+                model,
+                crate::solver::assembly::AssemblyOptions::LINEAR,
+                ref_rpm,
+            )
+            .map_err(|e| ModesError::Assembly(e.to_string()))?;
+            &at_speed
+        }
+        None => system,
+    };
     let n = system.n_dof;
     let (m, k, c) = system.dense();
     let damp = c + system.gyroscopic_dense(speeds);

@@ -153,6 +153,16 @@ fn solve_speed(
     let i = Complex::new(0.0, 1.0);
     let n = system.n_dof;
     let omega = rpm * std::f64::consts::TAU / 60.0;
+    // Speed-dependent bearings: the matrices at this speed.
+    let at_speed = if model.has_speed_tables() {
+        Some(System::assemble_at(model, AssemblyOptions::LINEAR, rpm)?.dense())
+    } else {
+        None
+    };
+    let (m, k, c) = match &at_speed {
+        Some((m, k, c)) => (m, k, c),
+        None => (m, k, c),
+    };
     let rotor_speeds: Vec<f64> = model.rotors.iter().map(|r| r.speed_ratio * omega).collect();
     let damp = c + system.gyroscopic_dense(&rotor_speeds);
     let mut per_spool = Vec::with_capacity(spool_rotors.len());

@@ -56,6 +56,7 @@ pub fn run(a: &CampbellArgs) -> Result<()> {
         );
     }
     let loaded = a.source.load_full()?;
+    loaded.check_speed_tables(0.0, to, "--to (from 0)")?;
     let model = &loaded.model;
     let sys = System::assemble(model, AssemblyOptions::LINEAR)?;
     let n = (to / step).round() as usize + 1;

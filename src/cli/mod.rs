@@ -281,6 +281,20 @@ impl Loaded {
         Ok(())
     }
 
+    /// Refuses reference speeds `lo..=hi` (rpm, set by `flags`) outside a bearing's speed
+    /// table, naming the flags, the file, the bearing and its range.
+    pub fn check_speed_tables(&self, lo: f64, hi: f64, flags: &str) -> Result<()> {
+        if let Err(m) = self.model.check_speed_tables(lo.min(hi), lo.max(hi)) {
+            bail!(
+                "{flags} {}–{} rpm: {}: {m}",
+                show(lo.min(hi)),
+                show(lo.max(hi)),
+                self.origin
+            );
+        }
+        Ok(())
+    }
+
     /// The speed profile of `--rpm` / `--run-up` (as [`speed_profile`]), refused when the time
     /// step cannot resolve its highest speed, naming the flag that set it.
     pub fn checked_profile(
@@ -297,6 +311,16 @@ impl Loaded {
             "--rpm"
         };
         self.check_time_step(profile.max_rpm(), flag)?;
+        let lo = match profile {
+            SpeedProfile::RunUp {
+                from_rpm, to_rpm, ..
+            }
+            | SpeedProfile::Ramp {
+                from_rpm, to_rpm, ..
+            } => from_rpm.min(to_rpm),
+            _ => profile.max_rpm(),
+        };
+        self.check_speed_tables(lo, profile.max_rpm(), flag)?;
         Ok(profile)
     }
 }

@@ -125,6 +125,11 @@ pub fn run(args: &ModesArgs) -> Result<()> {
         bail!("--count: 0 modes asked for; give 1 or more");
     }
     let model = source.load()?;
+    let lo = rpms.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = rpms.iter().copied().fold(0.0, f64::max);
+    if let Err(m) = model.check_speed_tables(lo.min(hi), hi) {
+        bail!("--rpm: {m}");
+    }
     let system = System::assemble(&model, AssemblyOptions::LINEAR)?;
     let mut report = ModesReport {
         rotorscope_version: env!("CARGO_PKG_VERSION"),
@@ -172,7 +177,7 @@ pub fn run(args: &ModesArgs) -> Result<()> {
         );
         for m in &s.modes {
             outln!(
-                "  {:>3}  {:>10.3}  {:>10.3}  {:>9.5}  {:>8.5}  {:>5}  {:>7.3}  {:>6}",
+                "  {:>3}  {:>10.3}  {:>10.3}  {:>9.5}  {:>8.5}  {:>5}  {:>7.3}  {:>6}{}",
                 m.index,
                 m.freq_hz,
                 m.omega_d_rad_s,
@@ -180,9 +185,31 @@ pub fn run(args: &ModesArgs) -> Result<()> {
                 m.log_decrement,
                 m.whirl_label(),
                 m.forward_share,
-                m.dominant_rotor
+                m.dominant_rotor,
+                if m.damping_ratio < 0.0 {
+                    "  UNSTABLE (negative damping: the motion grows)"
+                } else {
+                    ""
+                }
             );
         }
+    }
+    let unstable: Vec<String> = report
+        .speeds
+        .iter()
+        .flat_map(|s| {
+            s.modes
+                .iter()
+                .filter(|m| m.damping_ratio < 0.0)
+                .map(move |m| format!("mode {} at {} rpm", m.index, s.reference_rpm))
+        })
+        .collect();
+    if !unstable.is_empty() && !json {
+        eprintln!(
+            "warning: {} unstable (negative damping ratio, negative log decrement): {}",
+            unstable.len(),
+            unstable.join(", ")
+        );
     }
     Ok(())
 }

@@ -78,6 +78,7 @@ pub fn run(a: &RunupArgs) -> Result<()> {
         );
     }
     loaded.check_time_step(from.max(to), if to > from { "--to" } else { "--from" })?;
+    loaded.check_speed_tables(from, to, "--from/--to")?;
     // The slowest window is the first: its mean speed.
     let first_rpm = from + (to - from) * 0.5 * window / duration;
     if let Some(why) = window_problem(model, window, first_rpm) {

@@ -122,6 +122,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     let loaded = a.source.load_full()?;
     let model = &loaded.model;
     loaded.check_time_step(a.to, "--to")?;
+    loaded.check_speed_tables(a.from, a.to, "--from/--to")?;
     if let Some(why) = window_problem(model, a.record, a.from) {
         bail!(
             "--record {} at --from {} rpm: {why}",

@@ -100,6 +100,7 @@ pub fn run(a: &UnbalanceArgs) -> Result<()> {
     let speeds = grid(a)?;
     let operating = operating(a)?;
     let loaded = a.source.load_full()?;
+    loaded.check_speed_tables(a.from, a.to, "--from/--to")?;
     let model = &loaded.model;
     let nodes = if a.nodes.is_empty() {
         model.recorded_nodes()

@@ -8,6 +8,7 @@
 pub mod elements;
 pub mod presets;
 pub mod scenario;
+pub mod table;
 
 use elements::{Coeffs2, Material, RigidDisk, ShaftElement};
 
@@ -373,9 +374,21 @@ pub struct Bearing {
     pub damping: Coeffs2,
     /// Bearing mass, kg, added to the inner race node's x and y.
     pub mass: f64,
+    /// A linear bearing's or seal's coefficients against its journal's speed; they replace
+    /// `kind`'s stiffness and `damping` at every speed.
+    pub table: Option<table::SpeedTable>,
 }
 
 impl Bearing {
+    /// Stiffness and damping at reference speed `ref_rpm` of `model` (the table's, at the
+    /// journal rotor's speed, where there is one), N/m and N·s/m.
+    pub fn coefficients_at(&self, model: &Model, ref_rpm: f64) -> (Coeffs2, Coeffs2) {
+        match &self.table {
+            Some(t) => t.at(model.rotors[self.inner.rotor].speed_ratio * ref_rpm),
+            None => (self.linear_stiffness(), self.damping),
+        }
+    }
+
     /// Stiffness used by linear analyses, N/m.
     pub fn linear_stiffness(&self) -> Coeffs2 {
         match &self.kind {
@@ -498,6 +511,38 @@ impl Model {
                 show(rpm),
                 1.0 / (f * MIN_STEPS_PER_PERIOD)
             ));
+        }
+        Ok(())
+    }
+
+    /// Whether a bearing's coefficients depend on speed.
+    pub fn has_speed_tables(&self) -> bool {
+        self.bearings.iter().any(|b| b.table.is_some())
+    }
+
+    /// Refuses reference speeds `lo..=hi` (rpm) that take a bearing's journal outside its
+    /// speed table (tables are not extrapolated).
+    pub fn check_speed_tables(&self, lo: f64, hi: f64) -> Result<(), String> {
+        for b in &self.bearings {
+            let Some(t) = &b.table else { continue };
+            let r = &self.rotors[b.inner.rotor];
+            let (a, z) = t.range();
+            for rpm in [lo, hi] {
+                let journal = (r.speed_ratio * rpm).abs();
+                if journal < a - 1e-9 || journal > z + 1e-9 {
+                    return Err(format!(
+                        "bearing {}: its speed table covers {}–{} rpm of rotor {}, and the \
+                         reference speed {} rpm turns it at {} rpm; the table is not \
+                         extrapolated (extend it, or stay inside it)",
+                        b.name,
+                        show(a),
+                        show(z),
+                        r.name,
+                        show(rpm),
+                        show(journal)
+                    ));
+                }
+            }
         }
         Ok(())
     }

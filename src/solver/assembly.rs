@@ -229,8 +229,19 @@ fn first_two_distinct(w: &[f64]) -> Option<(f64, f64)> {
 }
 
 impl System {
-    /// Assembles the model.
+    /// Assembles the model, speed-dependent bearings at the scenario's reference speed.
     pub fn assemble(model: &Model, opts: AssemblyOptions) -> Result<Self, AssemblyError> {
+        Self::assemble_at(model, opts, model.rpm)
+    }
+
+    /// [`System::assemble`], a bearing with a speed table taken at reference speed `ref_rpm`
+    /// (rpm) in linear analyses. The time integrator's assembly leaves such bearings out of
+    /// `K` and `C`: it evaluates them at each step's speed.
+    pub fn assemble_at(
+        model: &Model,
+        opts: AssemblyOptions,
+        ref_rpm: f64,
+    ) -> Result<Self, AssemblyError> {
         let n = model.n_dof();
         let mut tm = Triplets::default();
         let mut tk = Triplets::default();
@@ -291,13 +302,14 @@ impl System {
         }
         for b in &model.bearings {
             let i = b.inner.dof();
+            let tabled = b.table.is_some();
             let include_k = match (&b.kind, b.outer) {
                 (BearingKind::Hertz(_), _) => opts.hertz_linearized,
-                (BearingKind::Linear { .. }, None) => true,
+                (BearingKind::Linear { .. }, None) => !tabled || opts.inter_rotor_linear,
                 (BearingKind::Linear { .. }, Some(_)) => opts.inter_rotor_linear,
             };
-            let include_c = b.outer.is_none() || opts.inter_rotor_linear;
-            let kb = b.linear_stiffness();
+            let include_c = (b.outer.is_none() && !tabled) || opts.inter_rotor_linear;
+            let (kb, cb) = b.coefficients_at(model, ref_rpm);
             let put = |t: &mut Triplets, k: &Coeffs2| match b.outer {
                 None => add_trip(t, i, i, k, 1.0),
                 Some(o) => {
@@ -312,7 +324,7 @@ impl System {
                 put(&mut tk, &kb);
             }
             if include_c {
-                put(&mut tc, &b.damping);
+                put(&mut tc, &cb);
             }
         }
         Ok(Self {

@@ -176,6 +176,9 @@ pub struct Integrator {
     /// The last three converged relative coordinates, newest first.
     history: [Vec<f64>; 3],
     history_len: usize,
+    /// Speed-dependent linear bearings: element index, table, journal speed per reference
+    /// speed.
+    tables: Vec<(usize, crate::model::table::SpeedTable, f64)>,
 }
 
 /// The nonlinear elements of `model`, each acting on a 2-vector relative coordinate: every
@@ -205,6 +208,12 @@ fn nonlinear_elements(model: &Model) -> Vec<NlElement> {
                 }
             }
             (BearingKind::Linear { stiffness }, Some(_)) => NlKind::Linear {
+                k: *stiffness,
+                c: b.damping,
+            },
+            // A speed-dependent bearing to ground is evaluated at each step's speed, here
+            // rather than in K (see Integrator::update_tables).
+            (BearingKind::Linear { stiffness }, None) if b.table.is_some() => NlKind::Linear {
                 k: *stiffness,
                 c: b.damping,
             },
@@ -259,6 +268,15 @@ impl Integrator {
 
         let elements = nonlinear_elements(model);
         let nr = 2 * elements.len();
+        let tables = model
+            .bearings
+            .iter()
+            .filter_map(|b| {
+                let t = b.table.clone()?;
+                let i = elements.iter().position(|e| e.name == b.name)?;
+                Some((i, t, model.rotors[b.inner.rotor].speed_ratio))
+            })
+            .collect();
 
         let unbalance = unbalances(model);
         let gravity = gravity_load(model, &sys.m);
@@ -280,6 +298,7 @@ impl Integrator {
             rotor_names: model.rotors.iter().map(|r| r.name.clone()).collect(),
             unbalance,
             gravity,
+            tables,
             evals: vec![NlEval::default(); elements.len()],
             cage: vec![(0.0, 1.0); elements.len()],
             elements,
@@ -424,10 +443,21 @@ impl Integrator {
         Ok(chol.solve(f))
     }
 
+    /// Sets the speed-dependent bearings' coefficients at reference speed `omega` (rad/s).
+    fn update_tables(&mut self, omega: f64) {
+        for (i, table, ratio) in &self.tables {
+            let (k, c) = table.at(ratio * omega * 60.0 / std::f64::consts::TAU);
+            self.elements[*i].kind = NlKind::Linear { k, c };
+        }
+    }
+
     /// Advances one step of `dt`.
     pub fn step(&mut self) -> Result<(), SolverError> {
         let t1 = self.t + self.dt;
         let omega1 = self.profile.omega(t1);
+        if !self.tables.is_empty() {
+            self.update_tables(omega1);
+        }
         if (omega1 - self.omega_factored).abs()
             > REFACTOR_SPEED_CHANGE * self.omega_factored.abs().max(1.0)
         {
@@ -916,6 +946,9 @@ impl Integrator {
     /// Recomputes the acceleration from the equations of motion at the current time and
     /// state (and the elements' forces and cage angles with it); forgets the Newton history.
     fn update_acceleration(&mut self) -> Result<(), SolverError> {
+        if !self.tables.is_empty() {
+            self.update_tables(self.profile.omega(self.t));
+        }
         let mut f = DVector::zeros(self.n);
         add_forcing(
             &self.profile,

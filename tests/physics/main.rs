@@ -15,5 +15,6 @@ mod linear_model;
 mod scenario_errors;
 mod scenario_fuzz;
 mod sim;
+mod tables;
 mod transient;
 mod unbalance;

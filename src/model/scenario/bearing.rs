@@ -2,9 +2,10 @@
 //! rotor), its kind (Hertzian ball bearing with clearance, or linear coefficients), damping
 //! and mass; each value checked, with the field and the line named.
 
-use super::schema::{BearingKindSpec, BearingSpec};
+use super::schema::{BearingKindSpec, BearingSpec, TableSpec};
 use super::{Ctx, ScenarioError, check_name, find_node, finite, non_negative, positive, required};
 use crate::model::elements::Coeffs2;
+use crate::model::table::SpeedTable;
 use crate::model::{Bearing, BearingKind, HertzBearing, Rotor};
 
 /// Builds a bearing from `bs` on `rotors`; `before` are the bearings already built (names are
@@ -60,6 +61,21 @@ pub(super) fn build_bearing(
     };
     let mass = non_negative(ctx, &span, &format!("{f}.mass"), b.mass.unwrap_or(0.0))?;
     let kind = bearing_kind(ctx, &span, &f, b)?;
+    let table = match (&b.table, &kind) {
+        (None, _) => None,
+        (Some(t), BearingKind::Linear { stiffness }) => {
+            Some(speed_table(ctx, &span, &f, t, *stiffness, damping)?)
+        }
+        (Some(_), BearingKind::Hertz(_)) => {
+            return Err(ctx.err(
+                Some(span),
+                format!("{f}.table"),
+                "",
+                "only a kind = \"linear\" bearing or seal takes a speed table (a Hertz \
+                 bearing's stiffness follows from its contacts)",
+            ));
+        }
+    };
     Ok(Bearing {
         name: b.name.clone(),
         inner,
@@ -67,7 +83,73 @@ pub(super) fn build_bearing(
         kind,
         damping,
         mass,
+        table,
     })
+}
+
+/// A linear bearing's speed table (field prefix `f`): knot speeds strictly increasing, at
+/// least two, every series as long and finite; a coefficient without a series keeps the
+/// constant (`k`, `c`). Negative direct coefficients are taken (seal codes give them).
+fn speed_table(
+    ctx: &Ctx,
+    span: &std::ops::Range<usize>,
+    f: &str,
+    t: &TableSpec,
+    k: Coeffs2,
+    c: Coeffs2,
+) -> Result<SpeedTable, ScenarioError> {
+    let err =
+        |field: String, value: String, why: &str| ctx.err(Some(span.clone()), field, value, why);
+    let n = t.rpm.len();
+    if n < 2 {
+        return Err(err(
+            format!("{f}.table.rpm"),
+            format!("{:?}", t.rpm),
+            "give at least two knot speeds",
+        ));
+    }
+    for (i, w) in t.rpm.windows(2).enumerate() {
+        if !(w[0].is_finite() && w[1].is_finite() && w[0] >= 0.0 && w[1] > w[0]) {
+            return Err(err(
+                format!("{f}.table.rpm[{}]", i + 2),
+                crate::model::show(w[1]),
+                &format!(
+                    "knot speeds must be finite, 0 or more and strictly increasing (it follows \
+                     {})",
+                    crate::model::show(w[0])
+                ),
+            ));
+        }
+    }
+    let constants = [k.xx, k.xy, k.yx, k.yy, c.xx, c.xy, c.yx, c.yy];
+    let given = [
+        &t.kxx, &t.kxy, &t.kyx, &t.kyy, &t.cxx, &t.cxy, &t.cyx, &t.cyy,
+    ];
+    let names = ["kxx", "kxy", "kyx", "kyy", "cxx", "cxy", "cyx", "cyy"];
+    let mut series: [Vec<f64>; 8] = Default::default();
+    for i in 0..8 {
+        series[i] = match given[i] {
+            None => vec![constants[i]; n],
+            Some(v) => {
+                if v.len() != n {
+                    return Err(err(
+                        format!("{f}.table.{}", names[i]),
+                        format!("{} values", v.len()),
+                        &format!("give one value per knot speed ({n})"),
+                    ));
+                }
+                if let Some((j, bad)) = v.iter().enumerate().find(|(_, x)| !x.is_finite()) {
+                    return Err(err(
+                        format!("{f}.table.{}[{}]", names[i], j + 1),
+                        bad.to_string(),
+                        "must be finite",
+                    ));
+                }
+                v.clone()
+            }
+        };
+    }
+    Ok(SpeedTable::new(t.rpm.clone(), series))
 }
 
 /// The kind of bearing `b` (field prefix `f`, at `span`): Hertzian with its geometry, contact
@@ -99,18 +181,23 @@ fn bearing_kind(
                     "only a kind = \"hertz\" bearing takes this field",
                 ));
             }
+            // A speed table's series stand for the constants they replace.
+            let from_table = |series: Option<&Vec<f64>>| series.and_then(|v| v.first().copied());
+            let table = b.table.as_ref();
             let kxx = required(
                 ctx,
                 &span,
                 &format!("{f}.kxx"),
-                b.kxx,
+                b.kxx
+                    .or_else(|| from_table(table.and_then(|t| t.kxx.as_ref())).map(f64::abs)),
                 "for a linear bearing (N/m)",
             )?;
             let kyy = required(
                 ctx,
                 &span,
                 &format!("{f}.kyy"),
-                b.kyy,
+                b.kyy
+                    .or_else(|| from_table(table.and_then(|t| t.kyy.as_ref())).map(f64::abs)),
                 "for a linear bearing (N/m)",
             )?;
             BearingKind::Linear {

@@ -245,6 +245,8 @@ pub struct BearingSpec {
     pub linearize_at: Option<f64>,
     /// Mass of the bearing, added to the inner race node, kg (default 0).
     pub mass: Option<f64>,
+    /// Linear bearing or seal: coefficients against the journal rotor's speed.
+    pub table: Option<TableSpec>,
 }
 
 /// The kind of a bearing.
@@ -347,4 +349,30 @@ pub struct RecordSpec {
     /// Which DOF of each node: any of `"x"`, `"y"` (m), `"alpha"`, `"beta"` (rad); default
     /// `["x", "y"]`.
     pub dof: Option<Vec<String>>,
+}
+
+/// `table = { rpm = [...], kxx = [...], ... }` of a linear bearing or seal: each coefficient
+/// given as a series through the knot speeds (rpm of the rotor carrying the inner race,
+/// strictly increasing); a coefficient without a series keeps the bearing's constant.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TableSpec {
+    /// Knot speeds, rpm.
+    pub rpm: Vec<f64>,
+    /// N/m.
+    pub kxx: Option<Vec<f64>>,
+    /// N/m.
+    pub kxy: Option<Vec<f64>>,
+    /// N/m.
+    pub kyx: Option<Vec<f64>>,
+    /// N/m.
+    pub kyy: Option<Vec<f64>>,
+    /// N·s/m.
+    pub cxx: Option<Vec<f64>>,
+    /// N·s/m.
+    pub cxy: Option<Vec<f64>>,
+    /// N·s/m.
+    pub cyx: Option<Vec<f64>>,
+    /// N·s/m.
+    pub cyy: Option<Vec<f64>>,
 }
