@@ -531,7 +531,7 @@ impl Model {
                 let journal = (r.speed_ratio * rpm).abs();
                 if journal < a - 1e-9 || journal > z + 1e-9 {
                     return Err(format!(
-                        "bearing {}: its speed table covers {}–{} rpm of rotor {}, and the \
+                        "bearing[{}]: its speed table covers {}–{} rpm of rotor {}, and the \
                          reference speed {} rpm turns it at {} rpm; the table is not \
                          extrapolated (extend it, or stay inside it)",
                         b.name,
