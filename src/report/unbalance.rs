@@ -244,7 +244,7 @@ fn shape(
                 })
                 .collect();
             chart.series.push(Series {
-                name: format!("{} shaft, {spool} unbalance", model.rotors[ri].name),
+                name: format!("rotor {}, {spool} unbalance", model.rotors[ri].name),
                 points,
                 mark: if si == 0 { Mark::Line } else { Mark::Dashed },
                 color: colour,
