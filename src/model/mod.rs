@@ -226,12 +226,15 @@ impl Rotor {
     }
 
     /// Outer diameter drawn at node `i` (m): the largest adjacent beam's there (a cone's at
-    /// its end on that node).
+    /// its end on that node, a sleeve's over the segment it sits on).
     pub fn outer_diameter_at(&self, i: usize) -> f64 {
         let mut d: f64 = 0.0;
         for (j, end) in [(i.wrapping_sub(1), 1.0), (i, 0.0)] {
             if let Some(Segment::Beam(b)) = self.segments.get(j) {
                 d = d.max(b.diameters_at(end).0);
+            }
+            for sl in self.sleeves.iter().filter(|sl| sl.segment == j) {
+                d = d.max(sl.element.outer_diameter);
             }
         }
         d
