@@ -107,26 +107,17 @@ pub fn modes(
 ) -> Result<Vec<Mode>, ModesError> {
     // Speed-dependent bearings: the system at this speed (the reference speed follows from
     // the first turning rotor's).
-    let at_speed;
-    let system = match model
+    let ref_rpm = model
         .rotors
         .iter()
         .zip(speeds)
         .find(|(r, _)| r.speed_ratio != 0.0)
-        .filter(|_| model.has_speed_tables())
-    {
-        Some((r, w)) => {
-            let ref_rpm = w / r.speed_ratio * 60.0 / std::f64::consts::TAU;
-            at_speed = System::assemble_at(
-                model,
-                crate::solver::assembly::AssemblyOptions::LINEAR,
-                ref_rpm,
-            )
-            .map_err(|e| ModesError::Assembly(e.to_string()))?;
-            &at_speed
-        }
-        None => system,
-    };
+        .map_or(0.0, |(r, w)| {
+            w / r.speed_ratio * 60.0 / std::f64::consts::TAU
+        });
+    let system = system
+        .at_speed(model, ref_rpm)
+        .map_err(|e| ModesError::Assembly(e.to_string()))?;
     let n = system.n_dof;
     let (m, k, c) = system.dense();
     let damp = c + system.gyroscopic_dense(speeds);

@@ -144,7 +144,6 @@ type SolvedSpeed = (SpeedResponse, Option<Vec<DVector<Complex<f64>>>>);
 fn solve_speed(
     model: &Model,
     system: &System,
-    (m, k, c): (&DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>),
     spool_rotors: &[usize],
     nodes: &[GlobalNode],
     rpm: f64,
@@ -153,16 +152,9 @@ fn solve_speed(
     let i = Complex::new(0.0, 1.0);
     let n = system.n_dof;
     let omega = rpm * std::f64::consts::TAU / 60.0;
-    // Speed-dependent bearings: the matrices at this speed.
-    let at_speed = if model.has_speed_tables() {
-        Some(System::assemble_at(model, AssemblyOptions::LINEAR, rpm)?.dense())
-    } else {
-        None
-    };
-    let (m, k, c) = match &at_speed {
-        Some((m, k, c)) => (m, k, c),
-        None => (m, k, c),
-    };
+    // Speed-dependent bearings: the system at this speed.
+    let system = system.at_speed(model, rpm)?;
+    let (m, k, c) = system.dense();
     let rotor_speeds: Vec<f64> = model.rotors.iter().map(|r| r.speed_ratio * omega).collect();
     let damp = c + system.gyroscopic_dense(&rotor_speeds);
     let mut per_spool = Vec::with_capacity(spool_rotors.len());
@@ -219,7 +211,6 @@ pub fn unbalance_response(
     shapes_at: &[f64],
 ) -> Result<Response, UnbalanceError> {
     let system = System::assemble(model, AssemblyOptions::LINEAR)?;
-    let (m, k, c) = system.dense();
     let spool_rotors: Vec<usize> = (0..model.rotors.len())
         .filter(|&ri| model.rotors[ri].disks.iter().any(|d| d.eccentricity > 0.0))
         .collect();
@@ -234,7 +225,6 @@ pub fn unbalance_response(
             solve_speed(
                 model,
                 &system,
-                (&m, &k, &c),
                 &spool_rotors,
                 nodes,
                 rpm,

@@ -13,7 +13,7 @@ use rotorscope::report::points::{PointsMeta, write_points};
 
 use super::interrupt::{self, Interrupted};
 use super::outln;
-use super::sweep::points_check_lines;
+use super::sweep::points_check_outcome;
 use super::{Source, output_node, progress_bar};
 use rotorscope::model::show;
 
@@ -128,35 +128,15 @@ pub fn run(a: &RunupArgs) -> Result<()> {
     if let Some(starts) = &starts
         && meta.complete
     {
-        match accuracy::check_runup(model, &spec, &pts, &peaks, starts, interrupt::flag()) {
-            Ok(c) => {
-                check_lines = points_check_lines(
-                    &c,
-                    &format!(
-                        "{} windows run again at dt/2 and 2·dt from window starts three decay \
-                         times before them, {:.0}% of the run-up's steps",
-                        c.points.len(),
-                        100.0 * c.cost_speeds
-                    ),
-                );
-                meta.settings
-                    .push(("dt_check".into(), serde_json::to_value(&c)?));
-            }
-            Err(accuracy::AccuracyError::Interrupted) => {
-                return Err(Interrupted(
-                    "the run-up finished but its time-step check did not; nothing was written"
-                        .into(),
-                )
-                .into());
-            }
-            Err(e) => {
-                check_lines.push(format!(
-                    "warning: {e}; the run-up is whole, its time-step error unknown"
-                ));
-                meta.settings
-                    .push(("dt_check".into(), format!("failed: {e}").into()));
-            }
-        }
+        let checked = accuracy::check_runup(model, &spec, &pts, &peaks, starts, interrupt::flag());
+        check_lines = points_check_outcome(checked, "run-up", &mut meta.settings, |c| {
+            format!(
+                "{} windows run again at dt/2 and 2·dt from window starts three decay times \
+                 before them, {:.0}% of the run-up's steps",
+                c.points.len(),
+                100.0 * c.cost_speeds
+            )
+        })?;
     }
     let prov = loaded.provenance(Vec::new());
     write_points(&a.out, "runup", model, &prov, output, &pts, &peaks, &meta)?;

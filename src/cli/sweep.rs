@@ -116,6 +116,34 @@ pub(super) fn points_check_lines(c: &accuracy::PointsCheck, how: &str) -> Vec<St
     lines
 }
 
+/// A sweep's or run-up's (`what`) time-step check, as it ended: its console lines (`how`
+/// says what was run again) with the check added to `settings`; a failed check is a warning
+/// and marked in `settings`; an interrupted one ends the command with nothing written.
+pub(super) fn points_check_outcome(
+    checked: Result<accuracy::PointsCheck, accuracy::AccuracyError>,
+    what: &str,
+    settings: &mut Vec<(String, serde_json::Value)>,
+    how: impl Fn(&accuracy::PointsCheck) -> String,
+) -> Result<Vec<String>> {
+    match checked {
+        Ok(c) => {
+            let lines = points_check_lines(&c, &how(&c));
+            settings.push(("dt_check".into(), serde_json::to_value(&c)?));
+            Ok(lines)
+        }
+        Err(accuracy::AccuracyError::Interrupted) => Err(Interrupted(format!(
+            "the {what} finished but its time-step check did not; nothing was written"
+        ))
+        .into()),
+        Err(e) => {
+            settings.push(("dt_check".into(), format!("failed: {e}").into()));
+            Ok(vec![format!(
+                "warning: {e}; the {what} is whole, its time-step error unknown"
+            )])
+        }
+    }
+}
+
 /// The `sweep` command.
 pub fn run(a: &SweepArgs) -> Result<()> {
     let count = check_flags(a)?;
@@ -191,36 +219,15 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     if a.check_dt && complete {
         let checked =
             pool.install(|| accuracy::check_sweep(model, &spec, &pts, &peaks, interrupt::flag()));
-        match checked {
-            Ok(c) => {
-                check_lines = points_check_lines(
-                    &c,
-                    &format!(
-                        "{} speeds run again from their own starts at dt/2 and 2·dt, about {:.0} \
-                         speeds-worth of work; error carried in from earlier speeds by \
-                         continuation is not seen",
-                        c.points.len(),
-                        c.cost_speeds
-                    ),
-                );
-                meta.settings
-                    .push(("dt_check".into(), serde_json::to_value(&c)?));
-            }
-            Err(accuracy::AccuracyError::Interrupted) => {
-                return Err(Interrupted(
-                    "the sweep finished but its time-step check did not; nothing was written"
-                        .into(),
-                )
-                .into());
-            }
-            Err(e) => {
-                check_lines.push(format!(
-                    "warning: {e}; the sweep is whole, its time-step error unknown"
-                ));
-                meta.settings
-                    .push(("dt_check".into(), format!("failed: {e}").into()));
-            }
-        }
+        check_lines = points_check_outcome(checked, "sweep", &mut meta.settings, |c| {
+            format!(
+                "{} speeds run again from their own starts at dt/2 and 2·dt, about {:.0} \
+                 speeds-worth of work; error carried in from earlier speeds by continuation is \
+                 not seen",
+                c.points.len(),
+                c.cost_speeds
+            )
+        })?;
     }
     let prov = loaded.provenance(Vec::new());
     write_points(&a.out, "sweep", model, &prov, output, &pts, &peaks, &meta)?;

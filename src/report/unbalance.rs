@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::plot::{Chart, Mark, Series, line_chart};
 use super::{Provenance, ReportError, comment_text, write_atomic};
-use crate::analysis::unbalance::{Response, ResponsePeak};
+use crate::analysis::unbalance::{NodeResponse, Response, ResponsePeak};
 use crate::model::{DOF_PER_NODE, Model, show};
 
 /// What the linear model is, said in every output.
@@ -110,22 +110,22 @@ pub fn write_unbalance(
     Ok(written)
 }
 
-/// Series of one quantity per node and spool, against speed.
-fn per_curve(resp: &Response, value: impl Fn(usize, usize, usize) -> f64) -> Vec<Series> {
+/// One series per node and spool, a point per speed: `point(response)` (the node's response
+/// to that spool's unbalance at that speed) gives (x, y).
+fn per_curve(resp: &Response, point: impl Fn(f64, &NodeResponse) -> (f64, f64)) -> Vec<Series> {
     let mut out = Vec::new();
-    let mut colour = 0;
     for (ni, node) in resp.nodes.iter().enumerate() {
         for (si, spool) in resp.spools.iter().enumerate() {
-            let points = (0..resp.speeds.len())
-                .map(|k| (resp.speeds[k].rpm, value(k, si, ni)))
-                .collect();
             out.push(Series {
                 name: format!("{node}, {spool} unbalance"),
-                points,
+                points: resp
+                    .speeds
+                    .iter()
+                    .map(|sp| point(sp.rpm, &sp.spools[si][ni]))
+                    .collect(),
                 mark: if si == 0 { Mark::Line } else { Mark::Dashed },
-                color: colour,
+                color: out.len() as i32,
             });
-            colour += 1;
         }
     }
     out
@@ -148,7 +148,7 @@ fn figures(
         "reference (HP) speed, rpm",
         "major semi-axis, µm",
     );
-    amp.series = per_curve(resp, |k, s, n| 1e6 * resp.speeds[k].spools[s][n].major_m);
+    amp.series = per_curve(resp, |rpm, r| (rpm, 1e6 * r.major_m));
     if let Some((lo, hi)) = operating {
         let top = amp
             .series
@@ -178,7 +178,7 @@ fn figures(
         "reference (HP) speed, rpm",
         "phase of x, degrees",
     );
-    phase.series = per_curve(resp, |k, s, n| resp.speeds[k].spools[s][n].x_phase_deg);
+    phase.series = per_curve(resp, |rpm, r| (rpm, r.x_phase_deg));
     written.extend(line_chart(&out.join("bode_phase"), &phase)?);
     let mut polar = Chart::new(
         &format!(
@@ -189,25 +189,7 @@ fn figures(
         "Im X, µm",
     );
     polar.equal_aspect = true;
-    let mut colour = 0;
-    for (ni, node) in resp.nodes.iter().enumerate() {
-        for (si, spool) in resp.spools.iter().enumerate() {
-            polar.series.push(Series {
-                name: format!("{node}, {spool} unbalance"),
-                points: resp
-                    .speeds
-                    .iter()
-                    .map(|sp| {
-                        let x = sp.spools[si][ni].x;
-                        (1e6 * x.re, 1e6 * x.im)
-                    })
-                    .collect(),
-                mark: if si == 0 { Mark::Line } else { Mark::Dashed },
-                color: colour,
-            });
-            colour += 1;
-        }
-    }
+    polar.series = per_curve(resp, |_, r| (1e6 * r.x.re, 1e6 * r.x.im));
     written.extend(line_chart(&out.join("polar"), &polar)?);
     for (rpm, full) in &resp.shapes {
         written.extend(shape(out, model, resp, *rpm, full)?);

@@ -338,6 +338,25 @@ impl System {
         })
     }
 
+    /// This linear system at reference speed `ref_rpm` (rpm): itself, or, where a bearing's
+    /// coefficients depend on speed, `model`'s assembled at that speed with this system's
+    /// options ([`AssemblyOptions::LINEAR`] for the analyses that call it).
+    pub fn at_speed(
+        &self,
+        model: &Model,
+        ref_rpm: f64,
+    ) -> Result<std::borrow::Cow<'_, System>, AssemblyError> {
+        if model.has_speed_tables() {
+            Ok(std::borrow::Cow::Owned(Self::assemble_at(
+                model,
+                AssemblyOptions::LINEAR,
+                ref_rpm,
+            )?))
+        } else {
+            Ok(std::borrow::Cow::Borrowed(self))
+        }
+    }
+
     /// Gyroscopic matrix `Σ_r ω_r G_r` at the given rotor speeds (rad/s), dense.
     pub fn gyroscopic_dense(&self, speeds: &[f64]) -> DMatrix<f64> {
         let mut out = DMatrix::zeros(self.n_dof, self.n_dof);
