@@ -82,6 +82,30 @@ fn presets_and_modes_json() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let shape = v["speeds"][0]["modes"][0]["shape"].as_array().unwrap();
     assert_eq!(shape.len(), 7, "one entry per node");
+    // An undamped model is neutrally stable: round-off about ζ = 0 is not an instability.
+    let out = rotorscope(&["modes", "--preset", "friswell-5-9-1", "--rpm", "0,4000"]);
+    let text =
+        String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success());
+    assert!(
+        !text.contains("UNSTABLE") && !text.contains("unstable"),
+        "{text}"
+    );
+    assert!(!text.contains("-0.00000"), "{text}");
+    // A model with supports says how much of each mode's energy is in them.
+    let out = rotorscope(&[
+        "modes",
+        "--preset",
+        "friswell-pedestals",
+        "--json",
+        "--shapes",
+    ]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let m0 = &v["speeds"][0]["modes"][0];
+    let total = m0["rotor_share"][0].as_f64().unwrap() + m0["support_share"].as_f64().unwrap();
+    assert!((total - 1.0).abs() < 1e-12, "{total}");
+    assert_eq!(m0["support_shape"].as_array().unwrap().len(), 2);
 }
 
 #[test]

@@ -88,13 +88,30 @@ pub struct Mode {
     /// Forward share of the orbit over all nodes, 0..1.
     pub forward_share: f64,
     /// Share of the mode's kinetic energy on each rotor (mass-weighted, translations and
-    /// tilts), in rotor order.
+    /// tilts), in rotor order; with [`Mode::support_share`] they add up to 1.
     pub rotor_share: Vec<f64>,
+    /// Share of the mode's kinetic energy on the supports (housings, pedestals); 0 without.
+    pub support_share: f64,
     /// Index of the rotor with the largest share.
     pub dominant_rotor: usize,
     /// Mode shape over all DOF, normalised to a largest translation of 1 with zero phase.
     #[serde(skip)]
     pub shape: Vec<Complex64>,
+}
+
+/// Damping ratio below which a mode is reported unstable. An undamped model's eigenvalues
+/// come out of the solver with real parts of round-off size: |ζ| ~ 1e-12 for a single
+/// eigenvalue, and up to √ε ≈ 1.5e-8 where a pair is repeated (x and y of an isotropic rotor
+/// at rest), which round-off splits into ±√ε. A seal's or a cross-coupled bearing's
+/// destabilising effect is orders of magnitude larger (a log decrement of 6e-6 is nothing a
+/// machine would show).
+pub const UNSTABLE_DAMPING_RATIO: f64 = -1e-6;
+
+impl Mode {
+    /// Whether the mode grows: ζ below [`UNSTABLE_DAMPING_RATIO`] (not round-off about 0).
+    pub fn is_unstable(&self) -> bool {
+        self.damping_ratio < UNSTABLE_DAMPING_RATIO
+    }
 }
 
 /// Computes the modes of `system` with rotor speeds `speeds` (rad/s, one per rotor), sorted by
@@ -172,11 +189,10 @@ pub fn modes(
 }
 
 /// The mode's kinetic energy on each rotor, `Re(q_rᴴ M_r q_r)` over the rotor's block of the
-/// mass matrix `m` (translations and tilts; the rotors share no mass), as shares of the whole.
-fn kinetic_shares(model: &Model, m: &DMatrix<f64>, shape: &[Complex64]) -> Vec<f64> {
-    let mut per_rotor = vec![0.0; model.rotors.len()];
-    for (ri, r) in model.rotors.iter().enumerate() {
-        let (o, len) = (r.first_node * DOF_PER_NODE, r.n_nodes() * DOF_PER_NODE);
+/// mass matrix `m` (translations and tilts; rotors and supports share no mass), and on the
+/// supports, as shares of the whole: `(per rotor, supports)`.
+fn kinetic_shares(model: &Model, m: &DMatrix<f64>, shape: &[Complex64]) -> (Vec<f64>, f64) {
+    let energy = |o: usize, len: usize| {
         let mut t = 0.0_f64;
         for a in o..o + len {
             for b in o..o + len {
@@ -186,22 +202,30 @@ fn kinetic_shares(model: &Model, m: &DMatrix<f64>, shape: &[Complex64]) -> Vec<f
                 }
             }
         }
-        per_rotor[ri] = t.max(0.0);
-    }
-    let total: f64 = per_rotor.iter().sum();
+        t.max(0.0)
+    };
+    let mut per_rotor: Vec<f64> = model
+        .rotors
+        .iter()
+        .map(|r| energy(r.first_node * DOF_PER_NODE, r.n_nodes() * DOF_PER_NODE))
+        .collect();
+    let mut supports: f64 = (0..model.supports.len())
+        .map(|s| energy(model.support_dof(s), 2))
+        .sum();
+    let total: f64 = per_rotor.iter().sum::<f64>() + supports;
     if total > 0.0 {
         for s in &mut per_rotor {
             *s /= total;
         }
+        supports /= total;
     }
-    per_rotor
+    (per_rotor, supports)
 }
 
 fn describe(model: &Model, m: &DMatrix<f64>, lam: Complex64, mut shape: Vec<Complex64>) -> Mode {
-    let n_nodes = shape.len() / DOF_PER_NODE;
-    // Normalise: largest translation 1, real.
+    // Normalise: largest translation of a rotor node 1, real.
     let mut big = Complex64::new(0.0, 0.0);
-    for node in 0..n_nodes {
+    for node in 0..model.n_nodes() {
         for d in 0..2 {
             let v = shape[node * DOF_PER_NODE + d];
             if v.norm() > big.norm() {
@@ -224,7 +248,7 @@ fn describe(model: &Model, m: &DMatrix<f64>, lam: Complex64, mut shape: Vec<Comp
             bw += (x - i * y).norm_sqr();
         }
     }
-    let per_rotor = kinetic_shares(model, m, &shape);
+    let (per_rotor, support_share) = kinetic_shares(model, m, &shape);
     let dominant_rotor = per_rotor
         .iter()
         .enumerate()
@@ -253,6 +277,7 @@ fn describe(model: &Model, m: &DMatrix<f64>, lam: Complex64, mut shape: Vec<Comp
         whirl: Whirl::from_share(share),
         forward_share: share,
         rotor_share: per_rotor,
+        support_share,
         dominant_rotor,
         shape,
     }

@@ -1,5 +1,5 @@
-//! Time histories: runs the Newmark–Newton integrator and records node displacements, bearing
-//! forces, the joints' relative angle and secant stiffness, and the spool speeds.
+//! Time histories: runs the Newmark–Newton integrator and records node displacements, the
+//! supports' displacements, bearing forces, the joints' relative angle and secant stiffness, and the spool speeds.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -108,6 +108,14 @@ fn probes(model: &Model, integ: &Integrator, spec: &RunSpec) -> (Vec<Probe>, Vec
             let (comp, unit) = [("x", "m"), ("y", "m"), ("alpha", "rad"), ("beta", "rad")][c % 4];
             p.push(Probe::Dof(n.dof() + c % 4));
             names.push(format!("{label}_{comp}_{unit}"));
+        }
+    }
+    // Supports (housings, pedestals): always recorded, their motion is what a casing
+    // probe measures.
+    for (s, sup) in model.supports.iter().enumerate() {
+        for (c, comp) in ["x", "y"].iter().enumerate() {
+            p.push(Probe::Dof(model.support_dof(s) + c));
+            names.push(format!("{}_{comp}_m", sup.name));
         }
     }
     for b in &model.bearings {

@@ -5,7 +5,7 @@ use anyhow::{Result, bail};
 use clap::Args;
 use serde::Serialize;
 
-use rotorscope::analysis::modes::{Mode, modes};
+use rotorscope::analysis::modes::{Mode, UNSTABLE_DAMPING_RATIO, modes};
 use rotorscope::model::Model;
 use rotorscope::solver::assembly::{AssemblyOptions, System};
 use rotorscope::{rad_s_to_rpm, rpm_to_rad_s};
@@ -58,9 +58,23 @@ struct ModeOut {
     whirl: rotorscope::analysis::modes::Whirl,
     forward_share: f64,
     rotor_share: Vec<f64>,
+    /// Kinetic energy share on the supports (only for a model with supports).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    support_share: Option<f64>,
     dominant_rotor: String,
     #[serde(skip_serializing_if = "Option::is_none")]
     shape: Option<Vec<NodeShape>>,
+    /// Each support's complex x, y amplitudes in the same normalisation as `shape`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    support_shape: Option<Vec<SupportShape>>,
+}
+
+/// One support of a mode shape: complex amplitudes `[re, im]` (m per m).
+#[derive(Serialize)]
+struct SupportShape {
+    support: String,
+    x: [f64; 2],
+    y: [f64; 2],
 }
 
 /// One node of a mode shape: complex amplitudes `[re, im]`, normalised to a largest
@@ -94,7 +108,25 @@ fn node_shapes(model: &Model, m: &Mode) -> Vec<NodeShape> {
     out
 }
 
+fn support_shapes(model: &Model, m: &Mode) -> Vec<SupportShape> {
+    model
+        .supports
+        .iter()
+        .enumerate()
+        .map(|(s, sup)| {
+            let o = model.support_dof(s);
+            let c = |k: usize| [m.shape[o + k].re, m.shape[o + k].im];
+            SupportShape {
+                support: sup.name.clone(),
+                x: c(0),
+                y: c(1),
+            }
+        })
+        .collect()
+}
+
 fn mode_out(model: &Model, i: usize, m: &Mode, shapes: bool) -> ModeOut {
+    let has_supports = !model.supports.is_empty();
     ModeOut {
         index: i + 1,
         freq_hz: m.freq_hz,
@@ -105,8 +137,20 @@ fn mode_out(model: &Model, i: usize, m: &Mode, shapes: bool) -> ModeOut {
         whirl: m.whirl,
         forward_share: m.forward_share,
         rotor_share: m.rotor_share.clone(),
+        support_share: has_supports.then_some(m.support_share),
         dominant_rotor: model.rotors[m.dominant_rotor].name.clone(),
         shape: shapes.then(|| node_shapes(model, m)),
+        support_shape: (shapes && has_supports).then(|| support_shapes(model, m)),
+    }
+}
+
+/// A damping ratio or log decrement of round-off size about 0 (see
+/// [`UNSTABLE_DAMPING_RATIO`]) printed as 0, not as `-0.00000`.
+fn round_off_to_zero(v: f64) -> f64 {
+    if v.abs() < -UNSTABLE_DAMPING_RATIO {
+        0.0
+    } else {
+        v
     }
 }
 
@@ -177,16 +221,19 @@ pub fn run(args: &ModesArgs) -> Result<()> {
         );
         for m in &s.modes {
             outln!(
-                "  {:>3}  {:>10.3}  {:>10.3}  {:>9.5}  {:>8.5}  {:>5}  {:>7.3}  {:>6}{}",
+                "  {:>3}  {:>10.3}  {:>10.3}  {:>9.5}  {:>8.5}  {:>5}  {:>7.3}  {:>6}{}{}",
                 m.index,
                 m.freq_hz,
                 m.omega_d_rad_s,
-                m.damping_ratio,
-                m.log_decrement,
+                round_off_to_zero(m.damping_ratio),
+                round_off_to_zero(m.log_decrement),
                 m.whirl_label(),
                 m.forward_share,
                 m.dominant_rotor,
-                if m.damping_ratio < 0.0 {
+                m.support_share
+                    .map(|s| format!("  supports {:>3.0}%", 100.0 * s))
+                    .unwrap_or_default(),
+                if m.damping_ratio < UNSTABLE_DAMPING_RATIO {
                     "  UNSTABLE (negative damping: the motion grows)"
                 } else {
                     ""
@@ -200,7 +247,7 @@ pub fn run(args: &ModesArgs) -> Result<()> {
         .flat_map(|s| {
             s.modes
                 .iter()
-                .filter(|m| m.damping_ratio < 0.0)
+                .filter(|m| m.damping_ratio < UNSTABLE_DAMPING_RATIO)
                 .map(move |m| format!("mode {} at {} rpm", m.index, s.reference_rpm))
         })
         .collect();

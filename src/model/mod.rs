@@ -380,6 +380,23 @@ pub struct Bearing {
     /// A linear bearing's or seal's coefficients against its journal's speed; they replace
     /// `kind`'s stiffness and `damping` at every speed.
     pub table: Option<table::SpeedTable>,
+    /// Index into [`Model::supports`] of the support (housing, pedestal) the outer race sits
+    /// on; `None` with `outer` `None` is a bearing to ground. Never set together with `outer`.
+    pub support: Option<usize>,
+}
+
+/// A bearing housing or pedestal: a point mass with x and y DOF on springs and dampers to
+/// ground, on which the outer races of one or more bearings sit. It does not turn.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Support {
+    /// Name.
+    pub name: String,
+    /// Mass moving in x and in y, kg.
+    pub mass: f64,
+    /// Stiffness to ground, N/m.
+    pub stiffness: Coeffs2,
+    /// Viscous damping to ground, N·s/m.
+    pub damping: Coeffs2,
 }
 
 impl Bearing {
@@ -389,6 +406,16 @@ impl Bearing {
         match &self.table {
             Some(t) => t.at(model.rotors[self.inner.rotor].speed_ratio * ref_rpm),
             None => (self.linear_stiffness(), self.damping),
+        }
+    }
+
+    /// Global x DOF of the outer race (y follows): the outer rotor's node or the support;
+    /// `None` for a bearing to ground.
+    pub fn outer_dof(&self, model: &Model) -> Option<usize> {
+        match (self.outer, self.support) {
+            (Some(o), _) => Some(o.dof()),
+            (None, Some(s)) => Some(model.support_dof(s)),
+            (None, None) => None,
         }
     }
 
@@ -442,6 +469,8 @@ pub struct Model {
     pub rotors: Vec<Rotor>,
     /// Bearings.
     pub bearings: Vec<Bearing>,
+    /// Supports (bearing housings, pedestals) with their own x, y DOF, after every rotor's.
+    pub supports: Vec<Support>,
     /// Gravity along −y, m/s², when enabled.
     pub gravity: Option<f64>,
     /// Integrator settings.
@@ -461,9 +490,56 @@ impl Model {
         self.rotors.iter().map(Rotor::n_nodes).sum()
     }
 
-    /// Total number of DOF.
+    /// Total number of DOF: four per rotor node, then two (x, y) per support.
     pub fn n_dof(&self) -> usize {
+        self.n_node_dofs() + 2 * self.supports.len()
+    }
+
+    /// Number of the rotors' DOF (four per node); the supports' DOF follow them.
+    pub fn n_node_dofs(&self) -> usize {
         self.n_nodes() * DOF_PER_NODE
+    }
+
+    /// Global x DOF of support `s` (its y is the next one).
+    pub fn support_dof(&self, s: usize) -> usize {
+        self.n_node_dofs() + 2 * s
+    }
+
+    /// Whether global DOF `dof` is a rotation (a node's α or β), rad; otherwise a
+    /// displacement, m.
+    pub fn is_rotation(&self, dof: usize) -> bool {
+        dof < self.n_node_dofs() && dof % DOF_PER_NODE >= 2
+    }
+
+    /// Label of a global DOF, e.g. `HP:3 x` or `support pedestal 1 y`.
+    pub fn dof_label(&self, dof: usize) -> String {
+        if dof >= self.n_node_dofs() {
+            let s = (dof - self.n_node_dofs()) / 2;
+            return match self.supports.get(s) {
+                Some(sup) => format!("support {} {}", sup.name, ["x", "y"][dof % 2]),
+                None => format!("DOF {dof}"),
+            };
+        }
+        let comp = ["x", "y", "alpha", "beta"][dof % DOF_PER_NODE];
+        let index = dof / DOF_PER_NODE;
+        for r in &self.rotors {
+            if (r.first_node..r.first_node + r.n_nodes()).contains(&index) {
+                return format!("{}:{} {comp}", r.name, index - r.first_node + 1);
+            }
+        }
+        format!("DOF {dof}")
+    }
+
+    /// Global y DOF of every rotor node and every support (where gravity acts).
+    pub fn vertical_dofs(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.n_nodes())
+            .map(|i| i * DOF_PER_NODE + 1)
+            .chain((0..self.supports.len()).map(|s| self.support_dof(s) + 1))
+    }
+
+    /// The bearings whose outer race sits on support `s`.
+    pub fn bearings_on_support(&self, s: usize) -> impl Iterator<Item = &Bearing> + '_ {
+        self.bearings.iter().filter(move |b| b.support == Some(s))
     }
 
     /// Spin speed of every rotor (rad/s) at a reference speed (rad/s).

@@ -25,6 +25,7 @@ pub struct Preset {
 const STUDY: &str = include_str!("../../assets/scenarios/paper-study.toml");
 const VALIDATION: &str = include_str!("../../assets/scenarios/paper-validation.toml");
 const FRISWELL: &str = include_str!("../../assets/scenarios/friswell-5-9-1.toml");
+const PEDESTALS: &str = include_str!("../../assets/scenarios/friswell-pedestals.toml");
 
 /// The name of the default preset.
 pub const DEFAULT: &str = "paper-study";
@@ -85,6 +86,13 @@ pub const PRESETS: &[Preset] = &[
         summary: "Friswell et al. (2010) Example 5.9.1: two-disk rotor on 1 MN/m bearings",
         file: "assets/scenarios/friswell-5-9-1.toml",
         source: FRISWELL,
+        overrides: &[],
+    },
+    Preset {
+        name: "friswell-pedestals",
+        summary: "friswell-5-9-1 with each bearing on a 20 kg anisotropic pedestal (an example of [[support]])",
+        file: "assets/scenarios/friswell-pedestals.toml",
+        source: PEDESTALS,
         overrides: &[],
     },
 ];

@@ -193,7 +193,46 @@ impl Scene {
         }
     }
 
-    /// Bearings: the outer race (fixed, or on the outer rotor), balls at the cage angle.
+    /// A support under a bearing: a housing around the outer race (whose outer radius is
+    /// `race_r`, m) at `co`, moving with the support, on a post towards the ground. Returns
+    /// how far below the axis the label goes, m.
+    fn housing(
+        &self,
+        co: [f32; 3],
+        race_r: f64,
+        shaft_r: f64,
+        out: &mut Drawing,
+        bounds: &mut Bounds,
+    ) -> f64 {
+        let color = [0.36, 0.40, 0.46, 1.0];
+        let outer = race_r + 0.6 * shaft_r;
+        let t = (0.035 * self.length) as f32;
+        out.bodies.push(Annulus {
+            center: co,
+            axis: [1.0, 0.0, 0.0],
+            inner_radius: race_r as f32,
+            outer_radius: outer as f32,
+            thickness: t,
+            color,
+            spin: None,
+        });
+        let post = 1.2 * outer;
+        let center = [co[0], co[1] - (outer + 0.5 * post) as f32, co[2]];
+        out.bodies.push(Annulus {
+            center,
+            axis: [0.0, 1.0, 0.0],
+            inner_radius: 0.0,
+            outer_radius: 0.5 * t,
+            thickness: post as f32,
+            color,
+            spin: None,
+        });
+        bounds.grow(co, (outer + post) as f32);
+        outer + post + 0.3 * shaft_r
+    }
+
+    /// Bearings: the outer race (fixed, on the outer rotor or on a support, drawn as a
+    /// housing), balls at the cage angle.
     fn bearings(&self, out: &mut Drawing, bounds: &mut Bounds) {
         let e = self.exaggeration;
         for b in &self.model.bearings {
@@ -207,12 +246,14 @@ impl Scene {
                 }
                 BearingKind::Linear { .. } => (0.0, 0, 0.0),
             };
-            let (co, outer_r) = match b.outer {
-                Some(o) => (self.node_pose(o).0, self.shapes[o.rotor].radius[o.node]),
-                None => {
-                    let z = self.model.rotors[b.inner.rotor].node_z[b.inner.node];
-                    (world(z, 0.0, 0.0, e), inner_r * 1.35)
+            let z = self.model.rotors[b.inner.rotor].node_z[b.inner.node];
+            let (co, outer_r) = match (b.outer, b.support) {
+                (Some(o), _) => (self.node_pose(o).0, self.shapes[o.rotor].radius[o.node]),
+                (None, Some(s)) => {
+                    let d = self.model.support_dof(s);
+                    (world(z, self.q[d], self.q[d + 1], e), inner_r * 1.35)
                 }
+                (None, None) => (world(z, 0.0, 0.0, e), inner_r * 1.35),
             };
             let gap = (clearance * e).min(0.3 * inner_r);
             let ball_r = 0.5 * (outer_r - inner_r).max(0.2 * inner_r);
@@ -239,14 +280,18 @@ impl Scene {
                     color: [0.80, 0.80, 0.84, 1.0],
                 });
             }
-            let name = if b.outer.is_some() {
-                format!("{} (intershaft)", b.name)
-            } else {
-                b.name.clone()
+            let mut below = race_in + 0.6 * inner_r;
+            let name = match (b.outer, b.support) {
+                (Some(_), _) => format!("{} (intershaft)", b.name),
+                (None, Some(s)) => {
+                    below = self.housing(co, race_in + 0.35 * inner_r, inner_r, out, bounds);
+                    format!("{} on {}", b.name, self.model.supports[s].name)
+                }
+                (None, None) => b.name.clone(),
             };
             out.labels.push(Label3d {
                 text: name,
-                at: [co[0], co[1] - (race_in + 0.6 * inner_r) as f32, co[2]],
+                at: [co[0], co[1] - below as f32, co[2]],
             });
         }
     }

@@ -448,7 +448,8 @@ impl Scene {
         }
         // Automatic exaggeration from a slowly decaying peak deflection.
         let mut now: f64 = 0.0;
-        for node in self.q.chunks_exact(4) {
+        let nodes = self.model.n_node_dofs().min(self.q.len());
+        for node in self.q[..nodes].chunks_exact(4) {
             now = now.max((node[0] * node[0] + node[1] * node[1]).sqrt());
         }
         self.peak = (self.peak * 0.995).max(now);

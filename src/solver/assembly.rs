@@ -1,14 +1,15 @@
 //! Assembly of the global matrices `M`, `K`, `C` and `G` from a [`Model`], kept sparse.
 //!
 //! Global DOF are the rotors' DOF one after the other (LP then HP in the paper), four per node,
-//! `[x, y, α, β]`. Each rotor's block holds its shaft elements, disks, bolted joints (their linear
+//! `[x, y, α, β]`, then two (x, y) per support (bearing housing, pedestal). Each rotor's block holds its shaft elements, disks, bolted joints (their linear
 //! part: ks and kθ1) and bearings to ground; bearings between rotors couple the blocks. `G` is
 //! stored per unit spin of each rotor, so `Σ_r ω_r G_r` is the gyroscopic matrix at any speeds.
 //!
 //! Which bearings enter `K` is chosen by [`AssemblyOptions`]: linear analyses (modes, Campbell)
 //! put every bearing in, Hertz ones linearised; the time integrator keeps the Hertz bearings and
 //! the bearings between rotors out of `K` and treats them as forces on a few DOF, which leaves
-//! `K`, `M` and `C` block-diagonal by rotor.
+//! `K`, `M` and `C` block-diagonal by rotor and support (a support's block holds its mass and
+//! its springs and dampers to ground; the bearings on it are forces between blocks).
 
 use nalgebra::{DMatrix, SymmetricEigen};
 use nalgebra_sparse::{CooMatrix, CsrMatrix};
@@ -79,6 +80,8 @@ pub struct System {
     pub rayleigh: Vec<(f64, f64)>,
     /// First DOF and DOF count of each rotor.
     pub rotor_dofs: Vec<(usize, usize)>,
+    /// First DOF and DOF count (2) of each support.
+    pub support_dofs: Vec<(usize, usize)>,
 }
 
 /// Triplet accumulator.
@@ -259,7 +262,7 @@ impl System {
                 DampingModel::Rayleigh { alpha, beta } => (alpha, beta),
                 DampingModel::Modal { xi1, xi2 } => {
                     // The rotor on its bearings: ground bearings as they are linearised, bearings
-                    // to other rotors as if grounded with the same stiffness.
+                    // to other rotors or on supports as if grounded with the same stiffness.
                     let mut ks = blk.k.clone();
                     for b in &model.bearings {
                         let kb = b.linear_stiffness();
@@ -300,20 +303,29 @@ impl System {
             rayleigh.push((alpha, beta));
             rotor_dofs.push((off, rotor.n_dof()));
         }
+        let mut support_dofs = Vec::new();
+        for (s, sup) in model.supports.iter().enumerate() {
+            let j = model.support_dof(s);
+            tm.add(j, j, sup.mass);
+            tm.add(j + 1, j + 1, sup.mass);
+            add_trip(&mut tk, j, j, &sup.stiffness, 1.0);
+            add_trip(&mut tc, j, j, &sup.damping, 1.0);
+            support_dofs.push((j, 2));
+        }
         for b in &model.bearings {
             let i = b.inner.dof();
             let tabled = b.table.is_some();
-            let include_k = match (&b.kind, b.outer) {
+            let outer = b.outer_dof(model);
+            let include_k = match (&b.kind, outer) {
                 (BearingKind::Hertz(_), _) => opts.hertz_linearized,
                 (BearingKind::Linear { .. }, None) => !tabled || opts.inter_rotor_linear,
                 (BearingKind::Linear { .. }, Some(_)) => opts.inter_rotor_linear,
             };
-            let include_c = (b.outer.is_none() && !tabled) || opts.inter_rotor_linear;
+            let include_c = (outer.is_none() && !tabled) || opts.inter_rotor_linear;
             let (kb, cb) = b.coefficients_at(model, ref_rpm);
-            let put = |t: &mut Triplets, k: &Coeffs2| match b.outer {
+            let put = |t: &mut Triplets, k: &Coeffs2| match outer {
                 None => add_trip(t, i, i, k, 1.0),
-                Some(o) => {
-                    let j = o.dof();
+                Some(j) => {
                     add_trip(t, i, i, k, 1.0);
                     add_trip(t, j, j, k, 1.0);
                     add_trip(t, i, j, k, -1.0);
@@ -335,6 +347,7 @@ impl System {
             g,
             rayleigh,
             rotor_dofs,
+            support_dofs,
         })
     }
 

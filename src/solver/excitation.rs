@@ -42,7 +42,7 @@ pub(crate) fn gravity_load(model: &Model, m: &CsrMatrix<f64>) -> DVector<f64> {
     let mut gravity = DVector::zeros(n);
     if let Some(g) = model.gravity {
         let mut accel = DVector::zeros(n);
-        for i in (1..n).step_by(DOF_PER_NODE) {
+        for i in model.vertical_dofs() {
             accel[i] = -g;
         }
         spmv_add(m, &accel, &mut gravity, 1.0);

@@ -10,8 +10,8 @@
 //!    step of the full system, without refactoring `K̂`;
 //! 3. `q`, `q̇`, `q̈` follow from Newmark's formulas.
 //!
-//! `K̂` is block-diagonal by rotor (everything between rotors is in the condensed set), and its
-//! blocks are inverted once. In a run-up the gyroscopic term follows the speed: the difference
+//! `K̂` is block-diagonal by rotor and support (everything between blocks is in the condensed
+//! set), and its blocks are inverted once. In a run-up the gyroscopic term follows the speed: the difference
 //! `(ω − ω_f) G q̇_{n+1}` from the speed `ω_f` at which `K̂` was factored is iterated to
 //! convergence inside the step, and `K̂` is refactored when ω has moved by more than 2%.
 //! Every buffer is sized in [`Integrator::new`]; [`Integrator::step`] does not allocate.
@@ -81,9 +81,9 @@ pub enum SolverError {
         location: String,
     },
     /// A matrix that must be invertible was not.
-    #[error("the effective stiffness matrix of rotor {rotor} is singular")]
+    #[error("the effective stiffness matrix of {rotor} is singular")]
     Singular {
-        /// Rotor name.
+        /// What it belongs to: `rotor NAME`, `support NAME`.
         rotor: String,
     },
 }
@@ -135,8 +135,12 @@ pub struct Integrator {
     c_eff: CsrMatrix<f64>,
     omega_factored: f64,
     blocks: Vec<Block>,
-    rotor_dofs: Vec<(usize, usize)>,
-    rotor_names: Vec<String>,
+    /// First DOF and DOF count of each block of `K̂`: the rotors, then the supports.
+    block_dofs: Vec<(usize, usize)>,
+    /// "rotor LP", "support pedestal 1": what each block is, for messages.
+    block_names: Vec<String>,
+    /// The model's DOF labels and kinds, for messages.
+    dof_labels: DofLabels,
     unbalance: Vec<Unbalance>,
     gravity: DVector<f64>,
     elements: Vec<NlElement>,
@@ -181,6 +185,25 @@ pub struct Integrator {
     tables: Vec<(usize, crate::model::table::SpeedTable, f64)>,
 }
 
+/// What each global DOF is, kept from the model for the error messages of a step.
+struct DofLabels {
+    n_node_dofs: usize,
+    labels: Vec<String>,
+}
+
+impl DofLabels {
+    fn new(model: &Model) -> Self {
+        Self {
+            n_node_dofs: model.n_node_dofs(),
+            labels: (0..model.n_dof()).map(|d| model.dof_label(d)).collect(),
+        }
+    }
+
+    fn is_rotation(&self, dof: usize) -> bool {
+        dof < self.n_node_dofs && dof % DOF_PER_NODE >= 2
+    }
+}
+
 /// The nonlinear elements of `model`, each acting on a 2-vector relative coordinate: every
 /// Hertz bearing, every linear bearing between two rotors, and every bolted joint that is not
 /// linear.
@@ -188,7 +211,8 @@ fn nonlinear_elements(model: &Model) -> Vec<NlElement> {
     let mut elements = Vec::new();
     for b in &model.bearings {
         let pair = |d: usize| [d, d + 1];
-        let kind = match (&b.kind, b.outer) {
+        let outer = b.outer_dof(model);
+        let kind = match (&b.kind, outer) {
             (BearingKind::Hertz(h), _) => {
                 let ri = model.rotors[b.inner.rotor].speed_ratio;
                 let ro = b
@@ -200,7 +224,7 @@ fn nonlinear_elements(model: &Model) -> Vec<NlElement> {
                     cage_ratio: h.cage_speed(ri, ro),
                     pitch_sc: (std::f64::consts::TAU / h.n_balls as f64).sin_cos(),
                     // Damping of a Hertz bearing to ground is in C already.
-                    c: if b.outer.is_some() {
+                    c: if outer.is_some() {
                         b.damping
                     } else {
                         Default::default()
@@ -223,7 +247,7 @@ fn nonlinear_elements(model: &Model) -> Vec<NlElement> {
             name: b.name.clone(),
             kind,
             a: pair(b.inner.dof()),
-            b: b.outer.map(|o| pair(o.dof())),
+            b: outer.map(pair),
         });
     }
     for (ri, r) in model.rotors.iter().enumerate() {
@@ -294,8 +318,19 @@ impl Integrator {
             c_eff: sys.c.clone(),
             omega_factored: f64::NAN,
             blocks: Vec::new(),
-            rotor_dofs: sys.rotor_dofs.clone(),
-            rotor_names: model.rotors.iter().map(|r| r.name.clone()).collect(),
+            block_dofs: sys
+                .rotor_dofs
+                .iter()
+                .chain(&sys.support_dofs)
+                .copied()
+                .collect(),
+            block_names: model
+                .rotors
+                .iter()
+                .map(|r| format!("rotor {}", r.name))
+                .chain(model.supports.iter().map(|s| format!("support {}", s.name)))
+                .collect(),
+            dof_labels: DofLabels::new(model),
             unbalance,
             gravity,
             tables,
@@ -354,10 +389,10 @@ impl Integrator {
         self.blocks.clear();
         let m_dense = DMatrix::from(&self.m);
         let c_dense = DMatrix::from(&self.c_eff);
-        for (ri, &(off, len)) in self.rotor_dofs.iter().enumerate() {
+        for (ri, &(off, len)) in self.block_dofs.iter().enumerate() {
             let blk = khat.view((off, off), (len, len)).clone_owned();
             let inv = blk.try_inverse().ok_or_else(|| SolverError::Singular {
-                rotor: self.rotor_names[ri].clone(),
+                rotor: self.block_names[ri].clone(),
             })?;
             let mut forced: Vec<usize> = self
                 .unbalance
@@ -438,7 +473,7 @@ impl Integrator {
         let chol = DMatrix::from(&self.m)
             .cholesky()
             .ok_or(SolverError::Singular {
-                rotor: "(mass matrix)".into(),
+                rotor: "the model (its mass matrix, a DOF without mass?)".into(),
             })?;
         Ok(chol.solve(f))
     }
@@ -764,7 +799,7 @@ impl Integrator {
             return Ok(());
         }
         for (i, &x) in q.iter().enumerate() {
-            let rotation = i % DOF_PER_NODE >= 2;
+            let rotation = self.dof_labels.is_rotation(i);
             let (limit, unit) = if rotation {
                 (ROTATION_LIMIT, "rad")
             } else {
@@ -792,13 +827,11 @@ impl Integrator {
 
     /// Label of a global DOF, e.g. `HP:3 x`.
     fn dof_label(&self, dof: usize) -> String {
-        let comp = ["x", "y", "alpha", "beta"][dof % DOF_PER_NODE];
-        for (&(off, len), name) in self.rotor_dofs.iter().zip(&self.rotor_names) {
-            if (off..off + len).contains(&dof) {
-                return format!("{name}:{} {comp}", (dof - off) / DOF_PER_NODE + 1);
-            }
-        }
-        format!("DOF {dof}")
+        self.dof_labels
+            .labels
+            .get(dof)
+            .cloned()
+            .unwrap_or_else(|| format!("DOF {dof}"))
     }
 
     /// Time, s.

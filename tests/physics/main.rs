@@ -15,6 +15,7 @@ mod linear_model;
 mod scenario_errors;
 mod scenario_fuzz;
 mod sim;
+mod supports;
 mod tables;
 mod transient;
 mod unbalance;

@@ -196,3 +196,61 @@ fn a_gap_in_the_stream_restarts_the_history() {
     );
     assert!(!d.spectrum.ready);
 }
+
+/// A bearing on a support is drawn in a housing on a post, the housing and the outer race
+/// where the support has moved (×exaggeration), and named with its support.
+#[test]
+fn a_support_is_drawn_as_a_housing_that_moves_with_it() {
+    let model = presets::load("friswell-pedestals", &[]).unwrap();
+    let mut o = SceneOptions::defaults(&model, 2000.0);
+    o.exaggeration = Some(1000.0);
+    let mut s = Scene::new(&model, o).unwrap();
+    let dofs = s.trace_dofs().to_vec();
+    let mut f = whirl::frame(&model, &dofs, TAU * 25.0, 0, 16);
+    let d0 = model.support_dof(0);
+    f.q[d0] = 20e-6;
+    f.q[d0 + 1] = -10e-6;
+    s.push(&f);
+    let mut d = Drawing::default();
+    s.drawing(&mut d, &[]);
+    let posts = d
+        .bodies
+        .iter()
+        .filter(|b| b.axis == [0.0, 1.0, 0.0])
+        .count();
+    assert_eq!(posts, 2, "one post per support");
+    let b1 = &model.bearings[0];
+    let z = model.rotors[0].node_z[b1.inner.node];
+    let (want_y, want_z) = (1000.0 * -10e-6, -1000.0 * 20e-6);
+    let at_support: Vec<_> = d
+        .bodies
+        .iter()
+        .filter(|b| {
+            b.axis == [1.0, 0.0, 0.0]
+                && (b.center[0] as f64 - z).abs() < 1e-6
+                && (b.center[1] as f64 - want_y).abs() < 1e-6
+                && (b.center[2] as f64 - want_z).abs() < 1e-6
+        })
+        .collect();
+    assert_eq!(
+        at_support.len(),
+        2,
+        "the outer race and its housing, moved with the support"
+    );
+    let (race, housing) = (at_support[0], at_support[1]);
+    assert!(
+        housing.inner_radius >= race.outer_radius - 1e-6,
+        "the housing is around the race"
+    );
+    // The other support did not move: its housing is on the axis.
+    let b2 = &model.bearings[1];
+    let z2 = model.rotors[0].node_z[b2.inner.node];
+    assert!(
+        d.bodies
+            .iter()
+            .any(|b| (b.center[0] as f64 - z2).abs() < 1e-6
+                && b.center[1] == 0.0
+                && b.center[2] == 0.0)
+    );
+    assert!(d.labels.iter().any(|l| l.text == "bearing 1 on pedestal 1"));
+}

@@ -1,19 +1,90 @@
 //! A `[[bearing]]` table: the nodes it joins (to ground, or an intershaft bearing to another
 //! rotor), its kind (Hertzian ball bearing with clearance, or linear coefficients), damping
-//! and mass; each value checked, with the field and the line named.
+//! and mass; and a `[[support]]` (housing, pedestal) that bearings' outer races sit on; each
+//! value checked, with the field and the line named.
 
-use super::schema::{BearingKindSpec, BearingSpec, TableSpec};
+use super::schema::{BearingKindSpec, BearingSpec, SupportSpec, TableSpec};
 use super::{Ctx, ScenarioError, check_name, find_node, finite, non_negative, positive, required};
 use crate::model::elements::Coeffs2;
 use crate::model::table::SpeedTable;
-use crate::model::{Bearing, BearingKind, HertzBearing, Rotor};
+use crate::model::{Bearing, BearingKind, HertzBearing, Rotor, Support};
 
-/// Builds a bearing from `bs` on `rotors`; `before` are the bearings already built (names are
-/// unique).
+/// Builds a support from `ss`; `before` are the supports already built (names are unique).
+pub(super) fn build_support(
+    ctx: &Ctx,
+    ss: &toml::Spanned<SupportSpec>,
+    before: &[Support],
+) -> Result<Support, ScenarioError> {
+    let span = ss.span();
+    let s = ss.get_ref();
+    check_name(ctx, Some(span.clone()), "support.name", &s.name)?;
+    let f = format!("support[{}]", s.name);
+    if before.iter().any(|o| o.name == s.name) {
+        return Err(ctx.err(
+            Some(span),
+            format!("{f}.name"),
+            &s.name,
+            "support names must be unique",
+        ));
+    }
+    if !(s.mass.is_finite() && s.mass > 0.0) {
+        return Err(ctx.err(
+            Some(span),
+            format!("{f}.mass"),
+            s.mass,
+            "must be a finite mass in kg greater than 0 (a massless support is a spring in \
+             series: fold it into the bearing's stiffness)",
+        ));
+    }
+    let opt = |name: &str, v: Option<f64>| optional(ctx, &span, &f, name, v);
+    let nn = |name: &str, v: f64| non_negative(ctx, &span, &format!("{f}.{name}"), v);
+    Ok(Support {
+        name: s.name.clone(),
+        mass: s.mass,
+        stiffness: Coeffs2 {
+            xx: nn("kxx", s.kxx)?,
+            xy: opt("kxy", s.kxy)?,
+            yx: opt("kyx", s.kyx)?,
+            yy: nn("kyy", s.kyy)?,
+        },
+        damping: Coeffs2 {
+            xx: nn("cxx", s.cxx.unwrap_or(0.0))?,
+            xy: opt("cxy", s.cxy)?,
+            yx: opt("cyx", s.cyx)?,
+            yy: nn("cyy", s.cyy.unwrap_or(0.0))?,
+        },
+    })
+}
+
+/// Refuses a support that no bearing sits on (its mass would hang on its springs alone, a
+/// mode of its own that nothing excites: almost always a misspelt `support`).
+pub(super) fn check_supports_connected(
+    ctx: &Ctx,
+    specs: &[toml::Spanned<SupportSpec>],
+    bearings: &[Bearing],
+) -> Result<(), ScenarioError> {
+    for (i, ss) in specs.iter().enumerate() {
+        if !bearings.iter().any(|b| b.support == Some(i)) {
+            let name = &ss.get_ref().name;
+            return Err(ctx.err(
+                Some(ss.span()),
+                format!("support[{name}]"),
+                format!("\"{name}\""),
+                "no bearing sits on this support: give a [[bearing]] support = \"NAME\", or \
+                 remove the support",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Builds a bearing from `bs` on `rotors` and `supports`; `before` are the bearings already
+/// built (names are unique).
 pub(super) fn build_bearing(
     ctx: &Ctx,
     bs: &toml::Spanned<BearingSpec>,
     rotors: &[Rotor],
+    supports: &[Support],
     before: &[Bearing],
 ) -> Result<Bearing, ScenarioError> {
     let span = bs.span();
@@ -52,6 +123,33 @@ pub(super) fn build_bearing(
             ));
         }
     };
+    let support = match &b.support {
+        None => None,
+        Some(name) => {
+            if outer.is_some() {
+                return Err(ctx.err(
+                    Some(span),
+                    format!("{f}.support"),
+                    format!("\"{name}\""),
+                    "an outer race sits on another rotor (outer_rotor) or on a support, not both",
+                ));
+            }
+            let Some(i) = supports.iter().position(|s| &s.name == name) else {
+                let names: Vec<_> = supports.iter().map(|s| s.name.as_str()).collect();
+                return Err(ctx.err(
+                    Some(span),
+                    format!("{f}.support"),
+                    format!("\"{name}\""),
+                    if names.is_empty() {
+                        "no such support: the scenario has no [[support]]".to_string()
+                    } else {
+                        format!("no such support; the supports are {}", names.join(", "))
+                    },
+                ));
+            };
+            Some(i)
+        }
+    };
     let opt = |name: &str, v: Option<f64>| optional(ctx, &span, &f, name, v);
     let damping = Coeffs2 {
         xx: non_negative(ctx, &span, &format!("{f}.cxx"), b.cxx.unwrap_or(0.0))?,
@@ -84,6 +182,7 @@ pub(super) fn build_bearing(
         damping,
         mass,
         table,
+        support,
     })
 }
 

@@ -240,11 +240,17 @@ fn build(spec: &ScenarioFile, ctx: &Ctx) -> Result<Model, ScenarioError> {
         node_offset += rotor.n_nodes();
         rotors.push(rotor);
     }
+    let mut supports = Vec::new();
+    for ss in &spec.support {
+        let support = bearing::build_support(ctx, ss, &supports)?;
+        supports.push(support);
+    }
     let mut bearings = Vec::new();
     for bs in &spec.bearing {
-        let bearing = bearing::build_bearing(ctx, bs, &rotors, &bearings)?;
+        let bearing = bearing::build_bearing(ctx, bs, &rotors, &supports, &bearings)?;
         bearings.push(bearing);
     }
+    bearing::check_supports_connected(ctx, &spec.support, &bearings)?;
     let integrator = settings::integrator(ctx, &spec.integrator)?;
     let dt = integrator.dt;
     let record = settings::record(ctx, &spec.record, &rotors)?;
@@ -254,6 +260,7 @@ fn build(spec: &ScenarioFile, ctx: &Ctx) -> Result<Model, ScenarioError> {
         rpm,
         rotors,
         bearings,
+        supports,
         gravity: spec.gravity.enabled.then_some(spec.gravity.g),
         integrator,
         record,

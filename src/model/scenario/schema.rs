@@ -31,6 +31,9 @@ pub struct ScenarioFile {
     /// Bearings to ground or between rotors (`[[bearing]]`).
     #[serde(default)]
     pub bearing: Vec<Spanned<BearingSpec>>,
+    /// Bearing housings and pedestals (`[[support]]`) that bearings' outer races sit on.
+    #[serde(default)]
+    pub support: Vec<Spanned<SupportSpec>>,
     /// Gravity.
     #[serde(default)]
     pub gravity: GravitySpec,
@@ -215,6 +218,8 @@ pub struct BearingSpec {
     pub outer_rotor: Option<String>,
     /// Node of the outer race on `outer_rotor`.
     pub outer_node: Option<usize>,
+    /// Name of the `[[support]]` the outer race sits on (instead of ground).
+    pub support: Option<String>,
     /// Linear: stiffness, N/m.
     pub kxx: Option<f64>,
     /// Linear: stiffness, N/m.
@@ -247,6 +252,33 @@ pub struct BearingSpec {
     pub mass: Option<f64>,
     /// Linear bearing or seal: coefficients against the journal rotor's speed.
     pub table: Option<TableSpec>,
+}
+
+/// `[[support]]`: a bearing housing or pedestal, a point mass on springs and dampers to
+/// ground.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupportSpec {
+    /// Name, which bearings give as `support`.
+    pub name: String,
+    /// Mass moving in x and y, kg (> 0).
+    pub mass: f64,
+    /// Stiffness to ground, N/m.
+    pub kxx: f64,
+    /// Stiffness to ground, N/m.
+    pub kyy: f64,
+    /// Cross stiffness, N/m.
+    pub kxy: Option<f64>,
+    /// Cross stiffness, N/m.
+    pub kyx: Option<f64>,
+    /// Damping to ground, N·s/m.
+    pub cxx: Option<f64>,
+    /// Damping to ground, N·s/m.
+    pub cyy: Option<f64>,
+    /// Cross damping, N·s/m.
+    pub cxy: Option<f64>,
+    /// Cross damping, N·s/m.
+    pub cyx: Option<f64>,
 }
 
 /// The kind of a bearing.
