@@ -26,6 +26,9 @@ pub struct Branch {
     pub whirl: Vec<Whirl>,
     /// Rotor with the largest share at each speed.
     pub dominant_rotor: Vec<usize>,
+    /// Whether the supports hold more of the energy than any rotor, at each speed.
+    #[serde(skip)]
+    pub on_supports: Vec<bool>,
 }
 
 /// An excitation line: frequency (Hz) = `hz_per_rev_s` × reference speed (rev/s), i.e.
@@ -53,7 +56,7 @@ pub struct Crossing {
     pub branch: usize,
     /// Whirl of the branch there.
     pub whirl: Whirl,
-    /// Rotor the mode lives on.
+    /// Rotor the mode lives on, or `supports` where they hold most of its energy.
     pub rotor: String,
     /// Excitation label.
     pub excitation: String,
@@ -148,6 +151,7 @@ pub fn campbell_until(
                     freq_hz: vec![m.freq_hz],
                     whirl: vec![m.whirl],
                     dominant_rotor: vec![m.dominant_rotor],
+                    on_supports: vec![m.on_supports()],
                 });
             }
             last = ms.into_iter().take(count).collect();
@@ -181,6 +185,7 @@ pub fn campbell_until(
             b.freq_hz.push(m.freq_hz);
             b.whirl.push(m.whirl);
             b.dominant_rotor.push(m.dominant_rotor);
+            b.on_supports.push(m.on_supports());
             next[bi] = m.clone();
         }
         last = next;
@@ -206,7 +211,11 @@ pub fn campbell_until(
                         freq_hz: e.hz_per_rev_s * r / 60.0,
                         branch: b.index,
                         whirl: b.whirl[i],
-                        rotor: model.rotors[b.dominant_rotor[i]].name.clone(),
+                        rotor: if b.on_supports[i] {
+                            "supports".to_string()
+                        } else {
+                            model.rotors[b.dominant_rotor[i]].name.clone()
+                        },
                         excitation: e.label.clone(),
                     });
                 }

@@ -112,6 +112,12 @@ impl Mode {
     pub fn is_unstable(&self) -> bool {
         self.damping_ratio < UNSTABLE_DAMPING_RATIO
     }
+
+    /// Whether the supports hold more of the mode's kinetic energy than any rotor (a
+    /// pedestal mode).
+    pub fn on_supports(&self) -> bool {
+        self.rotor_share.iter().all(|&r| self.support_share > r)
+    }
 }
 
 /// Computes the modes of `system` with rotor speeds `speeds` (rad/s, one per rotor), sorted by

@@ -138,7 +138,11 @@ fn mode_out(model: &Model, i: usize, m: &Mode, shapes: bool) -> ModeOut {
         forward_share: m.forward_share,
         rotor_share: m.rotor_share.clone(),
         support_share: has_supports.then_some(m.support_share),
-        dominant_rotor: model.rotors[m.dominant_rotor].name.clone(),
+        dominant_rotor: if m.on_supports() {
+            "supports".to_string()
+        } else {
+            model.rotors[m.dominant_rotor].name.clone()
+        },
         shape: shapes.then(|| node_shapes(model, m)),
         support_shape: (shapes && has_supports).then(|| support_shapes(model, m)),
     }

@@ -174,12 +174,15 @@ fn stiff_supports_tend_to_the_grounded_bearings() {
         .collect();
     let mut last = f64::INFINITY;
     for k in [1e8, 1e9, 1e10, 1e11, 1e12] {
-        let set: Vec<String> = ["pedestal 1", "pedestal 2"]
+        // The book's bearings are undamped.
+        let set: Vec<String> = ["1", "2"]
             .iter()
             .flat_map(|p| {
                 [
-                    format!("support.{p}.kxx={k:e}"),
-                    format!("support.{p}.kyy={k:e}"),
+                    format!("support.pedestal {p}.kxx={k:e}"),
+                    format!("support.pedestal {p}.kyy={k:e}"),
+                    format!("bearing.bearing {p}.cxx=0"),
+                    format!("bearing.bearing {p}.cyy=0"),
                 ]
             })
             .collect();
