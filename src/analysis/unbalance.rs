@@ -110,9 +110,9 @@ pub struct Response {
     /// Their rotor indices.
     #[serde(skip)]
     pub spool_rotors: Vec<usize>,
-    /// Nodes, as `ROTOR:NODE`.
+    /// Where the response is read: nodes as `ROTOR:NODE`, then each support by its name.
     pub nodes: Vec<String>,
-    /// The nodes.
+    /// The nodes (not the supports).
     #[serde(skip)]
     pub node_ids: Vec<GlobalNode>,
     /// Per speed.
@@ -145,7 +145,7 @@ fn solve_speed(
     model: &Model,
     system: &System,
     spool_rotors: &[usize],
-    nodes: &[GlobalNode],
+    points: &[usize],
     rpm: f64,
     keep_full: bool,
 ) -> Result<SolvedSpeed, UnbalanceError> {
@@ -174,12 +174,9 @@ fn solve_speed(
                 spool: model.rotors[ri].name.clone(),
             })?;
         per_spool.push(
-            nodes
+            points
                 .iter()
-                .map(|nd| {
-                    let d = nd.index * DOF_PER_NODE;
-                    NodeResponse::new(x[d], x[d + 1])
-                })
+                .map(|&d| NodeResponse::new(x[d], x[d + 1]))
                 .collect::<Vec<_>>(),
         );
         if keep_full {
@@ -187,7 +184,7 @@ fn solve_speed(
         }
     }
     let sum = |f: fn(&NodeResponse) -> f64| {
-        (0..nodes.len())
+        (0..points.len())
             .map(|j| per_spool.iter().map(|s| f(&s[j])).sum())
             .collect()
     };
@@ -202,8 +199,9 @@ fn solve_speed(
     ))
 }
 
-/// Solves the response at `speeds_rpm` (reference speed) at `nodes`; the full response is
-/// kept at the speeds of `shapes_at` (rpm, each must be one of the speeds).
+/// Solves the response at `speeds_rpm` (reference speed) at `nodes`, and at every support
+/// (housing, pedestal: its label is its name, after the nodes); the full response is kept at
+/// the speeds of `shapes_at` (rpm, each must be one of the speeds).
 pub fn unbalance_response(
     model: &Model,
     speeds_rpm: &[f64],
@@ -217,6 +215,12 @@ pub fn unbalance_response(
     if spool_rotors.is_empty() {
         return Err(UnbalanceError::NoUnbalance);
     }
+    // Where the response is read: the nodes' x DOF, then the supports'.
+    let points: Vec<usize> = nodes
+        .iter()
+        .map(|nd| nd.index * DOF_PER_NODE)
+        .chain((0..model.supports.len()).map(|s| model.support_dof(s)))
+        .collect();
     // Speeds are independent: solved in parallel (rayon's pool), collected in order.
     use rayon::prelude::*;
     let solved: Vec<SolvedSpeed> = speeds_rpm
@@ -226,7 +230,7 @@ pub fn unbalance_response(
                 model,
                 &system,
                 &spool_rotors,
-                nodes,
+                &points,
                 rpm,
                 shapes_at.contains(&rpm),
             )
@@ -246,7 +250,11 @@ pub fn unbalance_response(
             .map(|&ri| model.rotors[ri].name.clone())
             .collect(),
         spool_rotors,
-        nodes: nodes.iter().map(|&nd| model.node_label(nd)).collect(),
+        nodes: nodes
+            .iter()
+            .map(|&nd| model.node_label(nd))
+            .chain(model.supports.iter().map(|s| s.name.clone()))
+            .collect(),
         node_ids: nodes.to_vec(),
         speeds,
         shapes,

@@ -197,7 +197,8 @@ fn figures(
     Ok(written)
 }
 
-/// The deflected shape at `rpm`: each rotor's major semi-axis along its axis, per spool.
+/// The deflected shape at `rpm`: each rotor's major semi-axis along its axis, per spool, and
+/// each support's as a dot at its bearings.
 fn shape(
     out: &Path,
     model: &Model,
@@ -229,6 +230,29 @@ fn shape(
                 name: format!("rotor {}, {spool} unbalance", model.rotors[ri].name),
                 points,
                 mark: if si == 0 { Mark::Line } else { Mark::Dashed },
+                color: colour,
+            });
+            colour += 1;
+        }
+    }
+    // Supports (housings, pedestals): their motion as dots at their bearings' positions.
+    for (si, spool) in resp.spools.iter().enumerate() {
+        let points: Vec<(f64, f64)> = (0..model.supports.len())
+            .flat_map(|s| {
+                let d = model.support_dof(s);
+                let nr =
+                    crate::analysis::unbalance::NodeResponse::new(full[si][d], full[si][d + 1]);
+                model.bearings_on_support(s).map(move |b| {
+                    let z = model.rotors[b.inner.rotor].node_z[b.inner.node];
+                    (z, 1e6 * nr.major_m)
+                })
+            })
+            .collect();
+        if !points.is_empty() {
+            chart.series.push(Series {
+                name: format!("supports, {spool} unbalance"),
+                points,
+                mark: Mark::Dots,
                 color: colour,
             });
             colour += 1;

@@ -158,6 +158,10 @@ fn a_rotor_on_pedestals_is_the_two_dof_closed_form() {
         );
         // Isotropic: a circular forward orbit, y lagging x by 90°.
         assert!((full[0][d + 1] + i * got).norm() < 1e-9 * sup.norm());
+        // The outputs read each support after the nodes, by its name.
+        assert_eq!(resp.nodes, ["R:4", "p1", "p2"]);
+        assert!((s.spools[0][1].x - sup).norm() < 1e-9 * sup.norm());
+        assert!((s.spools[0][2].x - sup).norm() < 1e-9 * sup.norm());
     }
 }
 
