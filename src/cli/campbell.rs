@@ -84,8 +84,9 @@ pub fn run(a: &CampbellArgs) -> Result<()> {
         .filter(|x| x.excitation.starts_with("1x"))
     {
         outln!(
-            "  {:8.0} rpm (HP)  {:7.2} Hz  mode {:2} {:>8} on {:<3}  excited by {}",
+            "  {:8.0} rpm ({})  {:7.2} Hz  mode {:2} {:>8} on {:<3}  excited by {}",
             x.rpm,
+            model.reference_name(),
             x.freq_hz,
             x.branch,
             format!("{:?}", x.whirl).to_lowercase(),

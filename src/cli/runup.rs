@@ -112,7 +112,6 @@ pub fn run(a: &RunupArgs) -> Result<()> {
     pb.finish_and_clear();
     let mut meta = PointsMeta {
         kind: "run-up",
-        x_label: "reference (HP) speed during the run-up, rpm",
         settings: vec![
             ("from_rpm".into(), from.into()),
             ("to_rpm".into(), to.into()),
@@ -142,8 +141,9 @@ pub fn run(a: &RunupArgs) -> Result<()> {
     write_points(&a.out, "runup", model, &prov, output, &pts, &peaks, &meta)?;
     for p in &peaks {
         outln!(
-            "resonance crossed at {:.0} rpm (HP): {:.2} µm half p-p",
+            "resonance crossed at {:.0} rpm ({}): {:.2} µm half p-p",
             p.rpm,
+            model.reference_name(),
             p.amplitude_m * 1e6
         );
     }

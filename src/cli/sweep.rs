@@ -203,7 +203,6 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     let complete = missing_rpm.is_empty() && n_failed == 0;
     let meta = PointsMeta {
         kind: "sweep",
-        x_label: "reference (HP) speed, rpm",
         settings: vec![
             ("settle_s".into(), a.settle.into()),
             ("first_settle_s".into(), a.first_settle.into()),
@@ -243,8 +242,9 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     );
     for p in &peaks {
         outln!(
-            "peak at {:.0} rpm (HP): {:.2} µm half p-p",
+            "peak at {:.0} rpm ({}): {:.2} µm half p-p",
             p.rpm,
+            model.reference_name(),
             p.amplitude_m * 1e6
         );
     }

@@ -168,8 +168,9 @@ pub fn run(a: &UnbalanceArgs) -> Result<()> {
                 ),
             });
         outln!(
-            "peak at {:.0} rpm (HP), {} from {} unbalance: {:.2} µm major semi-axis, {af}{margin}",
+            "peak at {:.0} rpm ({}), {} from {} unbalance: {:.2} µm major semi-axis, {af}{margin}",
             p.rpm,
+            model.reference_name(),
             p.node,
             p.spool,
             1e6 * p.amplitude_m

@@ -626,6 +626,16 @@ impl Model {
         Ok(())
     }
 
+    /// Name of the rotor whose speed is the reference speed (the first with `speed_ratio`
+    /// 1: the HP in the paper), or `reference` where none turns at it; outputs write speeds
+    /// as "rpm (NAME)".
+    pub fn reference_name(&self) -> &str {
+        self.rotors
+            .iter()
+            .find(|r| r.speed_ratio == 1.0)
+            .map_or("reference", |r| r.name.as_str())
+    }
+
     /// Finds a rotor by name.
     pub fn rotor_index(&self, name: &str) -> Option<usize> {
         self.rotors.iter().position(|r| r.name == name)

@@ -105,7 +105,7 @@ fn campbell_figure(
         .fold(0.0_f64, |m, f| m.max(*f));
     let mut chart = Chart::new(
         &format!("{}: Campbell diagram", model.name),
-        "reference (HP) speed, rpm",
+        &crate::report::speed_axis(model, ""),
         "natural frequency, Hz",
     );
     chart.y_range = Some((0.0, fmax * 1.05));

@@ -250,6 +250,12 @@ pub fn remove_stale_frames(dir: &Path, keep: u64) -> Result<usize, ReportError> 
     Ok(removed)
 }
 
+/// A figure's speed axis, `reference (NAME) speed{during}, rpm`, NAME the rotor that turns at
+/// the reference speed (the HP in the paper).
+pub fn speed_axis(model: &crate::model::Model, during: &str) -> String {
+    format!("reference ({}) speed{during}, rpm", model.reference_name())
+}
+
 /// `text` for a `#` comment line: control characters (a newline would end the comment and
 /// break the table under it) written as escapes.
 pub fn comment_text(text: &str) -> String {

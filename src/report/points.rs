@@ -52,12 +52,22 @@ struct SweepRow {
     error: Option<String>,
 }
 
+/// The speed axis of a sweep's or run-up's figures.
+fn speed_axis_of(model: &Model, meta: &PointsMeta) -> String {
+    super::speed_axis(
+        model,
+        if meta.kind == "run-up" {
+            " during the run-up"
+        } else {
+            ""
+        },
+    )
+}
+
 /// What a speed-point file says about how it was made.
 pub struct PointsMeta {
     /// `sweep` or `run-up`.
     pub kind: &'static str,
-    /// The speed axis' label.
-    pub x_label: &'static str,
     /// The run's settings, for the headers.
     pub settings: Vec<(String, serde_json::Value)>,
     /// Whether every speed asked for was run and none failed.
@@ -267,7 +277,7 @@ fn write_figures(
             "{}: amplitude-frequency curve at {label} (x){mark}",
             model.name
         ),
-        meta.x_label,
+        &speed_axis_of(model, meta),
         "half peak-to-peak amplitude, µm",
     );
     chart.series.push(Series::line(
@@ -314,7 +324,7 @@ fn write_figures(
         }
         let map = ColorMap {
             title: format!("{}: cascade of {label} x{mark}", model.name),
-            x_label: "reference (HP) speed, rpm".into(),
+            x_label: super::speed_axis(model, ""),
             y_label: "frequency, Hz".into(),
             z_label: "amplitude, dB re max".into(),
             x: rpm.clone(),
@@ -330,7 +340,7 @@ fn write_figures(
             "{}: bolted-joint secant bending stiffness range{mark}",
             model.name
         ),
-        meta.x_label,
+        &speed_axis_of(model, meta),
         "secant bending stiffness, N·m/rad",
     );
     kc.series.push(Series::line(

@@ -145,7 +145,7 @@ fn figures(
             "{}: unbalance response (linear), major semi-axis",
             model.name
         ),
-        "reference (HP) speed, rpm",
+        &crate::report::speed_axis(model, ""),
         "major semi-axis, µm",
     );
     amp.series = per_curve(resp, |rpm, r| (rpm, 1e6 * r.major_m));
@@ -175,7 +175,7 @@ fn figures(
     written.extend(line_chart(&out.join("bode_amplitude"), &amp)?);
     let mut phase = Chart::new(
         &format!("{}: unbalance response (linear), phase of x", model.name),
-        "reference (HP) speed, rpm",
+        &crate::report::speed_axis(model, ""),
         "phase of x, degrees",
     );
     phase.series = per_curve(resp, |rpm, r| (rpm, r.x_phase_deg));
