@@ -317,65 +317,71 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if json {
         outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        let n = &report.newmark;
-        outln!("machine: {}", report.machine);
-        outln!(
-            "newmark ({}, {} rpm, {} DOF, {} condensed, 1 thread): {:.0} steps/s (median of \
+        print_report(&report)?;
+    }
+    Ok(())
+}
+
+/// The benchmark's figures as text.
+fn print_report(report: &BenchReport) -> Result<()> {
+    let n = &report.newmark;
+    outln!("machine: {}", report.machine);
+    outln!(
+        "newmark ({}, {} rpm, {} DOF, {} condensed, 1 thread): {:.0} steps/s (median of \
              2000-step windows), {:.2} us/step (best {:.2}, worst {:.2}), {:.1}x real time, \
              {:.2} Newton iterations/step",
-            n.scenario,
-            n.hp_rpm,
-            n.dof,
-            n.condensed_dof,
-            n.steps_per_second,
-            n.microseconds_per_step,
-            n.best_microseconds_per_step,
-            n.worst_microseconds_per_step,
-            n.real_time_factor,
-            n.mean_newton_iterations
-        );
-        if let Some(s) = &report.sweep {
-            outln!(
-                "sweep ({}, {} speeds {}-{} rpm, settle {} s, record {} s, {} threads): {:.1} s, \
+        n.scenario,
+        n.hp_rpm,
+        n.dof,
+        n.condensed_dof,
+        n.steps_per_second,
+        n.microseconds_per_step,
+        n.best_microseconds_per_step,
+        n.worst_microseconds_per_step,
+        n.real_time_factor,
+        n.mean_newton_iterations
+    );
+    if let Some(s) = &report.sweep {
+        outln!(
+            "sweep ({}, {} speeds {}-{} rpm, settle {} s, record {} s, {} threads): {:.1} s, \
                  {:.3} s per speed per thread, peak memory {:.0} MiB",
-                s.scenario,
-                s.speeds,
-                s.from_rpm,
-                s.to_rpm,
-                s.settle_s,
-                s.record_s,
-                s.threads,
-                s.seconds,
-                s.seconds_per_speed_per_thread,
-                s.peak_rss_mib
-            );
-        }
-        for c in &report.check_dt {
-            outln!(
-                "check-dt ({}, {} rpm, {} s): run {:.2} s, with the check {:.2} s: +{:.0}% \
+            s.scenario,
+            s.speeds,
+            s.from_rpm,
+            s.to_rpm,
+            s.settle_s,
+            s.record_s,
+            s.threads,
+            s.seconds,
+            s.seconds_per_speed_per_thread,
+            s.peak_rss_mib
+        );
+    }
+    for c in &report.check_dt {
+        outln!(
+            "check-dt ({}, {} rpm, {} s): run {:.2} s, with the check {:.2} s: +{:.0}% \
                  (restart at {} s, window {} s)",
-                c.scenario,
-                c.hp_rpm,
-                c.duration_s,
-                c.run_seconds,
-                c.checked_seconds,
-                100.0 * c.extra_share,
-                show(c.restart_s),
-                show(c.window_s)
-            );
-        }
-        if let Some(r) = &report.render {
-            outln!(
-                "render ({}, {}x{}, {} frames): {:.1} frames/s render + readback, {:.1} frames/s \
+            c.scenario,
+            c.hp_rpm,
+            c.duration_s,
+            c.run_seconds,
+            c.checked_seconds,
+            100.0 * c.extra_share,
+            show(c.restart_s),
+            show(c.window_s)
+        );
+    }
+    if let Some(r) = &report.render {
+        outln!(
+            "render ({}, {}x{}, {} frames): {:.1} frames/s render + readback, {:.1} frames/s \
                  with PNG encode and write (end to end, simulation included)",
-                r["adapter"].as_str().unwrap_or("?"),
-                r["width"],
-                r["height"],
-                r["frames"],
-                r["render_readback_fps"].as_f64().unwrap_or(0.0),
-                r["export_png_fps"].as_f64().unwrap_or(0.0)
-            );
-        }
+            r["adapter"].as_str().unwrap_or("?"),
+            r["width"],
+            r["height"],
+            r["frames"],
+            r["render_readback_fps"].as_f64().unwrap_or(0.0),
+            r["export_png_fps"].as_f64().unwrap_or(0.0)
+        );
     }
     Ok(())
 }

@@ -134,17 +134,7 @@ fn check_size(model: &Model, spec: &RunSpec, duration: f64) -> Result<()> {
 /// The `simulate` command.
 pub fn run(args: &SimulateArgs) -> Result<()> {
     let out = &args.out;
-    let ext = out
-        .extension()
-        .map(|e| e.to_string_lossy().to_lowercase())
-        .unwrap_or_default();
-    if !matches!(ext.as_str(), "csv" | "json" | "arrow" | "feather") {
-        bail!(
-            "--out {}: unknown output format '{ext}'; use .csv or .json (text), or .arrow \
-             (Arrow IPC / Feather, binary, for big runs)",
-            out.display()
-        );
-    }
+    let ext = output_format(out)?;
     let loaded = args.source.load_full()?;
     let mut model = &loaded.model;
     let duration = args.duration.unwrap_or(model.integrator.duration);
@@ -253,8 +243,71 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
         Sink::Csv(s) => s.finish(&prov)?,
         Sink::Arrow(s) => s.finish(&prov)?,
     }
-    let secs = started.elapsed().as_secs_f64();
-    match error {
+    let run = Outcome {
+        out,
+        samples,
+        n_columns,
+        steps: total,
+        seconds: started.elapsed().as_secs_f64(),
+        last_t,
+        duration,
+        stopped,
+    };
+    run.report(error, dt_lines.as_ref().map(|(_, lines)| lines.as_slice()))
+}
+
+/// The output's format from its extension (lower case): csv, json, arrow or feather.
+fn output_format(out: &std::path::Path) -> Result<String> {
+    let ext = out
+        .extension()
+        .map(|e| e.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    if !matches!(ext.as_str(), "csv" | "json" | "arrow" | "feather") {
+        bail!(
+            "--out {}: unknown output format '{ext}'; use .csv or .json (text), or .arrow \
+             (Arrow IPC / Feather, binary, for big runs)",
+            out.display()
+        );
+    }
+    Ok(ext)
+}
+
+/// How a written run ended, for the console and the exit status.
+struct Outcome<'a> {
+    out: &'a std::path::Path,
+    samples: usize,
+    n_columns: usize,
+    steps: u64,
+    /// Wall time, s.
+    seconds: f64,
+    /// Simulated time reached, s.
+    last_t: f64,
+    /// Simulated time asked for, s.
+    duration: f64,
+    /// Interrupted (Ctrl-C, SIGTERM) before the end.
+    stopped: bool,
+}
+
+impl Outcome<'_> {
+    /// Says what was written and how the run ended: Ok for a whole run, an error (the
+    /// interrupt's status, or the solver's failure) otherwise; `dt_lines` are the time-step
+    /// check's console lines.
+    fn report(
+        &self,
+        error: Option<rotorscope::solver::newmark::SolverError>,
+        dt_lines: Option<&[String]>,
+    ) -> Result<()> {
+        let Self {
+            out,
+            samples,
+            n_columns,
+            steps: total,
+            seconds: secs,
+            last_t,
+            duration,
+            stopped,
+        } = *self;
+        match error {
         None if stopped => Err(Interrupted(format!(
             "the run stopped at t = {last_t} s of {duration} s; the {} samples recorded are in {}, \
              marked incomplete",
@@ -270,10 +323,8 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
                 n_columns,
                 total
             );
-            if let Some((_, lines)) = &dt_lines {
-                for l in lines {
-                    eprintln!("{l}");
-                }
+            for l in dt_lines.unwrap_or_default() {
+                eprintln!("{l}");
             }
             if interrupt::requested() {
                 return Err(Interrupted(format!(
@@ -289,6 +340,7 @@ pub fn run(args: &SimulateArgs) -> Result<()> {
             samples,
             out.display()
         ),
+    }
     }
 }
 

@@ -8,13 +8,15 @@ use anyhow::{Result, bail};
 use clap::Args;
 
 use rotorscope::analysis::accuracy;
-use rotorscope::analysis::sweep::{SpeedPoint, SweepSpec, curve_peaks, run_sweep, window_problem};
+use rotorscope::analysis::sweep::{
+    Peak, SpeedPoint, SweepSpec, curve_peaks, run_sweep, window_problem,
+};
 use rotorscope::report::points::{PointsMeta, write_points};
 
 use super::interrupt::{self, Interrupted};
 use super::outln;
 use super::{Source, output_node, progress_bar, threads};
-use rotorscope::model::show;
+use rotorscope::model::{GlobalNode, Model, show};
 
 /// Most speeds one sweep may have (about a day of computing on two cores).
 const MAX_SPEEDS: f64 = 1e6;
@@ -161,16 +163,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     let output = output_node(model, a.node.as_deref())?;
     let n = count as usize;
     let threads = threads(a.threads);
-    let spec = SweepSpec {
-        speeds_rpm: (0..n).map(|i| a.from + a.step * i as f64).collect(),
-        settle_s: a.settle,
-        first_settle_s: a.first_settle,
-        record_s: a.record,
-        continuation: !a.no_continuation,
-        output,
-        fmax_hz: a.fmax,
-        threads,
-    };
+    let spec = sweep_spec(a, n, output, threads);
     // Ctrl-C or SIGTERM stops the sweep after the speeds in progress; what finished is
     // written, marked incomplete.
     interrupt::stoppable();
@@ -230,17 +223,49 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     }
     let prov = loaded.provenance(Vec::new());
     write_points(&a.out, "sweep", model, &prov, output, &pts, &peaks, &meta)?;
+    say_outcome(a, model, &pts, &peaks, &check_lines, n, secs, threads)
+}
+
+/// The sweep's spec from the flags: `n` speeds from `--from` by `--step`.
+fn sweep_spec(a: &SweepArgs, n: usize, output: GlobalNode, threads: usize) -> SweepSpec {
+    SweepSpec {
+        speeds_rpm: (0..n).map(|i| a.from + a.step * i as f64).collect(),
+        settle_s: a.settle,
+        first_settle_s: a.first_settle,
+        record_s: a.record,
+        continuation: !a.no_continuation,
+        output,
+        fmax_hz: a.fmax,
+        threads,
+    }
+}
+
+/// What the written sweep holds, on the console, and how it ended: an error where speeds are
+/// missing (interrupted) or failed. `secs` is its wall time.
+#[allow(clippy::too_many_arguments)]
+fn say_outcome(
+    a: &SweepArgs,
+    model: &Model,
+    pts: &[SpeedPoint],
+    peaks: &[Peak],
+    check_lines: &[String],
+    n: usize,
+    secs: f64,
+    threads: usize,
+) -> Result<()> {
+    let missing = n - pts.len();
+    let n_failed = pts.iter().filter(|p| p.error.is_some()).count();
     outln!(
         "{} speeds in {secs:.1} s ({:.3} s per speed per thread, {threads} threads){}",
         pts.len(),
         secs * threads as f64 / pts.len().max(1) as f64,
-        if missing_rpm.is_empty() {
+        if missing == 0 {
             ""
         } else {
             " — interrupted; the finished speeds are written, the missing ones listed"
         }
     );
-    for p in &peaks {
+    for p in peaks {
         outln!(
             "peak at {:.0} rpm ({}): {:.2} µm half p-p",
             p.rpm,
@@ -248,7 +273,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
             p.amplitude_m * 1e6
         );
     }
-    for l in &check_lines {
+    for l in check_lines {
         eprintln!("{l}");
     }
     for p in pts.iter().filter(|p| p.error.is_some()) {
@@ -258,7 +283,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         "wrote {}/sweep.csv, sweep.json, cascade.csv, amplitude.png/.svg, cascade.png/.svg, stiffness.png/.svg",
         a.out.display()
     );
-    if !missing_rpm.is_empty() {
+    if missing > 0 {
         return Err(Interrupted(format!(
             "the sweep ran {} of {n} speeds; {} and its figures are marked incomplete",
             pts.len(),
