@@ -29,6 +29,34 @@ pub struct Branch {
     /// Whether the supports hold more of the energy than any rotor, at each speed.
     #[serde(skip)]
     pub on_supports: Vec<bool>,
+    /// Damping ratio at each speed.
+    #[serde(skip)]
+    pub damping_ratio: Vec<f64>,
+}
+
+/// What an excitation line is.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Source {
+    /// `order` × the speed of rotor `rotor` (1: its unbalance, 2: misalignment, a crack).
+    Order {
+        /// 1, 2.
+        order: u32,
+        /// Rotor index.
+        rotor: usize,
+    },
+    /// The ball-pass (varying-compliance) frequency of Hertz bearing `bearing`.
+    BallPass {
+        /// Bearing index.
+        bearing: usize,
+    },
+}
+
+impl Source {
+    /// Whether this is the synchronous (1×) line of a rotor: what its unbalance excites.
+    pub fn is_synchronous(&self) -> bool {
+        matches!(self, Source::Order { order: 1, .. })
+    }
 }
 
 /// An excitation line: frequency (Hz) = `hz_per_rev_s` × reference speed (rev/s), i.e.
@@ -40,6 +68,9 @@ pub struct Excitation {
     /// Hz of excitation per rev/s of reference speed (the line's order); `slope` in JSON.
     #[serde(rename = "slope")]
     pub hz_per_rev_s: f64,
+    /// What the line is.
+    #[serde(skip)]
+    pub source: Source,
 }
 
 /// Below this frequency (Hz) a crossing is a rigid-body mode at rest, not a critical speed.
@@ -60,6 +91,32 @@ pub struct Crossing {
     pub rotor: String,
     /// Excitation label.
     pub excitation: String,
+    /// What the excitation is.
+    #[serde(skip)]
+    pub source: Source,
+    /// Whether the unbalance of the line's spool excites the mode: a synchronous (1×) line
+    /// meeting a mode that does not whirl backward. A backward mode at a 1× crossing is a
+    /// critical speed on paper only (isotropic bearings: unbalance cannot excite it).
+    pub excited: bool,
+    /// The mode's damping ratio there.
+    pub damping_ratio: f64,
+    /// The crossing's band, rpm: the half-power band `rpm·(1 ∓ ζ)` of the linear model, or
+    /// ±[`DEFAULT_BAND`] where ζ is not positive.
+    pub band_rpm: (f64, f64),
+}
+
+/// Half width of a crossing's band, as a share of its speed, where the mode's damping gives
+/// none (ζ ≤ 0).
+pub const DEFAULT_BAND: f64 = 0.03;
+
+/// The half-power band of a resonance at `rpm` with damping ratio `zeta`, rpm.
+pub fn crossing_band(rpm: f64, zeta: f64) -> (f64, f64) {
+    let h = if zeta > 0.0 && zeta.is_finite() {
+        zeta.min(DEFAULT_BAND)
+    } else {
+        DEFAULT_BAND
+    };
+    (rpm * (1.0 - h), rpm * (1.0 + h))
 }
 
 /// A Campbell diagram.
@@ -89,24 +146,45 @@ fn mac(a: &[Complex64], b: &[Complex64]) -> f64 {
 /// The excitation lines of a model: 1× and 2× of each rotor and each Hertz bearing's ball pass.
 pub fn excitations(model: &Model) -> Vec<Excitation> {
     let mut out = Vec::new();
-    for r in &model.rotors {
-        for k in [1.0, 2.0] {
+    for (ri, r) in model.rotors.iter().enumerate() {
+        for k in [1u32, 2] {
             out.push(Excitation {
                 label: format!("{k}x {}", r.name),
-                hz_per_rev_s: k * r.speed_ratio.abs(),
+                hz_per_rev_s: k as f64 * r.speed_ratio.abs(),
+                source: Source::Order {
+                    order: k,
+                    rotor: ri,
+                },
             });
         }
     }
-    for b in &model.bearings {
+    for (bi, b) in model.bearings.iter().enumerate() {
         if let BearingKind::Hertz(h) = &b.kind {
             let (wi, wo) = model.race_speeds(b, 1.0);
             out.push(Excitation {
                 label: format!("BPF {}", b.name),
                 hz_per_rev_s: h.ball_pass(wi, wo),
+                source: Source::BallPass { bearing: bi },
             });
         }
     }
     out
+}
+
+/// Speeds of the Campbell diagram drawn beside an export or in the viewer: 0 to a quarter
+/// above the highest speed of the run (at least 1000 rpm), in this many steps.
+pub const PICTURE_SPEEDS: usize = 60;
+
+/// The Campbell diagram (8 tracked modes) the picture shows for a run up to `max_rpm`
+/// (reference speed, rpm).
+pub fn campbell_up_to(model: &Model, max_rpm: f64) -> Result<Campbell, ModesError> {
+    let top = (1.25 * max_rpm.abs()).max(1000.0);
+    let rpm: Vec<f64> = (0..=PICTURE_SPEEDS)
+        .map(|i| top * i as f64 / PICTURE_SPEEDS as f64)
+        .collect();
+    let sys = System::assemble(model, crate::solver::assembly::AssemblyOptions::LINEAR)
+        .map_err(|e| ModesError::Assembly(e.to_string()))?;
+    campbell(model, &sys, &rpm, 8)
 }
 
 /// Computes the diagram at `rpm` (ascending), tracking `count` modes.
@@ -152,6 +230,7 @@ pub fn campbell_until(
                     whirl: vec![m.whirl],
                     dominant_rotor: vec![m.dominant_rotor],
                     on_supports: vec![m.on_supports()],
+                    damping_ratio: vec![m.damping_ratio],
                 });
             }
             last = ms.into_iter().take(count).collect();
@@ -186,6 +265,7 @@ pub fn campbell_until(
             b.whirl.push(m.whirl);
             b.dominant_rotor.push(m.dominant_rotor);
             b.on_supports.push(m.on_supports());
+            b.damping_ratio.push(m.damping_ratio);
             next[bi] = m.clone();
         }
         last = next;
@@ -206,11 +286,17 @@ pub fn campbell_until(
                     if e.hz_per_rev_s * r / 60.0 < RIGID_BODY_HZ {
                         continue;
                     }
+                    let zeta =
+                        b.damping_ratio[k - 1] + s * (b.damping_ratio[k] - b.damping_ratio[k - 1]);
                     crossings.push(Crossing {
                         rpm: r,
                         freq_hz: e.hz_per_rev_s * r / 60.0,
                         branch: b.index,
                         whirl: b.whirl[i],
+                        source: e.source,
+                        excited: e.source.is_synchronous() && b.whirl[i] != Whirl::Backward,
+                        damping_ratio: zeta,
+                        band_rpm: crossing_band(r, zeta),
                         rotor: if b.on_supports[i] {
                             "supports".to_string()
                         } else {

@@ -78,11 +78,7 @@ pub fn run(a: &CampbellArgs) -> Result<()> {
         "{} — critical speeds (crossings of the tracked modes with 1x lines):",
         model.name
     );
-    for x in c
-        .crossings
-        .iter()
-        .filter(|x| x.excitation.starts_with("1x"))
-    {
+    for x in c.crossings.iter().filter(|x| x.source.is_synchronous()) {
         outln!(
             "  {:8.0} rpm ({})  {:7.2} Hz  mode {:2} {:>8} on {:<3}  excited by {}",
             x.rpm,

@@ -91,6 +91,13 @@ pub struct SceneArgs {
     /// Deflection exaggeration (default: chosen from the motion).
     #[arg(long)]
     pub exaggeration: Option<f64>,
+    /// Hide the Campbell panel (modes against speed, the 1x lines, the critical speeds and the
+    /// current speed, beside the 3D view) and the crossing banner
+    #[arg(long)]
+    pub no_campbell: bool,
+    /// Draw the 2x and ball-pass lines and their crossings in the Campbell panel too
+    #[arg(long)]
+    pub campbell_all: bool,
 }
 
 impl Default for SceneArgs {
@@ -102,6 +109,8 @@ impl Default for SceneArgs {
             waterfall: false,
             window: 1.0,
             exaggeration: None,
+            no_campbell: false,
+            campbell_all: false,
         }
     }
 }
@@ -137,6 +146,8 @@ pub fn scene_options(args: &SceneArgs, model: &Model, max_rpm: f64) -> Result<Sc
         }
         o.exaggeration = Some(e);
     }
+    o.campbell = !args.no_campbell;
+    o.campbell_all_lines = args.campbell_all;
     Ok(o)
 }
 
@@ -320,7 +331,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if let Some(g) = &args.gif {
         wrote.push(format!("GIF {}", g.display()));
     }
-    outln!("wrote {}", wrote.join(" and "));
+    if let Some(p) = rotorscope::export::frame_log_path(&spec) {
+        wrote.push(format!("the per-frame log {}", p.display()));
+    }
+    outln!("wrote {}", wrote.join(", "));
     outln!(
         "{} steps/frame, slow motion ×{:.1}; {:.2} s in all: settling {:.2} s, first frame {:.2} s, \
          then {:.1} frames/s",

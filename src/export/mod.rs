@@ -17,6 +17,7 @@ use crossbeam_channel::{Receiver, Sender, bounded};
 
 use crate::model::Model;
 use crate::render::{Headless, RenderError};
+use crate::report::frames::FrameLog;
 use crate::report::{AtomicFile, ReportError, write_png};
 use crate::scene::{Drawing, Fed, Scene, SceneError, SceneOptions};
 use crate::sim::{Delivery, Pace, SimConfig, SimError, spawn};
@@ -325,6 +326,16 @@ fn check(spec: &ExportSpec) -> Result<(), ExportError> {
     Ok(())
 }
 
+/// Where the per-frame log of `spec` goes: `frames.csv` in the PNG folder, else beside the
+/// GIF (`NAME.frames.csv`).
+pub fn frame_log_path(spec: &ExportSpec) -> Option<PathBuf> {
+    match (&spec.out_dir, &spec.gif) {
+        (Some(d), _) => Some(d.join("frames.csv")),
+        (None, Some(g)) => Some(g.with_extension("frames.csv")),
+        (None, None) => None,
+    }
+}
+
 /// Runs the simulation of `model` and writes `spec.frames` frames. `progress` is called
 /// after each written frame with the count so far. The frames written before a failure stay.
 pub fn export(
@@ -347,10 +358,32 @@ pub fn export(
     let frame_time = steps as f64 * dt;
     let settle_frames = (spec.settle / frame_time).ceil() as u64;
     let mut scene = Scene::new(model, spec.scene.clone())?;
+    if spec.scene.campbell {
+        let c = crate::analysis::campbell::campbell_up_to(model, spec.scene.max_rpm).map_err(|e| {
+            ExportError::Invalid(format!(
+                "the Campbell panel's diagram cannot be computed ({e}); --no-campbell leaves it \
+                 out"
+            ))
+        })?;
+        scene.set_campbell(Some(c));
+    }
     let mut hl = Headless::new(spec.size)?;
     hl.renderer.style.labels = spec.labels;
     adapter(&hl.gpu.summary.to_string());
     let mut outputs = Outputs::start(spec)?;
+    let log_path = frame_log_path(spec);
+    let mut log = match &log_path {
+        Some(p) => {
+            let node = spec
+                .scene
+                .orbit_nodes
+                .first()
+                .map(|n| model.node_label(*n))
+                .unwrap_or_default();
+            Some(FrameLog::create(p, model, &node)?)
+        }
+        None => None,
+    };
     let sim = spawn(
         model.clone(),
         SimConfig {
@@ -393,6 +426,12 @@ pub fn export(
                     break;
                 }
                 written += 1;
+                if let Some(l) = &mut log
+                    && let Err(e) = l.row(written, &scene.facts(&drawing))
+                {
+                    failure = Some(e.into());
+                    break;
+                }
                 match outputs.write(written, Arc::new(std::mem::take(&mut rgba))) {
                     Ok(true) => {}
                     Ok(false) => break,
@@ -411,6 +450,21 @@ pub fn export(
                 failure = Some(ExportError::Solver { written, source: e });
                 break;
             }
+        }
+    }
+    if let Some(l) = log {
+        let why = match (&failure, interrupted) {
+            (Some(e), _) => Some(e.to_string()),
+            (None, true) => Some(format!("interrupted after {written} frames")),
+            (None, false) if written < spec.frames => {
+                Some(format!("{written} of {} frames", spec.frames))
+            }
+            _ => None,
+        };
+        if let Err(e) = l.finish(why.as_deref())
+            && failure.is_none()
+        {
+            failure = Some(e.into());
         }
     }
     outputs.finish(failure)?;

@@ -258,6 +258,29 @@ impl Mesh2 {
         }
     }
 
+    /// A dashed line segment `w` px wide (dashes of 6 px, gaps of 4 px).
+    pub fn dashed_line(&mut self, a: [f32; 2], b: [f32; 2], w: f32, color: [f32; 4]) {
+        let (dash, gap) = (6.0, 4.0);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len = (dx * dx + dy * dy).sqrt();
+        if len < 1e-6 {
+            return;
+        }
+        let (ux, uy) = (dx / len, dy / len);
+        let mut t = 0.0;
+        while t < len {
+            let e = (t + dash).min(len);
+            self.line(
+                [a[0] + ux * t, a[1] + uy * t],
+                [a[0] + ux * e, a[1] + uy * e],
+                w,
+                color,
+                color,
+            );
+            t = e + gap;
+        }
+    }
+
     /// A filled circle (a marker dot) of radius `r` px.
     pub fn dot(&mut self, c: [f32; 2], r: f32, color: [f32; 4]) {
         const N: usize = 12;

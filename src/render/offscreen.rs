@@ -205,11 +205,7 @@ impl Headless {
         let [w, h] = self.target.size();
         // Text scales with the picture: 1 px per point at 720 rows.
         let ppp = text_scale([w, h]);
-        let layout = Layout::new(
-            Rect::new(0.0, 0.0, w as f32, h as f32),
-            drawing.orbits.len(),
-            ppp,
-        );
+        let layout = Layout::for_drawing(Rect::new(0.0, 0.0, w as f32, h as f32), drawing, ppp);
         let mut raw = egui::RawInput {
             screen_rect: Some(egui::Rect::from_min_size(
                 egui::Pos2::ZERO,

@@ -7,7 +7,9 @@ use glam::Mat4;
 
 use super::mesh::Mesh2;
 use super::{Camera, Rect, Style, project};
-use crate::scene::{Drawing, OrbitPanel, SpectrumPanel, format_count, nice_ceil};
+use crate::scene::{
+    Banner, CampbellPanel, Drawing, OrbitPanel, SpectrumPanel, format_count, nice_ceil,
+};
 
 /// Where the parts of a frame go, px.
 #[derive(Debug, Clone, PartialEq)]
@@ -18,13 +20,19 @@ pub struct Layout {
     pub orbits: Vec<Rect>,
     /// The spectrum.
     pub spectrum: Rect,
+    /// The Campbell panel, right of the 3D view, when the drawing has one.
+    pub campbell: Option<Rect>,
     /// Pixels per egui point: text and panel margins scale with it.
     pub scale: f32,
 }
 
+/// Share of the width the Campbell panel takes beside the 3D view.
+const CAMPBELL_WIDTH: f32 = 0.30;
+
 impl Layout {
-    /// The 3D view on top, the orbit panels and the spectrum in a strip below, inside `area`.
-    pub fn new(area: Rect, n_orbits: usize, scale: f32) -> Self {
+    /// The 3D view on top (the Campbell panel at its right when `campbell`), the orbit panels
+    /// and the spectrum in a strip below, inside `area`.
+    pub fn new(area: Rect, n_orbits: usize, campbell: bool, scale: f32) -> Self {
         let strip = (area.h * 0.42).min(area.w * 0.26).max(0.0);
         let top = area.h - strip;
         let n = n_orbits.max(1) as f32;
@@ -33,12 +41,28 @@ impl Layout {
             .map(|i| Rect::new(area.x + i as f32 * side, area.y + top, side, strip))
             .collect();
         let used = side * n_orbits as f32;
+        let cw = if campbell {
+            (CAMPBELL_WIDTH * area.w).floor()
+        } else {
+            0.0
+        };
         Self {
-            view3d: Rect::new(area.x, area.y, area.w, top),
+            view3d: Rect::new(area.x, area.y, area.w - cw, top),
             orbits,
             spectrum: Rect::new(area.x + used, area.y + top, area.w - used, strip),
+            campbell: campbell.then(|| Rect::new(area.x + area.w - cw, area.y, cw, top)),
             scale,
         }
+    }
+
+    /// The layout for `drawing` in `area`.
+    pub fn for_drawing(area: Rect, drawing: &Drawing, scale: f32) -> Self {
+        Self::new(
+            area,
+            drawing.orbits.len(),
+            drawing.campbell.is_some(),
+            scale,
+        )
     }
 }
 
@@ -259,8 +283,135 @@ fn waterfall_geometry(m: &mut Mesh2, s: &SpectrumPanel, plot: [f32; 4], (lo, hi)
     }
 }
 
+/// The Campbell panel's plot area `[x0, y0, x1, y1]`, px.
+fn campbell_plot(r: Rect, k: f32) -> [f32; 4] {
+    [
+        r.x + 44.0 * k,
+        r.y + 26.0 * k,
+        r.x + r.w - 14.0 * k,
+        r.y + r.h - 30.0 * k,
+    ]
+}
+
+/// Maps `(rpm, Hz)` into the Campbell plot `p`.
+fn campbell_px(c: &CampbellPanel, p: [f32; 4], q: [f32; 2]) -> [f32; 2] {
+    let [x0, y0, x1, y1] = p;
+    let ([r0, r1], [h0, h1]) = (c.rpm_range, c.hz_range);
+    [
+        x0 + (q[0] - r0) / (r1 - r0).max(1e-9) * (x1 - x0),
+        y1 - (q[1] - h0) / (h1 - h0).max(1e-9) * (y1 - y0),
+    ]
+}
+
+/// The part of segment `a`–`b` (rpm, Hz) below `top` Hz, if any.
+fn below(a: [f32; 2], b: [f32; 2], top: f32) -> Option<([f32; 2], [f32; 2])> {
+    match (a[1] <= top, b[1] <= top) {
+        (true, true) => Some((a, b)),
+        (false, false) => None,
+        (ina, _) => {
+            let t = (top - a[1]) / (b[1] - a[1]);
+            let m = [a[0] + t * (b[0] - a[0]), top];
+            Some(if ina { (a, m) } else { (m, b) })
+        }
+    }
+}
+
+/// Colour of an excitation line: its rotor's (LP blue, HP orange, ...), green for ball pass.
+fn line_color(rotor: Option<usize>) -> [f32; 4] {
+    match rotor {
+        Some(0) => [0.35, 0.55, 1.0, 0.95],
+        Some(1) => [1.0, 0.60, 0.25, 0.95],
+        Some(_) => [0.70, 0.45, 0.85, 0.95],
+        None => [0.45, 0.75, 0.45, 0.9],
+    }
+}
+
+/// Amber of an excited critical speed and of the crossing banner.
+const CRITICAL: [f32; 4] = [1.0, 0.78, 0.25, 1.0];
+/// The current speed's line.
+const NOW: [f32; 4] = [1.0, 0.35, 0.35, 0.95];
+
+fn campbell_geometry(m: &mut Mesh2, c: &CampbellPanel, r: Rect, k: f32) {
+    m.frame(r.corners(), 1.0, BORDER);
+    let p = campbell_plot(r, k);
+    let [x0, y0, x1, y1] = p;
+    if x1 - x0 < 20.0 || y1 - y0 < 20.0 {
+        return;
+    }
+    m.frame(p, 1.0, AXIS);
+    let (rs, hs) = campbell_steps(c);
+    let mut v = (c.rpm_range[0] / rs).ceil() * rs;
+    while v <= c.rpm_range[1] {
+        let x = campbell_px(c, p, [v, 0.0])[0];
+        m.rect([x - 0.5, y0, x + 0.5, y1], GRID);
+        v += rs;
+    }
+    let mut v = (c.hz_range[0] / hs).ceil() * hs;
+    while v <= c.hz_range[1] {
+        let y = campbell_px(c, p, [0.0, v])[1];
+        m.rect([x0, y - 0.5, x1, y + 0.5], GRID);
+        v += hs;
+    }
+    let top = c.hz_range[1];
+    let mode = [0.80, 0.82, 0.86, 0.95];
+    for b in &c.branches {
+        for i in 1..b.points.len() {
+            let Some((a, e)) = below(b.points[i - 1], b.points[i], top) else {
+                continue;
+            };
+            let (a, e) = (campbell_px(c, p, a), campbell_px(c, p, e));
+            if b.backward[i - 1] && b.backward[i] {
+                m.dashed_line(a, e, 1.4, mode);
+            } else {
+                m.line(a, e, 1.6, mode, mode);
+            }
+        }
+    }
+    for l in &c.lines {
+        let color = line_color(l.rotor);
+        let (a, e) = (campbell_px(c, p, [0.0, 0.0]), campbell_px(c, p, l.to));
+        if l.synchronous {
+            m.line(a, e, 1.4, color, color);
+        } else {
+            m.dashed_line(a, e, 1.0, color);
+        }
+    }
+    let xn = campbell_px(c, p, [c.current_rpm, 0.0])[0];
+    if xn >= x0 && xn <= x1 {
+        m.dashed_vline(xn, y0, y1, 1.5, NOW);
+    }
+    for x in &c.criticals {
+        let q = campbell_px(c, p, [x.rpm, x.hz]);
+        if x.active {
+            m.dot(q, 7.5, [1.0, 1.0, 1.0, 0.9]);
+        }
+        if x.excited {
+            m.dot(q, 4.5, CRITICAL);
+        } else {
+            m.dot(q, 2.5, [0.55, 0.57, 0.62, 1.0]);
+        }
+    }
+    for q in &c.current_points {
+        if q[1] <= top {
+            m.dot(campbell_px(c, p, *q), 3.0, NOW);
+        }
+    }
+}
+
+/// Grid steps of the Campbell panel: rpm and Hz, about five each.
+fn campbell_steps(c: &CampbellPanel) -> (f32, f32) {
+    let step = |range: f32| nice_ceil((range / 5.0).max(1e-3) as f64) as f32;
+    (
+        step(c.rpm_range[1] - c.rpm_range[0]),
+        step(c.hz_range[1] - c.hz_range[0]),
+    )
+}
+
 /// Builds the 2D geometry of a frame.
 pub(super) fn build(m: &mut Mesh2, d: &Drawing, layout: &Layout, view_proj: Mat4) {
+    if let (Some(c), Some(r)) = (&d.campbell, layout.campbell) {
+        campbell_geometry(m, c, r, layout.scale);
+    }
     for (p, r) in d.orbits.iter().zip(&layout.orbits) {
         orbit_geometry(m, p, *r, layout.scale);
     }
@@ -341,6 +492,89 @@ pub(super) fn paint_text(
     if layout.spectrum.w > 20.0 {
         spectrum_text(&pen, &d.spectrum, layout.spectrum, layout.scale);
     }
+    if let (Some(c), Some(r)) = (&d.campbell, layout.campbell) {
+        campbell_text(&pen, c, r, layout.scale);
+    }
+    if let Some(b) = &d.banner {
+        banner_text(&pen, b, layout.view3d);
+    }
+}
+
+/// The Campbell panel's title, axes, line labels and critical-speed numbers.
+fn campbell_text(pen: &Pen, c: &CampbellPanel, r: Rect, scale: f32) {
+    pen.small((r.x + 8.0, r.y + 5.0), Align2::LEFT_TOP, &c.title, TEXT);
+    let p = campbell_plot(r, scale);
+    let [x0, y0, x1, y1] = p;
+    if x1 - x0 < 20.0 || y1 - y0 < 20.0 {
+        return;
+    }
+    let (rs, hs) = campbell_steps(c);
+    let mut v = (c.rpm_range[0] / rs).ceil() * rs;
+    while v <= c.rpm_range[1] + 1e-3 {
+        let x = campbell_px(c, p, [v, 0.0])[0];
+        pen.small(
+            (x, y1 + 3.0),
+            Align2::CENTER_TOP,
+            format_count(v as f64),
+            DIM,
+        );
+        v += rs;
+    }
+    pen.small(
+        (x1, y1 + 14.0 * pen.ppp),
+        Align2::RIGHT_TOP,
+        &c.x_label,
+        DIM,
+    );
+    let mut v = (c.hz_range[0] / hs).ceil() * hs;
+    while v <= c.hz_range[1] + 1e-3 {
+        let y = campbell_px(c, p, [0.0, v])[1];
+        pen.small(
+            (x0 - 4.0, y),
+            Align2::RIGHT_CENTER,
+            format_count(v as f64),
+            DIM,
+        );
+        v += hs;
+    }
+    pen.small((x0 + 4.0, y0 + 2.0), Align2::LEFT_TOP, "Hz", DIM);
+    for l in &c.lines {
+        let q = campbell_px(c, p, l.to);
+        pen.small(
+            (q[0] - 3.0, q[1] + 2.0),
+            Align2::RIGHT_TOP,
+            &l.label,
+            srgb(line_color(l.rotor)),
+        );
+    }
+    for x in &c.criticals {
+        if let Some(n) = x.number {
+            let q = campbell_px(c, p, [x.rpm, x.hz]);
+            pen.small(
+                (q[0] + 6.0, q[1] - 4.0),
+                Align2::LEFT_BOTTOM,
+                n,
+                srgb(CRITICAL),
+            );
+        }
+    }
+}
+
+/// The crossing banner along the bottom of the 3D view: amber while a critical speed is
+/// being crossed, quieter after it.
+fn banner_text(pen: &Pen, b: &Banner, v3: Rect) {
+    let (fg, bg) = if b.crossing {
+        (Color32::from_rgb(25, 20, 5), srgb(CRITICAL))
+    } else {
+        (TEXT, Color32::from_black_alpha(170))
+    };
+    let galley = pen
+        .painter
+        .layout_no_wrap(b.text.clone(), pen.body.clone(), fg);
+    let at = pen.pt(v3.x + 0.5 * v3.w, v3.y + v3.h - 14.0 * pen.ppp);
+    let rect = Align2::CENTER_BOTTOM.anchor_size(at, galley.size());
+    pen.painter.rect_filled(rect.expand(5.0), 4.0, bg);
+    pen.painter.galley(rect.min, galley, fg);
 }
 
 /// The overlay lines, the scale bar's length and (teaching) the parts' names in the 3D view.

@@ -149,7 +149,7 @@ fn campbell_figure(
     let crit: Vec<(f64, f64)> = c
         .crossings
         .iter()
-        .filter(|x| x.excitation.starts_with("1x"))
+        .filter(|x| x.source.is_synchronous())
         .map(|x| (x.rpm, x.freq_hz))
         .collect();
     chart.series.push(Series {

@@ -7,6 +7,7 @@
 
 pub mod arrow;
 pub mod campbell;
+pub mod frames;
 pub mod plot;
 pub mod points;
 pub mod record;

@@ -129,6 +129,97 @@ pub struct ScaleBar {
     pub label: String,
 }
 
+/// A tracked mode in the Campbell panel.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CampbellBranch {
+    /// Mode number (by frequency at the first speed).
+    pub mode: usize,
+    /// `(reference speed rpm, natural frequency Hz)` at each speed of the diagram.
+    pub points: Vec<[f32; 2]>,
+    /// Whether the mode whirls backward at each point (drawn dashed).
+    pub backward: Vec<bool>,
+}
+
+/// An excitation line in the Campbell panel, from the origin to `to`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CampbellLine {
+    /// Label, e.g. `1x LP`.
+    pub label: String,
+    /// Where the line leaves the panel: `(rpm, Hz)`.
+    pub to: [f32; 2],
+    /// The rotor whose multiple it is (its colour); `None` for a ball-pass line.
+    pub rotor: Option<usize>,
+    /// Whether it is a 1× line.
+    pub synchronous: bool,
+}
+
+/// A critical speed in the Campbell panel: where a mode meets an excitation line.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CriticalMark {
+    /// Reference speed, rpm.
+    pub rpm: f32,
+    /// Frequency, Hz.
+    pub hz: f32,
+    /// Whether the spool's unbalance excites it (drawn prominent).
+    pub excited: bool,
+    /// Its number among the excited critical speeds, by speed.
+    pub number: Option<usize>,
+    /// Whether the speed is inside its band now.
+    pub active: bool,
+}
+
+/// The Campbell panel: modes against speed, the excitation lines, the critical speeds and the
+/// current speed.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CampbellPanel {
+    /// Title.
+    pub title: String,
+    /// Speed axis label (the reference rotor named).
+    pub x_label: String,
+    /// Speed axis range, rpm.
+    pub rpm_range: [f32; 2],
+    /// Frequency axis range, Hz.
+    pub hz_range: [f32; 2],
+    /// Tracked modes.
+    pub branches: Vec<CampbellBranch>,
+    /// Excitation lines.
+    pub lines: Vec<CampbellLine>,
+    /// Critical speeds.
+    pub criticals: Vec<CriticalMark>,
+    /// The current reference speed, rpm.
+    pub current_rpm: f32,
+    /// Where the current speed meets each line, `(rpm, Hz)`, in the order of `lines`.
+    pub current_points: Vec<[f32; 2]>,
+}
+
+/// What one drawn frame shows, for the export's per-frame log (`frames.csv`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameFacts {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// Each rotor's speed, rpm.
+    pub rotor_rpm: Vec<f64>,
+    /// The first orbit panel's largest radius over its trail, µm.
+    pub amplitude_um: f64,
+    /// The first bolted joint's secant bending stiffness (N·m/rad) and stage (1 or 2).
+    pub joint: Option<(f64, u8)>,
+    /// Deflection exaggeration.
+    pub exaggeration: f64,
+    /// The critical speed being crossed (the banner's number), if any.
+    pub crossing: Option<usize>,
+}
+
+/// A banner over the 3D view: a critical speed being crossed, or just passed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Banner {
+    /// Text.
+    pub text: String,
+    /// The critical speed's number (1, 2, ... by speed among the excited ones).
+    pub critical: usize,
+    /// True while the speed is inside the band (drawn prominent); false after it.
+    pub crossing: bool,
+}
+
 /// Everything one picture shows, in plain numbers.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Drawing {
@@ -148,6 +239,10 @@ pub struct Drawing {
     pub overlay: Vec<String>,
     /// The deflection scale bar.
     pub scale_bar: Option<ScaleBar>,
+    /// The Campbell panel, when the scene has a diagram and shows it.
+    pub campbell: Option<CampbellPanel>,
+    /// The crossing banner.
+    pub banner: Option<Banner>,
     /// Bounds of the undeflected scene, world m (for the camera).
     pub bounds: [[f32; 3]; 2],
 }

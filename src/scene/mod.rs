@@ -12,6 +12,7 @@
 //! World frame: `X` is the rotor axis (model `z`), `Y` is up (model `y`), `Z = −x`, a proper
 //! rotation of the model frame, so the view's whirl direction is the model's.
 
+mod campbell;
 mod drawing;
 mod machine;
 mod orbits;
@@ -21,6 +22,7 @@ mod spectrum;
 use std::collections::VecDeque;
 use std::f64::consts::TAU;
 
+pub use campbell::excited_crossings;
 pub use drawing::*;
 use overlay::short;
 pub use overlay::{format_count, format_length};
@@ -79,6 +81,10 @@ pub struct SceneOptions {
     pub max_rpm: f64,
     /// Deflection exaggeration; `None` chooses one from the motion.
     pub exaggeration: Option<f64>,
+    /// Show the Campbell panel (when the scene has a diagram, [`Scene::set_campbell`]).
+    pub campbell: bool,
+    /// Draw the 2× and ball-pass lines and their crossings in the Campbell panel too.
+    pub campbell_all_lines: bool,
 }
 
 impl SceneOptions {
@@ -115,6 +121,8 @@ impl SceneOptions {
             spectrum_window: 1.0,
             max_rpm,
             exaggeration: None,
+            campbell: true,
+            campbell_all_lines: false,
         }
     }
 }
@@ -159,6 +167,9 @@ pub struct Scene {
     /// The stream's generation of the frames taken in.
     generation: u64,
     waterfall: VecDeque<WaterfallRow>,
+    /// The model's Campbell diagram, when given ([`Scene::set_campbell`]).
+    campbell: Option<crate::analysis::campbell::Campbell>,
+    watch: campbell::CrossingWatch,
 }
 
 impl std::fmt::Debug for Scene {
@@ -319,6 +330,8 @@ impl Scene {
             frames: 0,
             generation: 0,
             waterfall: VecDeque::with_capacity(WATERFALL_ROWS),
+            campbell: None,
+            watch: campbell::CrossingWatch::default(),
             opts,
         })
     }
@@ -356,6 +369,29 @@ impl Scene {
             .iter()
             .position(|r| r.speed_ratio != 0.0)?;
         Some(self.speed[i] / self.model.rotors[i].speed_ratio * 60.0 / TAU)
+    }
+
+    /// What `drawing` (this scene's latest) shows, for a per-frame log.
+    pub fn facts(&self, drawing: &Drawing) -> FrameFacts {
+        FrameFacts {
+            time_s: self.time,
+            rotor_rpm: self.speed.iter().map(|w| w * 60.0 / TAU).collect(),
+            amplitude_um: drawing.orbits.first().map_or(0.0, |o| o.peak as f64),
+            joint: self.model.first_joint().map(|(_, _, j)| {
+                let stage = if self.joint_k < j.k_theta1 * (1.0 - 1e-9) {
+                    2
+                } else {
+                    1
+                };
+                (self.joint_k, stage)
+            }),
+            exaggeration: self.exaggeration,
+            crossing: drawing
+                .banner
+                .as_ref()
+                .filter(|b| b.crossing)
+                .map(|b| b.critical),
+        }
     }
 
     /// Frames taken in.
@@ -502,6 +538,8 @@ impl Scene {
             }
         });
         self.orbits(out);
+        self.crossing_banner(out);
+        self.campbell_panel(out);
         self.spectrum(out);
         self.overlay(out, info);
     }

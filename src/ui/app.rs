@@ -4,6 +4,12 @@
 
 use super::*;
 
+/// The highest speed the viewer's Campbell diagram is drawn for, rpm: twice the starting
+/// speed, at least 2400 rpm (the diagram reaches a quarter beyond it).
+fn campbell_range(rpm: f64) -> f64 {
+    (2.0 * rpm).max(2400.0)
+}
+
 impl App {
     pub(super) fn new(opts: ViewerOptions) -> Result<Self, ViewerError> {
         let scene = Scene::new(&opts.model, opts.scene.clone())?;
@@ -23,8 +29,7 @@ impl App {
                 pace: crate::sim::Pace::Max,
             },
         )?;
-        let max_rpm = (opts.rpm * 2.5).max(3000.0);
-        let campbell = compute_campbell(opts.model.clone(), max_rpm);
+        let campbell = compute_campbell(opts.model.clone(), campbell_range(opts.rpm));
         let ctx = egui::Context::default();
         let orbit_choice = opts.scene.orbit_nodes.clone();
         let spectrum_choice = opts.scene.spectrum_node;
@@ -141,16 +146,20 @@ impl App {
         for c in o.commands {
             self.sim.send(c);
         }
+        // Before the scene is rebuilt, so that the new scene does not take the old diagram.
+        if o.recompute_campbell {
+            self.campbell = compute_campbell(
+                self.state.model.clone(),
+                campbell_range(self.state.target_rpm),
+            );
+            self.scene.set_campbell(None);
+        }
         if o.rebuild_scene {
             self.rebuild_scene();
             // A restart runs through its start-up transient again before the pace applies.
             self.settled = false;
             let steps = pace_steps(crate::sim::Pace::Max, self.state.model.integrator.dt);
             self.sim.send(Command::Pace(crate::sim::Pace::Max, steps));
-        }
-        if o.recompute_campbell {
-            let max_rpm = (self.state.target_rpm * 2.5).max(3000.0);
-            self.campbell = compute_campbell(self.state.model.clone(), max_rpm);
         }
     }
 
@@ -173,9 +182,14 @@ impl App {
         o.full_spectrum = self.full_spectrum;
         o.waterfall = self.waterfall;
         o.exaggeration = (!self.auto_exaggeration).then_some(self.exaggeration);
+        o.campbell = self.scene.options().campbell;
+        o.campbell_all_lines = self.scene.options().campbell_all_lines;
         match Scene::new(model, o) {
             Ok(s) => {
                 self.scene = s;
+                if let CampbellState::Ready(c) = &self.campbell {
+                    self.scene.set_campbell(Some(c.clone()));
+                }
                 self.sim
                     .send(Command::Trace(self.scene.trace_dofs().to_vec()));
             }
@@ -184,6 +198,7 @@ impl App {
     }
 
     pub(super) fn drain(&mut self) {
+        self.poll_campbell();
         if !self.settled && self.scene.time() >= SETTLE {
             self.settled = true;
             let o = self.state.apply(Action::ApplyPace);

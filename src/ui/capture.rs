@@ -182,6 +182,7 @@ impl App {
                 px(scene_rect.height()),
             ),
             self.drawing.orbits.len(),
+            self.drawing.campbell.is_some(),
             ppp,
         );
         renderer.paint_text(ui.painter(), &self.drawing, &l, &self.camera, ppp);

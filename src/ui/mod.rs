@@ -28,7 +28,7 @@ use winit::event::WindowEvent;
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
 use winit::window::{Window, WindowId};
 
-use crate::analysis::campbell::{Campbell, campbell};
+use crate::analysis::campbell::{Campbell, campbell_up_to};
 use crate::model::{GlobalNode, Model, presets};
 use crate::render::gpu::{AdapterSummary, GpuError, request_device, summary};
 use crate::render::{Camera, Layout, Overlay, Rect, Renderer, Target};
@@ -37,7 +37,6 @@ use crate::report::{ReportError, write_png};
 use crate::scene::Fed;
 use crate::scene::{Drawing, Scene, SceneError, SceneOptions};
 use crate::sim::{Command, Delivery, SimConfig, SimError, SimHandle, spawn};
-use crate::solver::assembly::{AssemblyOptions, System};
 use crate::solver::newmark::SpeedProfile;
 use state::{Action, PaceChoice, ViewerState, pace_steps};
 

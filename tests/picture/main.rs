@@ -7,6 +7,7 @@
 #[path = "../common/mod.rs"]
 mod common;
 
+mod campbell;
 #[cfg(feature = "render")]
 mod render;
 mod scene;

@@ -81,7 +81,7 @@ fn fixed_drawing(labels: bool) -> Drawing {
     d
 }
 
-fn render(d: &Drawing, size: [u32; 2], labels: bool) -> RgbaImage {
+pub(crate) fn render(d: &Drawing, size: [u32; 2], labels: bool) -> RgbaImage {
     let mut h = Headless::new(size).expect("a software adapter (see README: Mesa)");
     eprintln!("adapter: {}", h.gpu.summary);
     h.renderer.style.labels = labels;
@@ -96,7 +96,7 @@ const CHANNEL_TOLERANCE: u8 = 48;
 /// differently; see docs/performance.md for the measured difference between the two.
 const ALLOWED_SHARE: f64 = 0.005;
 
-fn golden(name: &str, img: &RgbaImage) {
+pub(crate) fn golden(name: &str, img: &RgbaImage) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let path = root.join("tests/golden").join(format!("{name}.png"));
     if std::env::var_os("ROTORSCOPE_UPDATE_GOLDEN").is_some() {
@@ -230,6 +230,7 @@ fn export_writes_whole_frames_that_change_where_the_rotor_moves() {
             "frame_00003.png",
             "frame_00004.png",
             "frame_00005.png",
+            "frames.csv",
             "orbit.gif"
         ],
         "whole frames only, no temporaries"
