@@ -235,3 +235,62 @@ fn ctrl_c_closes_the_viewer_cleanly_and_exits_130() {
     assert!(text.contains("interrupted"), "{text}");
     assert!(!text.contains("panicked"), "{text}");
 }
+
+/// Started at paper-study's first critical speed, the viewer shows the crossing banner (in
+/// its log and in the window's last frame) and the Campbell panel on screen at 1280×720.
+#[test]
+fn at_a_critical_speed_the_viewer_shows_the_banner_and_the_campbell_panel() {
+    let d = display();
+    let dir = std::env::temp_dir().join(format!("rotorscope-crossing-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let last = dir.join("last.png");
+    let out = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+        .args([
+            "view",
+            "--rpm",
+            "1514",
+            "--size",
+            "1280x720",
+            "--exit-after",
+            "20",
+            "--last-frame",
+        ])
+        .arg(&last)
+        .env("DISPLAY", &d.name)
+        .env("XDG_RUNTIME_DIR", runtime_dir())
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "viewer failed:\n{stdout}\n{stderr}");
+    assert!(
+        stdout.contains("banner: crossing critical speed 1 (1514 rpm)"),
+        "{stdout}"
+    );
+    let shot = image::open(&last).unwrap().to_rgba8();
+    assert_eq!(shot.dimensions(), (1280, 720));
+    // Amber (the banner's box, the critical-speed markers) and the 1x LP line's blue.
+    let amber = |p: &image::Rgba<u8>| p[0] > 235 && (200..=245).contains(&p[1]) && p[2] < 170;
+    let line_blue = |p: &image::Rgba<u8>| p[2] > 230 && p[0] < 190 && p[0] > 120 && p[1] > 170;
+    let count = |x0: u32, y0: u32, x1: u32, y1: u32, f: &dyn Fn(&image::Rgba<u8>) -> bool| {
+        shot.enumerate_pixels()
+            .filter(|(x, y, p)| *x >= x0 && *x < x1 && *y >= y0 && *y < y1 && f(p))
+            .count()
+    };
+    // The scene area is right of the control panel; the Campbell panel takes the right 30%
+    // of it above the strip of orbits and spectrum (which starts below y = 400).
+    let banner = count(300, 300, 990, 470, &amber);
+    assert!(banner > 3000, "{banner} amber banner pixels");
+    let markers = count(990, 0, 1280, 470, &amber);
+    let blue = count(990, 0, 1280, 470, &line_blue);
+    assert!(
+        markers > 30,
+        "{markers} amber marker pixels in the Campbell panel"
+    );
+    assert!(
+        blue > 150,
+        "{blue} pixels of the 1x LP line in the Campbell panel"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -28,7 +28,8 @@ pub struct ViewArgs {
     /// Start in teaching mode (labels and explanations).
     #[arg(long)]
     pub teaching: bool,
-    /// Exit after this many frames.
+    /// Exit after this many frames (and not before the Campbell diagram is in, so that a
+    /// scripted last frame shows it)
     #[arg(long)]
     pub exit_after: Option<u64>,
     /// Write the last frame (with --exit-after) to this PNG; the same frame rendered
@@ -107,6 +108,9 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             );
         }
     } else if let Some(p) = &args.last_frame {
+        if let Some(b) = &report.banner {
+            outln!("banner: {b}");
+        }
         outln!(
             "wrote {} ({}x{}, read from the {})",
             p.display(),

@@ -311,6 +311,7 @@ impl App {
             self.report.real_time_factor = self.rt_factor;
         }
         self.report.frames = self.frames;
+        self.report.banner = self.drawing.banner.as_ref().map(|b| b.text.clone());
         self.report.dropped = self.sim.dropped();
         self.report.recording = self.recording.clone();
         if let Some(g) = &self.gfx {
@@ -372,7 +373,7 @@ impl ApplicationHandler for App {
                     self.error = Some(e);
                     el.exit();
                 }
-                if self.opts.exit_after.is_some_and(|n| self.frames >= n)
+                if self.exit_due(0)
                     || self
                         .opts
                         .bench

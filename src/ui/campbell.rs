@@ -31,6 +31,18 @@ pub(super) fn compute_campbell(model: Model, max_rpm: f64) -> CampbellState {
 }
 
 impl App {
+    /// Whether `--exit-after` is due `ahead` frames from now: its frames are drawn, and the
+    /// Campbell diagram is in (or failed), so that a scripted last frame shows the whole
+    /// picture.
+    pub(super) fn exit_due(&self, ahead: u64) -> bool {
+        let settled = !matches!(self.campbell, CampbellState::Computing(_));
+        settled
+            && self
+                .opts
+                .exit_after
+                .is_some_and(|n| self.frames + ahead >= n)
+    }
+
     /// Takes the worker's diagram when it is done and gives it to the scene.
     pub(super) fn poll_campbell(&mut self) {
         if let CampbellState::Computing(rx) = &self.campbell {

@@ -122,7 +122,7 @@ impl App {
             &self.camera,
             overlay,
         );
-        let last = self.opts.exit_after.is_some_and(|n| self.frames + 1 >= n);
+        let last = self.exit_due(1);
         let capture =
             self.screenshot || self.recording.is_some() || (last && self.opts.last_frame.is_some());
         let from_surface = capture && gfx.copy_src;

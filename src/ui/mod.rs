@@ -117,6 +117,8 @@ pub struct ViewerReport {
     pub interrupted: bool,
     /// A PNG recording in progress when it closed: its folder and the frames it holds.
     pub recording: Option<(PathBuf, u64)>,
+    /// The crossing banner of the last frame, if it had one.
+    pub banner: Option<String>,
 }
 
 struct Gfx {
