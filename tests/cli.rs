@@ -630,8 +630,9 @@ fn sweep_campbell_and_plot_write_their_files() {
         (first - 1412.5).abs() < 0.5,
         "window centred at 0.025 s: {first}"
     );
-    let bad = rotorscope(&["sweep", "--from", "2000", "--to", "1000"]);
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("below --from"));
+    // A falling range is a down-sweep; --both wants the range rising.
+    let bad = rotorscope(&["sweep", "--both", "--from", "2000", "--to", "1000"]);
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("give --to above --from"));
 }
 
 #[cfg(feature = "render")]
@@ -1206,4 +1207,75 @@ fn simulate_streams_arrow_ipc_with_the_csv_values_and_a_status() {
             i += 1;
         }
     }
+}
+
+#[test]
+fn a_down_sweep_and_both_directions_are_written() {
+    let dir = tmp_dir("both");
+    let out = rotorscope(&[
+        "sweep",
+        "--from",
+        "1520",
+        "--to",
+        "1480",
+        "--step",
+        "20",
+        "--settle",
+        "0.1",
+        "--first-settle",
+        "0.2",
+        "--record",
+        "0.1",
+        "--threads",
+        "1",
+        "--both",
+    ]);
+    // --both wants the range rising.
+    assert!(!out.status.success());
+    let down = dir.join("down");
+    let a = |o: &std::path::Path| {
+        let o = o.to_str().unwrap().to_string();
+        rotorscope(&[
+            "sweep",
+            "--from",
+            "1480",
+            "--to",
+            "1520",
+            "--step",
+            "20",
+            "--settle",
+            "0.1",
+            "--first-settle",
+            "0.2",
+            "--record",
+            "0.1",
+            "--threads",
+            "1",
+            "--both",
+            "--out",
+            &o,
+        ])
+    };
+    let out = a(&dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(down.join("sweep.json")).unwrap()).unwrap();
+    let text = v.to_string();
+    assert!(
+        text.contains("down (speeds run from the highest)"),
+        "{text}"
+    );
+    let csv = std::fs::read_to_string(dir.join("both.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().filter(|l| !l.starts_with('#')).collect();
+    assert_eq!(rows[0], "rpm,up_half_pp_m,down_half_pp_m,two_responses");
+    assert_eq!(rows.len(), 4, "{csv}");
+    for r in &rows[1..] {
+        let f: Vec<&str> = r.split(',').collect();
+        assert!(f[1].parse::<f64>().unwrap() > 0.0 && f[2].parse::<f64>().unwrap() > 0.0);
+    }
+    assert!(dir.join("both.png").exists() && dir.join("up/sweep.csv").exists());
 }

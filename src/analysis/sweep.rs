@@ -383,6 +383,69 @@ pub fn window_problem(model: &Model, window_s: f64, rpm: f64) -> Option<String> 
     None
 }
 
+/// Relative difference of the up- and down-sweep's amplitudes above which a speed is taken
+/// to have two stable responses.
+pub const HYSTERESIS_SHARE: f64 = 0.1;
+
+/// A band of speeds where an up- and a down-sweep reached different stable responses.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct HysteresisBand {
+    /// Lowest speed of the band, rpm.
+    pub from_rpm: f64,
+    /// Highest, rpm.
+    pub to_rpm: f64,
+    /// Where the two differ most, rpm.
+    pub widest_rpm: f64,
+    /// The up-sweep's half peak-to-peak amplitude there, m.
+    pub up_m: f64,
+    /// The down-sweep's, m.
+    pub down_m: f64,
+}
+
+/// The bands of speeds where the up-sweep `up` and the down-sweep `down` (points at the same
+/// speeds, any order) differ by more than `share` of the larger amplitude: where the
+/// response has two stable branches (the up-sweep stays on the upper one past the jump the
+/// down-sweep makes lower down). Speeds that failed in either are gaps.
+pub fn hysteresis_bands(up: &[SpeedPoint], down: &[SpeedPoint], share: f64) -> Vec<HysteresisBand> {
+    let mut pairs: Vec<(f64, f64, f64)> = up
+        .iter()
+        .filter(|p| p.error.is_none() && p.half_pp.is_finite())
+        .filter_map(|p| {
+            down.iter()
+                .find(|q| q.rpm == p.rpm && q.error.is_none() && q.half_pp.is_finite())
+                .map(|q| (p.rpm, p.half_pp, q.half_pp))
+        })
+        .collect();
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let differs = |&(_, u, d): &(f64, f64, f64)| (u - d).abs() > share * u.max(d);
+    let mut out: Vec<HysteresisBand> = Vec::new();
+    let mut open = false;
+    for p in &pairs {
+        if !differs(p) {
+            open = false;
+            continue;
+        }
+        let gap = (p.1 - p.2).abs();
+        match out.last_mut() {
+            Some(b) if open => {
+                b.to_rpm = p.0;
+                if gap > (b.up_m - b.down_m).abs() {
+                    (b.widest_rpm, b.up_m, b.down_m) = (p.0, p.1, p.2);
+                }
+            }
+            _ => out.push(HysteresisBand {
+                from_rpm: p.0,
+                to_rpm: p.0,
+                widest_rpm: p.0,
+                up_m: p.1,
+                down_m: p.2,
+            }),
+        }
+        open = true;
+    }
+    out
+}
+
 /// The resonance peaks of a sweep's or run-up's amplitude curve (half peak-to-peak against
 /// speed, `pts` in speed order): maxima over ±150 rpm that stand 1.5 times above their
 /// surroundings. With `grid` (the speeds asked for, rpm), the curve is cut wherever a speed of

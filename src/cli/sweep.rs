@@ -9,9 +9,10 @@ use clap::Args;
 
 use rotorscope::analysis::accuracy;
 use rotorscope::analysis::sweep::{
-    Peak, SpeedPoint, SweepSpec, curve_peaks, run_sweep, window_problem,
+    HYSTERESIS_SHARE, Peak, SpeedPoint, SweepSpec, curve_peaks, hysteresis_bands, run_sweep,
+    window_problem,
 };
-use rotorscope::report::points::{PointsMeta, write_points};
+use rotorscope::report::points::{PointsMeta, write_both, write_points};
 
 use super::interrupt::{self, Interrupted};
 use super::outln;
@@ -33,7 +34,7 @@ pub struct SweepArgs {
     /// First reference (HP) speed, rpm.
     #[arg(long, default_value_t = 900.0)]
     from: f64,
-    /// Last reference speed, rpm.
+    /// Last reference speed, rpm (below --from: a down-sweep, continued downwards).
     #[arg(long, default_value_t = 6000.0)]
     to: f64,
     /// Speed step, rpm.
@@ -63,6 +64,12 @@ pub struct SweepArgs {
     /// Output folder.
     #[arg(long, default_value = "sweep")]
     out: PathBuf,
+    /// Sweep up from --from to --to, then down again (each with continuation), into OUT/up
+    /// and OUT/down, and overlay the two in OUT/both.png: where they differ the response has
+    /// two stable branches (a jump up and a jump down at different speeds), and that band is
+    /// marked and printed.
+    #[arg(long)]
+    both: bool,
     /// Estimate the time-step error of the ends and of the three speeds around each peak
     /// (each run again from its own start at dt/2 and 2·dt): amplitudes, 1×, the joint's
     /// range and the peak speeds; printed and written to sweep.json and sweep.csv.
@@ -92,10 +99,14 @@ fn check_flags(a: &SweepArgs) -> Result<f64> {
             bail!("{name} {v}: give 0 to {max} simulated seconds");
         }
     }
-    if a.to < a.from {
-        bail!("--to {} is below --from {}", a.to, a.from);
+    if a.both && a.to <= a.from {
+        bail!(
+            "--both sweeps from --from up to --to and back: give --to above --from ({} ≤ {})",
+            show(a.to),
+            show(a.from)
+        );
     }
-    let count = ((a.to - a.from) / a.step).round() + 1.0;
+    let count = ((a.to - a.from).abs() / a.step).round() + 1.0;
     if count > MAX_SPEEDS {
         bail!(
             "--step {}: {count:.3e} speeds from --from {} to --to {} rpm; at most {MAX_SPEEDS:e} \
@@ -151,22 +162,95 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     let count = check_flags(a)?;
     let loaded = a.source.load_full()?;
     let model = &loaded.model;
-    loaded.check_time_step(a.to, "--to")?;
-    loaded.check_speed_tables(a.from, a.to, "--from/--to")?;
-    if let Some(why) = window_problem(model, a.record, a.from) {
+    let (lo, hi) = (a.from.min(a.to), a.from.max(a.to));
+    loaded.check_time_step(hi, if a.to >= a.from { "--to" } else { "--from" })?;
+    loaded.check_speed_tables(lo, hi, "--from/--to")?;
+    if let Some(why) = window_problem(model, a.record, lo) {
         bail!(
-            "--record {} at --from {} rpm: {why}",
+            "--record {} at {} {} rpm: {why}",
             show(a.record),
-            show(a.from)
+            if a.to >= a.from { "--from" } else { "--to" },
+            show(lo)
         );
     }
     let output = output_node(model, a.node.as_deref())?;
     let n = count as usize;
     let threads = threads(a.threads);
-    let spec = sweep_spec(a, n, output, threads);
     // Ctrl-C or SIGTERM stops the sweep after the speeds in progress; what finished is
     // written, marked incomplete.
     interrupt::stoppable();
+    if !a.both {
+        let speeds = speeds(a.from, a.to, a.step, n);
+        sweep_once(a, &loaded, speeds, output, threads, &a.out)?;
+        return Ok(());
+    }
+    let up = sweep_once(
+        a,
+        &loaded,
+        speeds(a.from, a.to, a.step, n),
+        output,
+        threads,
+        &a.out.join("up"),
+    )?;
+    let down = sweep_once(
+        a,
+        &loaded,
+        speeds(a.to, a.from, a.step, n),
+        output,
+        threads,
+        &a.out.join("down"),
+    )?;
+    let bands = hysteresis_bands(&up, &down, HYSTERESIS_SHARE);
+    let prov = loaded.provenance(Vec::new());
+    write_both(&a.out, model, &prov, output, &up, &down, &bands)?;
+    if bands.is_empty() {
+        outln!(
+            "up and down agree within {:.0}% at every speed: one stable response",
+            100.0 * HYSTERESIS_SHARE
+        );
+    }
+    for b in &bands {
+        outln!(
+            "two stable responses from {} to {} rpm ({}): up {:.2} µm, down {:.2} µm at {} rpm, \
+             where they differ most",
+            show(b.from_rpm),
+            show(b.to_rpm),
+            model.reference_name(),
+            b.up_m * 1e6,
+            b.down_m * 1e6,
+            show(b.widest_rpm)
+        );
+    }
+    outln!(
+        "wrote {}/both.csv, both.png/.svg (the up- and down-sweeps in up/ and down/)",
+        a.out.display()
+    );
+    Ok(())
+}
+
+/// `n` speeds from `from` towards `to` by `step` (rpm), up or down.
+fn speeds(from: f64, to: f64, step: f64, n: usize) -> Vec<f64> {
+    let s = if to >= from { step } else { -step };
+    (0..n).map(|i| from + s * i as f64).collect()
+}
+
+/// One sweep over `speeds` (in the order run, with continuation) into `out`; returns its
+/// points in speed order. An interrupted or failed sweep is an error (after writing).
+fn sweep_once(
+    a: &SweepArgs,
+    loaded: &super::Loaded,
+    speeds: Vec<f64>,
+    output: GlobalNode,
+    threads: usize,
+    out: &std::path::Path,
+) -> Result<Vec<SpeedPoint>> {
+    let model = &loaded.model;
+    let n = speeds.len();
+    let down = speeds.len() > 1 && speeds[1] < speeds[0];
+    let spec = sweep_spec(a, speeds, output, threads);
+    // The grid in speed order, for the table's gaps and the peaks.
+    let mut grid = spec.speeds_rpm.clone();
+    grid.sort_by(f64::total_cmp);
     let pb = progress_bar(n as u64, "sweep");
     let points: Mutex<Vec<SpeedPoint>> = Mutex::new(Vec::with_capacity(n));
     let started = std::time::Instant::now();
@@ -194,18 +278,25 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         .collect();
     let n_failed = pts.iter().filter(|p| p.error.is_some()).count();
     let complete = missing_rpm.is_empty() && n_failed == 0;
+    let mut settings: Vec<(String, serde_json::Value)> = vec![
+        ("settle_s".into(), a.settle.into()),
+        ("first_settle_s".into(), a.first_settle.into()),
+        ("record_s".into(), a.record.into()),
+        ("continuation".into(), (!a.no_continuation).into()),
+    ];
+    if down {
+        settings.push((
+            "direction".into(),
+            "down (speeds run from the highest)".into(),
+        ));
+    }
     let meta = PointsMeta {
         kind: "sweep",
-        settings: vec![
-            ("settle_s".into(), a.settle.into()),
-            ("first_settle_s".into(), a.first_settle.into()),
-            ("record_s".into(), a.record.into()),
-            ("continuation".into(), (!a.no_continuation).into()),
-        ],
+        settings,
         complete,
         missing_rpm: missing_rpm.clone(),
     };
-    let peaks = curve_peaks(&pts, Some(&spec.speeds_rpm));
+    let peaks = curve_peaks(&pts, Some(&grid));
     let mut meta = meta;
     let mut check_lines = Vec::new();
     if a.check_dt && complete {
@@ -222,14 +313,15 @@ pub fn run(a: &SweepArgs) -> Result<()> {
         })?;
     }
     let prov = loaded.provenance(Vec::new());
-    write_points(&a.out, "sweep", model, &prov, output, &pts, &peaks, &meta)?;
-    say_outcome(a, model, &pts, &peaks, &check_lines, n, secs, threads)
+    write_points(out, "sweep", model, &prov, output, &pts, &peaks, &meta)?;
+    say_outcome(out, model, &pts, &peaks, &check_lines, n, secs, threads)?;
+    Ok(pts)
 }
 
-/// The sweep's spec from the flags: `n` speeds from `--from` by `--step`.
-fn sweep_spec(a: &SweepArgs, n: usize, output: GlobalNode, threads: usize) -> SweepSpec {
+/// The sweep's spec from the flags, over `speeds` (rpm, in the order run).
+fn sweep_spec(a: &SweepArgs, speeds: Vec<f64>, output: GlobalNode, threads: usize) -> SweepSpec {
     SweepSpec {
-        speeds_rpm: (0..n).map(|i| a.from + a.step * i as f64).collect(),
+        speeds_rpm: speeds,
         settle_s: a.settle,
         first_settle_s: a.first_settle,
         record_s: a.record,
@@ -244,7 +336,7 @@ fn sweep_spec(a: &SweepArgs, n: usize, output: GlobalNode, threads: usize) -> Sw
 /// missing (interrupted) or failed. `secs` is its wall time.
 #[allow(clippy::too_many_arguments)]
 fn say_outcome(
-    a: &SweepArgs,
+    out: &std::path::Path,
     model: &Model,
     pts: &[SpeedPoint],
     peaks: &[Peak],
@@ -281,13 +373,13 @@ fn say_outcome(
     }
     outln!(
         "wrote {}/sweep.csv, sweep.json, cascade.csv, amplitude.png/.svg, cascade.png/.svg, stiffness.png/.svg",
-        a.out.display()
+        out.display()
     );
     if missing > 0 {
         return Err(Interrupted(format!(
             "the sweep ran {} of {n} speeds; {} and its figures are marked incomplete",
             pts.len(),
-            a.out.join("sweep.json").display()
+            out.join("sweep.json").display()
         ))
         .into());
     }
@@ -295,7 +387,7 @@ fn say_outcome(
         bail!(
             "the run failed at {n_failed} of {n} speeds (listed above and in {}); no peak is \
              reported in or next to them",
-            a.out.join("sweep.json").display()
+            out.join("sweep.json").display()
         );
     }
     Ok(())

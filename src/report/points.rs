@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::plot::{Chart, ColorMap, Mark, Series, color_map, line_chart};
 use super::{Provenance, ReportError, write_atomic};
-use crate::analysis::sweep::{Peak, SpeedPoint};
+use crate::analysis::sweep::{HysteresisBand, Peak, SpeedPoint};
 use crate::model::{GlobalNode, Model};
 
 #[derive(Serialize)]
@@ -408,5 +408,93 @@ fn write_json(
             })?
             .as_bytes(),
     )?;
+    Ok(())
+}
+
+/// An up- and a down-sweep overlaid: `both.csv` (speed, both amplitudes, whether they differ)
+/// and the figure `both` (PNG, SVG) with the bands of two stable responses marked.
+pub fn write_both(
+    out: &Path,
+    model: &Model,
+    prov: &Provenance,
+    output: GlobalNode,
+    up: &[SpeedPoint],
+    down: &[SpeedPoint],
+    bands: &[HysteresisBand],
+) -> Result<(), ReportError> {
+    let label = model.node_label(output);
+    let mut csv = format!(
+        "# rotorscope {}\n# up- and down-sweep of {} ({}) at {label}: half peak-to-peak \
+         amplitude of x, m; two_responses: inside a band where they differ by more than \
+         {:.0}%\n# command: {}\nrpm,up_half_pp_m,down_half_pp_m,two_responses\n",
+        env!("CARGO_PKG_VERSION"),
+        super::comment_text(&model.name),
+        super::comment_text(&prov.source),
+        100.0 * crate::analysis::sweep::HYSTERESIS_SHARE,
+        super::comment_text(&prov.command)
+    );
+    let amp = |pts: &[SpeedPoint], rpm: f64| {
+        pts.iter()
+            .find(|p| p.rpm == rpm && p.error.is_none())
+            .map(|p| p.half_pp)
+    };
+    let mut rpm: Vec<f64> = up.iter().map(|p| p.rpm).collect();
+    rpm.sort_by(f64::total_cmp);
+    for r in &rpm {
+        let inside = bands.iter().any(|b| *r >= b.from_rpm && *r <= b.to_rpm);
+        let show = |v: Option<f64>| v.map(|x| format!("{x:e}")).unwrap_or_default();
+        csv.push_str(&format!(
+            "{r},{},{},{}\n",
+            show(amp(up, *r)),
+            show(amp(down, *r)),
+            u8::from(inside)
+        ));
+    }
+    write_atomic(&out.join("both.csv"), csv.as_bytes())?;
+    let mut chart = Chart::new(
+        &format!("{}: up- and down-sweep at {label} (x)", model.name),
+        &super::speed_axis(model, ""),
+        "half peak-to-peak amplitude, µm",
+    );
+    let curve = |pts: &[SpeedPoint]| {
+        let mut v: Vec<(f64, f64)> = pts
+            .iter()
+            .filter(|p| p.error.is_none())
+            .map(|p| (p.rpm, p.half_pp * 1e6))
+            .collect();
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        v
+    };
+    chart.series.push(Series::line("up", curve(up), 0));
+    chart.series.push(Series {
+        name: "down".into(),
+        points: curve(down),
+        mark: Mark::Dashed,
+        color: 1,
+    });
+    let top = up
+        .iter()
+        .chain(down)
+        .filter(|p| p.error.is_none())
+        .map(|p| p.half_pp * 1e6)
+        .fold(0.0_f64, f64::max);
+    for (i, b) in bands.iter().enumerate() {
+        chart.series.push(Series {
+            name: if i == 0 {
+                "two stable responses".into()
+            } else {
+                String::new()
+            },
+            points: vec![
+                (b.from_rpm, 0.0),
+                (b.from_rpm, top),
+                (b.to_rpm, top),
+                (b.to_rpm, 0.0),
+            ],
+            mark: Mark::Dashed,
+            color: 3,
+        });
+    }
+    line_chart(&out.join("both"), &chart)?;
     Ok(())
 }

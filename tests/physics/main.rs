@@ -11,6 +11,7 @@ mod common;
 mod accuracy;
 mod analyses;
 mod friswell;
+mod hysteresis;
 mod linear_model;
 mod scenario_errors;
 mod scenario_fuzz;
