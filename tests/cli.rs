@@ -689,7 +689,37 @@ fn render_writes_frames_and_refuses_bad_flags() {
         "{stderr}"
     );
     assert!(dir.join("frame_00002.png").exists() && !dir.join("frame_00003.png").exists());
+    // The per-frame log: one row per frame of this export.
+    let log = std::fs::read_to_string(dir.join("frames.csv")).unwrap();
+    assert_eq!(
+        log.lines().filter(|l| !l.starts_with('#')).count(),
+        3,
+        "{log}"
+    );
+    // One mode alone: its frames, and a log.
+    let modes_dir = tmp("render-mode");
+    let m = rotorscope(&[
+        "render",
+        "--mode",
+        "2",
+        "--frames",
+        "2",
+        "--size",
+        "160x90",
+        "--out",
+        modes_dir.to_str().unwrap(),
+    ]);
+    assert!(m.status.success(), "{}", String::from_utf8_lossy(&m.stderr));
+    assert!(modes_dir.join("frame_00002.png").exists() && modes_dir.join("frames.csv").exists());
     for (args, needle) in [
+        (
+            vec!["render", "--mode", "0"],
+            "--mode 0: give a mode number",
+        ),
+        (
+            vec!["render", "--mode", "2", "--run-up", "1:2:3"],
+            "cannot be used with",
+        ),
         (
             vec!["render", "--size", "10x10"],
             "--size 10x10: 10 px is outside 16 to 8192",

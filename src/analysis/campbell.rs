@@ -187,6 +187,36 @@ pub fn campbell_up_to(model: &Model, max_rpm: f64) -> Result<Campbell, ModesErro
     campbell(model, &sys, &rpm, 8)
 }
 
+/// The mode of each crossing of `c` that a spool's unbalance excites, at the crossing's
+/// speed (the linear model's mode nearest its frequency with its whirl); `None` for the
+/// others. In the order of `c.crossings`.
+pub fn crossing_modes(model: &Model, c: &Campbell) -> Result<Vec<Option<Mode>>, ModesError> {
+    let sys = System::assemble(model, crate::solver::assembly::AssemblyOptions::LINEAR)
+        .map_err(|e| ModesError::Assembly(e.to_string()))?;
+    c.crossings
+        .iter()
+        .map(|x| {
+            if !x.excited {
+                return Ok(None);
+            }
+            let ms = modes(
+                model,
+                &sys,
+                &model.rotor_speeds(rpm_to_rad_s(x.rpm)),
+                Some(x.branch + 6),
+            )?;
+            Ok(ms
+                .into_iter()
+                .filter(|m| m.whirl == x.whirl)
+                .min_by(|a, b| {
+                    (a.freq_hz - x.freq_hz)
+                        .abs()
+                        .total_cmp(&(b.freq_hz - x.freq_hz).abs())
+                }))
+        })
+        .collect()
+}
+
 /// Computes the diagram at `rpm` (ascending), tracking `count` modes.
 pub fn campbell(
     model: &Model,

@@ -58,6 +58,15 @@ impl Whirl {
         }
     }
 
+    /// The word: `forward`, `backward`, `mixed`.
+    pub fn word(&self) -> &'static str {
+        match self {
+            Whirl::Forward => "forward",
+            Whirl::Backward => "backward",
+            Whirl::Mixed => "mixed",
+        }
+    }
+
     /// Short label: `FW`, `BW`, `--`.
     pub fn short(&self) -> &'static str {
         match self {

@@ -435,6 +435,7 @@ mod render_bench {
             labels: false,
             info: vec![],
             cancel: None,
+            mode: None,
         };
         let mut adapter = String::new();
         let bare = export(&model, &spec, &mut |_| {}, &mut |a| adapter = a.to_string())?;

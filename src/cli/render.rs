@@ -7,10 +7,13 @@ use anyhow::{Result, bail};
 use clap::Args;
 
 use rotorscope::analysis::accuracy;
+use rotorscope::analysis::modes::modes;
 use rotorscope::export::{ExportError, ExportSpec, MAX_STEPS_PER_FRAME, Progress, export};
 use rotorscope::model::{Model, show};
 use rotorscope::report::remove_stale_frames;
+use rotorscope::rpm_to_rad_s;
 use rotorscope::scene::SceneOptions;
+use rotorscope::solver::assembly::{AssemblyOptions, System};
 use rotorscope::solver::newmark::SpeedProfile;
 
 use super::interrupt::{self, Interrupted};
@@ -32,6 +35,11 @@ pub struct RenderArgs {
     /// Linear run-up FROM:TO:SECONDS (rpm, rpm, simulated seconds).
     #[arg(long, value_name = "FROM:TO:SECONDS")]
     pub run_up: Option<String>,
+    /// Animate mode N (1 = lowest, as `modes` numbers them at the speed) alone at its
+    /// natural frequency instead of the simulation, its shape also drawn as a ghost: the
+    /// shape that resonates (teaching)
+    #[arg(long, value_name = "N", conflicts_with_all = ["run_up", "check_dt"])]
+    pub mode: Option<usize>,
     /// Frames to write (default: 120 at constant speed; 12 s of video for a run-up).
     #[arg(long)]
     pub frames: Option<u64>,
@@ -239,8 +247,35 @@ fn export_spec(args: &RenderArgs, loaded: &Loaded) -> Result<ExportSpec> {
         labels: args.labels,
         info: vec![loaded.origin.clone()],
         cancel: Some(interrupt::flag()),
+        mode: match args.mode {
+            Some(n) => Some((mode_to_show(model, n, profile.max_rpm())?, MODE_AMPLITUDE_M)),
+            None => None,
+        },
     };
     Ok(spec)
+}
+
+/// Largest translation of a mode animated alone (`--mode`), m.
+const MODE_AMPLITUDE_M: f64 = 10e-6;
+
+/// Mode `n` (1-based, by frequency as `modes` lists them) of `model` at `rpm`, as a ghost.
+fn mode_to_show(model: &Model, n: usize, rpm: f64) -> Result<rotorscope::scene::ModeGhost> {
+    const MOST: usize = 40;
+    if n == 0 || n > MOST {
+        bail!("--mode {n}: give a mode number from 1 to {MOST} (1 is the lowest)");
+    }
+    let sys = System::assemble(model, AssemblyOptions::LINEAR)?;
+    let speeds = model.rotor_speeds(rpm_to_rad_s(rpm));
+    let ms = modes(model, &sys, &speeds, Some(n))?;
+    let Some(m) = ms.get(n - 1) else {
+        bail!(
+            "--mode {n}: {} has {} modes at {} rpm",
+            model.name,
+            ms.len(),
+            show(rpm)
+        );
+    };
+    Ok(rotorscope::scene::mode_ghost(model, m, n))
 }
 
 /// Shortest stretch of an export's simulation whose time-step error is compared, s.

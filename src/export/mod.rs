@@ -19,8 +19,8 @@ use crate::model::Model;
 use crate::render::{Headless, RenderError};
 use crate::report::frames::FrameLog;
 use crate::report::{AtomicFile, ReportError, write_png};
-use crate::scene::{Drawing, Fed, Scene, SceneError, SceneOptions};
-use crate::sim::{Delivery, Pace, SimConfig, SimError, spawn};
+use crate::scene::{Drawing, Fed, ModeGhost, Scene, SceneError, SceneOptions};
+use crate::sim::{Delivery, ModeFrames, Pace, SimConfig, SimError, spawn};
 use crate::solver::newmark::{SolverError, SpeedProfile};
 
 /// Why an export failed.
@@ -88,6 +88,9 @@ pub struct ExportSpec {
     /// When set, the export stops after the frame in progress (Ctrl-C): the frames written
     /// stay, [`ExportReport::interrupted`] says so.
     pub cancel: Option<&'static AtomicBool>,
+    /// Instead of the simulation, animate this mode alone at its natural frequency (the
+    /// largest translation `amplitude_m`, m), the rotors turning at `profile`'s speed.
+    pub mode: Option<(ModeGhost, f64)>,
 }
 
 /// Most integration steps in one frame (the trace of one frame is held in memory).
@@ -326,6 +329,31 @@ fn check(spec: &ExportSpec) -> Result<(), ExportError> {
     Ok(())
 }
 
+/// Where an export's frames come from: the simulation thread, or one mode's motion (frames
+/// `next` of `total`).
+enum Source {
+    Sim(crate::sim::SimHandle),
+    Mode(ModeFrames, u64, u64),
+}
+
+impl Source {
+    /// Feeds the next frame to `scene`.
+    fn next(&mut self, scene: &mut Scene) -> Fed {
+        match self {
+            Source::Sim(sim) => scene.feed(sim, true),
+            Source::Mode(m, next, total) => {
+                if *next >= *total {
+                    return Fed::Finished(*total);
+                }
+                let f = m.frame(*next);
+                scene.push(&f);
+                *next += 1;
+                Fed::Frame(f.index)
+            }
+        }
+    }
+}
+
 /// Where the per-frame log of `spec` goes: `frames.csv` in the PNG folder, else beside the
 /// GIF (`NAME.frames.csv`).
 pub fn frame_log_path(spec: &ExportSpec) -> Option<PathBuf> {
@@ -365,7 +393,19 @@ pub fn export(
                  out"
             ))
         })?;
+        let ghosts = crate::analysis::campbell::crossing_modes(model, &c)
+            .map(|ms| {
+                ms.iter()
+                    .zip(&c.crossings)
+                    .map(|(m, x)| {
+                        m.as_ref()
+                            .map(|m| crate::scene::mode_ghost(model, m, x.branch))
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
         scene.set_campbell(Some(c));
+        scene.set_crossing_ghosts(ghosts);
     }
     let mut hl = Headless::new(spec.size)?;
     hl.renderer.style.labels = spec.labels;
@@ -384,20 +424,49 @@ pub fn export(
         }
         None => None,
     };
-    let sim = spawn(
-        model.clone(),
-        SimConfig {
-            profile: spec.profile,
-            steps_per_frame: steps,
-            frames: Some(settle_frames + spec.frames),
-            capacity: 16,
-            delivery: Delivery::Lossless,
-            trace_dofs: scene.trace_dofs().to_vec(),
-            pace: Pace::Max,
-        },
-    )?;
+    let mut source = match &spec.mode {
+        None => Source::Sim(spawn(
+            model.clone(),
+            SimConfig {
+                profile: spec.profile,
+                steps_per_frame: steps,
+                frames: Some(settle_frames + spec.frames),
+                capacity: 16,
+                delivery: Delivery::Lossless,
+                trace_dofs: scene.trace_dofs().to_vec(),
+                pace: Pace::Max,
+            },
+        )?),
+        Some((g, amplitude_m)) => {
+            let w = spec.profile.omega(0.0);
+            scene.set_ghost(Some(g.clone()));
+            Source::Mode(
+                ModeFrames {
+                    shape: g.shape.clone(),
+                    freq_hz: g.freq_hz,
+                    amplitude_m: *amplitude_m,
+                    speed: model.rotors.iter().map(|r| r.speed_ratio * w).collect(),
+                    dt,
+                    steps_per_frame: steps,
+                    trace_dofs: scene.trace_dofs().to_vec(),
+                    joint_k: model
+                        .first_joint()
+                        .map(|(_, _, j)| j.k_theta1)
+                        .unwrap_or(0.0),
+                },
+                0,
+                settle_frames + spec.frames,
+            )
+        }
+    };
     let slow_motion = 1.0 / (spec.fps * frame_time);
     let mut info = spec.info.clone();
+    if let Some((g, _)) = &spec.mode {
+        info.push(format!(
+            "{} alone at its natural frequency (no simulation)",
+            g.title.split(',').next().unwrap_or("the mode")
+        ));
+    }
     info.push(format!("slow motion ×{:.0}", slow_motion));
     let mut drawing = Drawing::default();
     let mut rgba = Vec::new();
@@ -412,7 +481,7 @@ pub fn export(
             interrupted = true;
             break;
         }
-        match scene.feed(&sim, true) {
+        match source.next(&mut scene) {
             Fed::Frame(index) if index < settle_frames => {
                 if index % 64 == 0 {
                     progress(Progress::Settling(index, settle_frames));

@@ -517,7 +517,7 @@ impl Renderer {
     ) -> (Mat4, Vec3) {
         self.mesh_opaque.clear();
         self.mesh_trans.clear();
-        for t in &drawing.tubes {
+        for t in drawing.tubes.iter().chain(&drawing.ghosts) {
             if t.translucent {
                 self.mesh_trans.tube(t);
             } else {

@@ -45,21 +45,13 @@ pub fn excited_crossings(c: &Campbell) -> Vec<usize> {
     v
 }
 
-fn whirl_word(w: Whirl) -> &'static str {
-    match w {
-        Whirl::Forward => "forward",
-        Whirl::Backward => "backward",
-        Whirl::Mixed => "mixed",
-    }
-}
-
 /// "critical speed 1 (1514 rpm): mode 3, forward on LP, 25.2 Hz, excited by 1x LP".
 fn describe(x: &Crossing, number: usize) -> String {
     format!(
         "critical speed {number} ({:.0} rpm): mode {}, {} on {}, {:.1} Hz, excited by {}",
         x.rpm,
         x.branch,
-        whirl_word(x.whirl),
+        x.whirl.word(),
         x.rotor,
         x.freq_hz,
         x.excitation
@@ -79,6 +71,11 @@ impl Scene {
     pub fn set_campbell_options(&mut self, show: bool, all_lines: bool) {
         self.opts.campbell = show;
         self.opts.campbell_all_lines = all_lines;
+    }
+
+    /// The crossing (index into the diagram's crossings) whose band holds the speed.
+    pub(super) fn watch_inside(&self) -> Option<usize> {
+        self.watch.inside
     }
 
     /// The Campbell diagram given, if any.

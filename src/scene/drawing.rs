@@ -192,6 +192,19 @@ pub struct CampbellPanel {
     pub current_points: Vec<[f32; 2]>,
 }
 
+/// A mode shape drawn as a translucent ghost around the shafts, turning at the mode's
+/// natural frequency: the mode being crossed, or one chosen.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModeGhost {
+    /// What it is, e.g. `mode 2, forward on HP, 30.3 Hz`.
+    pub title: String,
+    /// Natural frequency it turns at, Hz.
+    pub freq_hz: f64,
+    /// The mode shape over every DOF, normalised to a largest rotor-node translation of 1
+    /// (as `modes --shapes` gives it).
+    pub shape: Vec<num_complex::Complex64>,
+}
+
 /// What one drawn frame shows, for the export's per-frame log (`frames.csv`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameFacts {
@@ -225,6 +238,8 @@ pub struct Banner {
 pub struct Drawing {
     /// Shafts.
     pub tubes: Vec<Tube>,
+    /// The mode-shape ghost's shafts (translucent shells), one per rotor; empty without one.
+    pub ghosts: Vec<Tube>,
     /// Disks, joint flanges and bearing races.
     pub bodies: Vec<Annulus>,
     /// Bearing balls.

@@ -58,21 +58,57 @@ impl Scene {
 
     /// Rotor `ri`'s shaft as a tube, and its name.
     fn shaft(&self, ri: usize, out: &mut Drawing, bounds: &mut Bounds) {
-        let e = self.exaggeration;
         let r = &self.model.rotors[ri];
         let shape = &self.shapes[ri];
+        let (points, radius) = self.centreline(ri, &self.q, 1.0);
+        for (p, rad) in points.iter().zip(&radius) {
+            bounds.grow(*p, *rad);
+        }
         let tube = &mut out.tubes[ri];
-        tube.points.clear();
-        tube.radius.clear();
+        tube.points = points;
+        tube.radius = radius;
         tube.color = ROTOR_COLORS[ri % ROTOR_COLORS.len()];
         if shape.translucent {
             tube.color[3] = 0.45;
         }
         tube.translucent = shape.translucent;
         tube.spin = self.angle[ri].rem_euclid(TAU) as f32;
+        // The first rotor is named a quarter along (clear of the others), the rest at
+        // their middle.
+        let at = if ri == 0 {
+            r.n_nodes() / 4
+        } else {
+            r.n_nodes() / 2
+        };
+        out.labels.push(Label3d {
+            text: format!("{} rotor", r.name),
+            at: [r.node_z[at] as f32, -(1.4 * shape.radius[at]) as f32, 0.0],
+        });
+    }
+
+    /// Rotor `ri`'s deflected centreline for the displacements `q` (every DOF, m): points
+    /// (world) through the nodes and, between them, the beam element's cubic Hermite shape,
+    /// with the display radius times `radius_factor` at each.
+    pub(super) fn centreline(
+        &self,
+        ri: usize,
+        q: &[f64],
+        radius_factor: f64,
+    ) -> (Vec<[f32; 3]>, Vec<f32>) {
+        let e = self.exaggeration;
+        let r = &self.model.rotors[ri];
+        let shape = &self.shapes[ri];
+        let dofs = |n: crate::model::GlobalNode| {
+            let d = n.dof();
+            [q[d], q[d + 1], q[d + 2], q[d + 3]]
+        };
+        let mut points = Vec::with_capacity(SUBDIVISIONS * r.segments.len() + 1);
+        let mut radius = Vec::with_capacity(points.capacity());
         for (s, seg) in r.segments.iter().enumerate() {
-            let (n1, n2) = (self.model.node(ri, s), self.model.node(ri, s + 1));
-            let (a, b) = (self.dofs(n1), self.dofs(n2));
+            let (a, b) = (
+                dofs(self.model.node(ri, s)),
+                dofs(self.model.node(ri, s + 1)),
+            );
             let (z1, z2) = (r.node_z[s], r.node_z[s + 1]);
             let l = z2 - z1;
             let pieces = match seg {
@@ -95,23 +131,11 @@ impl Scene {
                     (a[0] + xi * (b[0] - a[0]), a[1] + xi * (b[1] - a[1]))
                 };
                 let rad = shape.radius[s] + xi * (shape.radius[s + 1] - shape.radius[s]);
-                let p = world(z1 + xi * l, x, y, e);
-                tube.points.push(p);
-                tube.radius.push(rad as f32);
-                bounds.grow(p, rad as f32);
+                points.push(world(z1 + xi * l, x, y, e));
+                radius.push((radius_factor * rad) as f32);
             }
         }
-        // The first rotor is named a quarter along (clear of the others), the rest at
-        // their middle.
-        let at = if ri == 0 {
-            r.n_nodes() / 4
-        } else {
-            r.n_nodes() / 2
-        };
-        out.labels.push(Label3d {
-            text: format!("{} rotor", r.name),
-            at: [r.node_z[at] as f32, -(1.4 * shape.radius[at]) as f32, 0.0],
-        });
+        (points, radius)
     }
 
     /// Rotor `ri`'s disks, turning with it, and their names.

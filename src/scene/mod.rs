@@ -14,6 +14,7 @@
 
 mod campbell;
 mod drawing;
+mod ghost;
 mod machine;
 mod orbits;
 mod overlay;
@@ -24,6 +25,7 @@ use std::f64::consts::TAU;
 
 pub use campbell::excited_crossings;
 pub use drawing::*;
+pub use ghost::mode_ghost;
 use overlay::short;
 pub use overlay::{format_count, format_length};
 
@@ -170,6 +172,10 @@ pub struct Scene {
     /// The model's Campbell diagram, when given ([`Scene::set_campbell`]).
     campbell: Option<crate::analysis::campbell::Campbell>,
     watch: campbell::CrossingWatch,
+    /// A mode chosen to be drawn as the ghost.
+    ghost: Option<ModeGhost>,
+    /// The ghost of each crossing of `campbell`.
+    crossing_ghosts: Vec<Option<ModeGhost>>,
 }
 
 impl std::fmt::Debug for Scene {
@@ -332,6 +338,8 @@ impl Scene {
             waterfall: VecDeque::with_capacity(WATERFALL_ROWS),
             campbell: None,
             watch: campbell::CrossingWatch::default(),
+            ghost: None,
+            crossing_ghosts: Vec::new(),
             opts,
         })
     }
@@ -540,8 +548,10 @@ impl Scene {
         self.orbits(out);
         self.crossing_banner(out);
         self.campbell_panel(out);
+        let ghost = self.ghosts(out);
         self.spectrum(out);
         self.overlay(out, info);
+        out.overlay.extend(ghost);
     }
 }
 

@@ -535,3 +535,58 @@ impl Runner {
         true
     }
 }
+
+/// Frames of one mode moving alone, `q(t) = A·Re(φ e^{iωt})` (no simulation): what `render
+/// --mode N` shows, with the same sub-frame trace a simulation gives.
+#[derive(Debug, Clone)]
+pub struct ModeFrames {
+    /// The mode shape over every DOF (normalised to a largest translation of 1).
+    pub shape: Vec<num_complex::Complex64>,
+    /// Its frequency, Hz.
+    pub freq_hz: f64,
+    /// Largest translation, m.
+    pub amplitude_m: f64,
+    /// Each rotor's speed meanwhile, rad/s.
+    pub speed: Vec<f64>,
+    /// Time step of the trace, s.
+    pub dt: f64,
+    /// Steps per frame.
+    pub steps_per_frame: usize,
+    /// DOF traced per step ([`SimConfig::trace_dofs`]).
+    pub trace_dofs: Vec<usize>,
+    /// The joint's stiffness shown, N·m/rad.
+    pub joint_k: f64,
+}
+
+impl ModeFrames {
+    fn q(&self, t: f64, d: usize) -> f64 {
+        let p = num_complex::Complex64::from_polar(1.0, std::f64::consts::TAU * self.freq_hz * t);
+        self.amplitude_m * (self.shape[d] * p).re
+    }
+
+    /// Frame number `k` (from 0).
+    pub fn frame(&self, k: u64) -> Frame {
+        let n = self.steps_per_frame as u64;
+        let t_of = |s: u64| s as f64 * self.dt;
+        let end = t_of((k + 1) * n);
+        let mut f = Frame {
+            index: k,
+            generation: 0,
+            time_s: end,
+            angle: self.speed.iter().map(|w| w * end).collect(),
+            speed: self.speed.clone(),
+            q: (0..self.shape.len()).map(|d| self.q(end, d)).collect(),
+            joint_k: self.joint_k,
+            trace_time: Vec::with_capacity(self.steps_per_frame),
+            trace: Vec::with_capacity(self.steps_per_frame * (self.trace_dofs.len() + 2)),
+        };
+        for s in k * n + 1..=(k + 1) * n {
+            let t = t_of(s);
+            f.trace_time.push(t);
+            f.trace
+                .extend(self.trace_dofs.iter().map(|&d| self.q(t, d)));
+            f.trace.extend(self.speed.iter().map(|w| w * t));
+        }
+        f
+    }
+}

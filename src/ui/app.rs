@@ -47,6 +47,7 @@ impl App {
             error: None,
             sim_error: None,
             campbell,
+            ghost_mode: 0,
             screenshot: false,
             recording: None,
             help: false,
@@ -187,8 +188,12 @@ impl App {
         match Scene::new(model, o) {
             Ok(s) => {
                 self.scene = s;
-                if let CampbellState::Ready(c) = &self.campbell {
+                if let CampbellState::Ready((c, ghosts)) = &self.campbell {
                     self.scene.set_campbell(Some(c.clone()));
+                    self.scene.set_crossing_ghosts(ghosts.clone());
+                }
+                if self.ghost_mode > 0 {
+                    self.set_ghost_mode(self.ghost_mode);
                 }
                 self.sim
                     .send(Command::Trace(self.scene.trace_dofs().to_vec()));

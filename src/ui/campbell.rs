@@ -8,10 +8,13 @@ use super::*;
 /// The viewer's Campbell diagram: being computed on its worker, ready (and given to the
 /// scene), or failed (the control panel says why).
 pub(super) enum CampbellState {
-    Computing(Receiver<Result<Campbell, String>>),
-    Ready(Campbell),
+    Computing(Receiver<Result<Diagram, String>>),
+    Ready(Diagram),
     Failed(String),
 }
+
+/// The diagram and the ghost of each of its crossings' modes.
+pub(super) type Diagram = (Campbell, Vec<Option<crate::scene::ModeGhost>>);
 
 /// Starts computing the Campbell diagram of `model` for runs up to `max_rpm` on a worker
 /// thread.
@@ -20,7 +23,22 @@ pub(super) fn compute_campbell(model: Model, max_rpm: f64) -> CampbellState {
     let started = std::thread::Builder::new()
         .name("rotorscope-campbell".into())
         .spawn(move || {
-            let r = campbell_up_to(&model, max_rpm).map_err(|e| e.to_string());
+            let r = campbell_up_to(&model, max_rpm)
+                .map_err(|e| e.to_string())
+                .map(|c| {
+                    let ghosts = crate::analysis::campbell::crossing_modes(&model, &c)
+                        .map(|ms| {
+                            ms.iter()
+                                .zip(&c.crossings)
+                                .map(|(m, x)| {
+                                    m.as_ref()
+                                        .map(|m| crate::scene::mode_ghost(&model, m, x.branch))
+                                })
+                                .collect()
+                        })
+                        .unwrap_or_default();
+                    (c, ghosts)
+                });
             // The viewer may have moved on to another model and dropped the receiver.
             let _ = tx.send(r);
         });
@@ -47,9 +65,10 @@ impl App {
     pub(super) fn poll_campbell(&mut self) {
         if let CampbellState::Computing(rx) = &self.campbell {
             match rx.try_recv() {
-                Ok(Ok(c)) => {
+                Ok(Ok((c, ghosts))) => {
                     self.scene.set_campbell(Some(c.clone()));
-                    self.campbell = CampbellState::Ready(c);
+                    self.scene.set_crossing_ghosts(ghosts.clone());
+                    self.campbell = CampbellState::Ready((c, ghosts));
                 }
                 Ok(Err(e)) => self.campbell = CampbellState::Failed(e),
                 Err(TryRecvError::Disconnected) => {
@@ -66,7 +85,7 @@ impl App {
     pub(super) fn campbell_ui(&mut self, ui: &mut egui::Ui) {
         ui.label(RichText::new("Campbell diagram").strong());
         match &self.campbell {
-            CampbellState::Ready(c) => {
+            CampbellState::Ready((c, _)) => {
                 let n = crate::scene::excited_crossings(c).len();
                 ui.label(format!(
                     "beside the 3D view: {n} critical speeds up to {:.0} rpm",
@@ -90,5 +109,54 @@ impl App {
             ui.checkbox(&mut all, "2× and ball-pass lines");
         });
         self.scene.set_campbell_options(show, all);
+        let mut n = self.ghost_mode;
+        ui.horizontal(|ui| {
+            ui.label("mode ghost");
+            ui.add(egui::DragValue::new(&mut n).range(0..=12));
+            ui.label(if n == 0 {
+                "(the mode being crossed)"
+            } else {
+                ""
+            });
+        });
+        if n != self.ghost_mode {
+            self.ghost_mode = n;
+            self.set_ghost_mode(n);
+        }
+    }
+
+    /// Draws mode `n` (1-based, at the current speed) as the ghost; 0: the mode being
+    /// crossed. A mode that cannot be computed is said in the panel's message line.
+    pub(super) fn set_ghost_mode(&mut self, n: usize) {
+        if n == 0 {
+            self.scene.set_ghost(None);
+            return;
+        }
+        let model = &self.state.model;
+        let rpm = self.scene.reference_rpm().unwrap_or(self.state.target_rpm);
+        let found = System::assemble(model, AssemblyOptions::LINEAR)
+            .map_err(|e| e.to_string())
+            .and_then(|sys| {
+                crate::analysis::modes::modes(
+                    model,
+                    &sys,
+                    &model.rotor_speeds(rpm * std::f64::consts::TAU / 60.0),
+                    Some(n),
+                )
+                .map_err(|e| e.to_string())
+            });
+        match found {
+            Ok(ms) if ms.len() >= n => {
+                let g = crate::scene::mode_ghost(model, &ms[n - 1], n);
+                self.scene.set_ghost(Some(g));
+            }
+            Ok(ms) => {
+                self.state.message = Some((
+                    format!("mode {n}: the model has {} modes at {rpm:.0} rpm", ms.len()),
+                    true,
+                ))
+            }
+            Err(e) => self.state.message = Some((format!("mode {n}: {e}"), true)),
+        }
     }
 }

@@ -37,6 +37,7 @@ use crate::report::{ReportError, write_png};
 use crate::scene::Fed;
 use crate::scene::{Drawing, Scene, SceneError, SceneOptions};
 use crate::sim::{Command, Delivery, SimConfig, SimError, SimHandle, spawn};
+use crate::solver::assembly::{AssemblyOptions, System};
 use crate::solver::newmark::SpeedProfile;
 use state::{Action, PaceChoice, ViewerState, pace_steps};
 
@@ -163,6 +164,8 @@ struct App {
     error: Option<ViewerError>,
     sim_error: Option<String>,
     campbell: CampbellState,
+    /// The mode drawn as a ghost (1-based), or 0 for the mode being crossed.
+    ghost_mode: usize,
     screenshot: bool,
     recording: Option<(PathBuf, u64)>,
     help: bool,

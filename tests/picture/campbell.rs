@@ -109,6 +109,17 @@ fn the_campbell_panel_shows_the_lines_modes_and_critical_speeds_of_the_analysis(
 #[test]
 fn the_banner_announces_a_critical_speed_exactly_inside_its_band() {
     let (model, mut s, c) = scene_with_campbell(1700.0);
+    // The ghost of each excited crossing's mode.
+    let ghosts = rotorscope::analysis::campbell::crossing_modes(&model, &c)
+        .unwrap()
+        .iter()
+        .zip(&c.crossings)
+        .map(|(m, x)| {
+            m.as_ref()
+                .map(|m| rotorscope::scene::mode_ghost(&model, m, x.branch))
+        })
+        .collect();
+    s.set_crossing_ghosts(ghosts);
     let dofs = s.trace_dofs().to_vec();
     let first = &c.crossings[excited_crossings(&c)[0]];
     let (lo, hi) = first.band_rpm;
@@ -145,6 +156,17 @@ fn the_banner_announces_a_critical_speed_exactly_inside_its_band() {
             .iter()
             .any(|m| m.active);
         assert_eq!(marked, inside, "{rpm} rpm: the marker is highlighted");
+        // The mode being crossed is drawn as a ghost, and only then.
+        assert_eq!(!d.ghosts.is_empty(), inside, "{rpm} rpm: the ghost");
+        if inside {
+            assert!(
+                d.overlay
+                    .iter()
+                    .any(|l| l.starts_with("ghost: mode 2, forward on HP, 30.3 Hz")),
+                "{:?}",
+                d.overlay
+            );
+        }
     }
     assert!(inside_frames >= 10 && passed_frames >= 20);
 }
@@ -180,6 +202,7 @@ mod picture {
             labels: false,
             info: vec![],
             cancel: None,
+            mode: None,
         };
         let report = export(&model, &spec, &mut |_| {}, &mut |_| {}).unwrap();
         assert_eq!(report.frames, 200);

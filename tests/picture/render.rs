@@ -202,6 +202,7 @@ fn export_writes_whole_frames_that_change_where_the_rotor_moves() {
         labels: false,
         info: vec![],
         cancel: None,
+        mode: None,
     };
     let mut seen = Vec::new();
     let report = export(

@@ -254,3 +254,48 @@ fn a_support_is_drawn_as_a_housing_that_moves_with_it() {
     );
     assert!(d.labels.iter().any(|l| l.text == "bearing 1 on pedestal 1"));
 }
+
+/// The mode-shape ghost passes through the nodes at the mode's normalised shape (as `modes
+/// --shapes` gives it), turning at its natural frequency, drawn at the size the automatic
+/// exaggeration gives a deflection.
+#[test]
+fn the_mode_ghost_is_the_normalised_mode_shape() {
+    use rotorscope::analysis::modes::modes;
+    use rotorscope::solver::assembly::{AssemblyOptions, System};
+    let (model, mut s) = scene(false, Some(1000.0));
+    let sys = System::assemble(&model, AssemblyOptions::LINEAR).unwrap();
+    let w = 1530.0 * TAU / 60.0;
+    let ms = modes(&model, &sys, &model.rotor_speeds(w), Some(4)).unwrap();
+    let m = &ms[1];
+    s.set_ghost(Some(rotorscope::scene::mode_ghost(&model, m, 2)));
+    feed(&model, &mut s, 25.0, 0.05);
+    let mut d = Drawing::default();
+    s.drawing(&mut d, &[]);
+    assert_eq!(d.ghosts.len(), model.rotors.len());
+    assert!(d.overlay.iter().any(|l| l.starts_with("ghost: mode 2, ")));
+    let (z0, z1) = model.axial_span();
+    let scale = 0.05 * (z1 - z0); // TARGET_DEFLECTION of the length, world m per unit shape
+    let phase = nalgebra::Complex::from_polar(1.0, TAU * m.freq_hz * s.time());
+    for (ri, r) in model.rotors.iter().enumerate() {
+        // The tube's point at each node: 6 per beam element, 1 per joint.
+        let mut at = 0;
+        for (i, z) in r.node_z.iter().enumerate() {
+            let p = d.ghosts[ri].points[at];
+            let dof = (r.first_node + i) * 4;
+            let (x, y) = ((m.shape[dof] * phase).re, (m.shape[dof + 1] * phase).re);
+            assert!((p[0] as f64 - z).abs() < 1e-6);
+            assert!((p[1] as f64 - scale * y).abs() < 1e-5 * scale, "{ri}:{i} y");
+            assert!((p[2] as f64 + scale * x).abs() < 1e-5 * scale, "{ri}:{i} x");
+            if let Some(seg) = r.segments.get(i) {
+                at += match seg {
+                    rotorscope::model::Segment::Beam(_) => 6,
+                    rotorscope::model::Segment::Joint { .. } => 1,
+                };
+            }
+        }
+    }
+    // Without a chosen mode and away from a crossing: no ghost.
+    s.set_ghost(None);
+    s.drawing(&mut d, &[]);
+    assert!(d.ghosts.is_empty());
+}
