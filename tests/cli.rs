@@ -1187,11 +1187,25 @@ fn ctrl_c_during_an_export_keeps_whole_frames() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     assert!(!names.is_empty(), "some frames were written");
+    let mut frames = 0;
     for n in &names {
         assert!(!n.contains(".tmp"), "no temporary is left: {n}");
+        if n == "frames.csv" {
+            continue;
+        }
         let img = image::open(dir.join(n)).unwrap();
         assert_eq!((img.width(), img.height()), (96, 64), "{n} is whole");
+        frames += 1;
     }
+    // The per-frame log is written whole too, a row per frame, and says it stopped.
+    let log = std::fs::read_to_string(dir.join("frames.csv")).unwrap();
+    let rows = log.lines().filter(|l| !l.starts_with('#')).count() - 1;
+    assert_eq!(rows, frames, "{log}");
+    assert!(
+        log.trim_end()
+            .ends_with(&format!("# incomplete: interrupted after {frames} frames")),
+        "{log}"
+    );
 }
 
 #[test]

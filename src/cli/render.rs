@@ -233,7 +233,14 @@ fn export_spec(args: &RenderArgs, loaded: &Loaded) -> Result<ExportSpec> {
             g.display()
         );
     }
-    let scene = scene_options(&args.scene, model, profile.max_rpm())?;
+    let mut scene = scene_options(&args.scene, model, profile.max_rpm())?;
+    // A run-up shows its story: the Bode strip of each spool's 1x amplitude against speed.
+    if let SpeedProfile::RunUp {
+        from_rpm, to_rpm, ..
+    } = profile
+    {
+        scene.bode = Some([from_rpm.min(to_rpm), from_rpm.max(to_rpm)]);
+    }
     let spec = ExportSpec {
         profile,
         frames,
@@ -380,6 +387,23 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         report.first_frame_seconds,
         report.fps
     );
+    match report.crossed_rpm.as_deref() {
+        Some([]) => outln!(
+            "note: this run-up crosses no critical speed of the linear model (see `rotorscope \
+             campbell`)"
+        ),
+        Some(r) => outln!(
+            "the run-up crosses {} critical speed{}: {} rpm ({})",
+            r.len(),
+            if r.len() == 1 { "" } else { "s" },
+            r.iter()
+                .map(|x| format!("{x:.0}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            loaded.model.reference_name()
+        ),
+        None => {}
+    }
     if report.interrupted {
         return Err(Interrupted(format!(
             "{} of {frames} frames were written (whole) before the stop",

@@ -126,6 +126,9 @@ pub struct ExportReport {
     pub settle_seconds: f64,
     /// Whether the export was stopped (Ctrl-C) before all frames were written.
     pub interrupted: bool,
+    /// With a Campbell diagram and a run-up: the critical speeds (rpm) the run-up passes;
+    /// `None` without either.
+    pub crossed_rpm: Option<Vec<f64>>,
 }
 
 /// A frame for a PNG writer: where it goes and its RGBA bytes.
@@ -386,6 +389,7 @@ pub fn export(
     let frame_time = steps as f64 * dt;
     let settle_frames = (spec.settle / frame_time).ceil() as u64;
     let mut scene = Scene::new(model, spec.scene.clone())?;
+    let mut crossed = None;
     if spec.scene.campbell {
         let c = crate::analysis::campbell::campbell_up_to(model, spec.scene.max_rpm).map_err(|e| {
             ExportError::Invalid(format!(
@@ -404,6 +408,19 @@ pub fn export(
                     .collect()
             })
             .unwrap_or_default();
+        if let crate::solver::newmark::SpeedProfile::RunUp {
+            from_rpm, to_rpm, ..
+        } = spec.profile
+        {
+            let (lo, hi) = (from_rpm.min(to_rpm), from_rpm.max(to_rpm));
+            crossed = Some(
+                crate::scene::excited_crossings(&c)
+                    .iter()
+                    .map(|&i| c.crossings[i].rpm)
+                    .filter(|r| *r >= lo && *r <= hi)
+                    .collect(),
+            );
+        }
         scene.set_campbell(Some(c));
         scene.set_crossing_ghosts(ghosts);
     }
@@ -555,5 +572,6 @@ pub fn export(
         first_frame_seconds: (t1 - t0).as_secs_f64(),
         settle_seconds: (t0 - t_start).as_secs_f64(),
         interrupted,
+        crossed_rpm: crossed,
     })
 }

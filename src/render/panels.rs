@@ -8,7 +8,7 @@ use glam::Mat4;
 use super::mesh::Mesh2;
 use super::{Camera, Rect, Style, project};
 use crate::scene::{
-    Banner, CampbellPanel, Drawing, OrbitPanel, SpectrumPanel, format_count, nice_ceil,
+    Banner, BodePanel, CampbellPanel, Drawing, OrbitPanel, SpectrumPanel, format_count, nice_ceil,
 };
 
 /// Where the parts of a frame go, px.
@@ -22,6 +22,9 @@ pub struct Layout {
     pub spectrum: Rect,
     /// The Campbell panel, right of the 3D view, when the drawing has one.
     pub campbell: Option<Rect>,
+    /// The Bode strip, right of the 3D view (under the Campbell panel), when the drawing has
+    /// one.
+    pub bode: Option<Rect>,
     /// Pixels per egui point: text and panel margins scale with it.
     pub scale: f32,
 }
@@ -32,7 +35,7 @@ const CAMPBELL_WIDTH: f32 = 0.30;
 impl Layout {
     /// The 3D view on top (the Campbell panel at its right when `campbell`), the orbit panels
     /// and the spectrum in a strip below, inside `area`.
-    pub fn new(area: Rect, n_orbits: usize, campbell: bool, scale: f32) -> Self {
+    pub fn new(area: Rect, n_orbits: usize, campbell: bool, bode: bool, scale: f32) -> Self {
         let strip = (area.h * 0.42).min(area.w * 0.26).max(0.0);
         let top = area.h - strip;
         let n = n_orbits.max(1) as f32;
@@ -41,8 +44,17 @@ impl Layout {
             .map(|i| Rect::new(area.x + i as f32 * side, area.y + top, side, strip))
             .collect();
         let used = side * n_orbits as f32;
-        let cw = if campbell {
+        let cw = if campbell || bode {
             (CAMPBELL_WIDTH * area.w).floor()
+        } else {
+            0.0
+        };
+        let x = area.x + area.w - cw;
+        // Both: the Campbell panel on top, the Bode strip under it.
+        let split = if campbell && bode {
+            (0.55 * top).floor()
+        } else if campbell {
+            top
         } else {
             0.0
         };
@@ -50,7 +62,8 @@ impl Layout {
             view3d: Rect::new(area.x, area.y, area.w - cw, top),
             orbits,
             spectrum: Rect::new(area.x + used, area.y + top, area.w - used, strip),
-            campbell: campbell.then(|| Rect::new(area.x + area.w - cw, area.y, cw, top)),
+            campbell: campbell.then(|| Rect::new(x, area.y, cw, split)),
+            bode: bode.then(|| Rect::new(x, area.y + split, cw, top - split)),
             scale,
         }
     }
@@ -61,6 +74,7 @@ impl Layout {
             area,
             drawing.orbits.len(),
             drawing.campbell.is_some(),
+            drawing.bode.is_some(),
             scale,
         )
     }
@@ -412,6 +426,9 @@ pub(super) fn build(m: &mut Mesh2, d: &Drawing, layout: &Layout, view_proj: Mat4
     if let (Some(c), Some(r)) = (&d.campbell, layout.campbell) {
         campbell_geometry(m, c, r, layout.scale);
     }
+    if let (Some(b), Some(r)) = (&d.bode, layout.bode) {
+        bode_geometry(m, b, r, layout.scale);
+    }
     for (p, r) in d.orbits.iter().zip(&layout.orbits) {
         orbit_geometry(m, p, *r, layout.scale);
     }
@@ -495,8 +512,104 @@ pub(super) fn paint_text(
     if let (Some(c), Some(r)) = (&d.campbell, layout.campbell) {
         campbell_text(&pen, c, r, layout.scale);
     }
+    if let (Some(b), Some(r)) = (&d.bode, layout.bode) {
+        bode_text(&pen, b, r, layout.scale);
+    }
     if let Some(b) = &d.banner {
         banner_text(&pen, b, layout.view3d);
+    }
+}
+
+/// The Bode strip's plot area, px (the Campbell panel's margins).
+fn bode_plot(r: Rect, k: f32) -> [f32; 4] {
+    campbell_plot(r, k)
+}
+
+/// Maps `(rpm, µm)` into the Bode plot `p`.
+fn bode_px(b: &BodePanel, p: [f32; 4], q: [f32; 2]) -> [f32; 2] {
+    let [x0, y0, x1, y1] = p;
+    let [r0, r1] = b.rpm_range;
+    [
+        x0 + (q[0] - r0) / (r1 - r0).max(1e-9) * (x1 - x0),
+        y1 - (q[1] / b.amplitude_top.max(1e-9)).clamp(0.0, 1.0) * (y1 - y0),
+    ]
+}
+
+/// The Bode strip's speed grid step, rpm.
+fn bode_step(b: &BodePanel) -> f32 {
+    nice_ceil(((b.rpm_range[1] - b.rpm_range[0]) / 5.0).max(1e-3) as f64) as f32
+}
+
+fn bode_geometry(m: &mut Mesh2, b: &BodePanel, r: Rect, k: f32) {
+    m.frame(r.corners(), 1.0, BORDER);
+    let p = bode_plot(r, k);
+    let [x0, y0, x1, y1] = p;
+    if x1 - x0 < 20.0 || y1 - y0 < 20.0 {
+        return;
+    }
+    m.frame(p, 1.0, AXIS);
+    for i in 1..4 {
+        let y = y1 - i as f32 / 4.0 * (y1 - y0);
+        m.rect([x0, y - 0.5, x1, y + 0.5], GRID);
+    }
+    let rs = bode_step(b);
+    let mut v = (b.rpm_range[0] / rs).ceil() * rs;
+    while v <= b.rpm_range[1] {
+        let x = bode_px(b, p, [v, 0.0])[0];
+        m.rect([x - 0.5, y0, x + 0.5, y1], GRID);
+        v += rs;
+    }
+    for c in &b.curves {
+        let color = line_color(Some(c.rotor));
+        for w in c.points.windows(2) {
+            let (a, e) = (bode_px(b, p, w[0]), bode_px(b, p, w[1]));
+            m.line(a, e, 1.6, color, color);
+        }
+    }
+    let xn = bode_px(b, p, [b.current_rpm, 0.0])[0];
+    if xn >= x0 && xn <= x1 {
+        m.dashed_vline(xn, y0, y1, 1.5, NOW);
+    }
+}
+
+/// The Bode strip's title, axes and curve labels.
+fn bode_text(pen: &Pen, b: &BodePanel, r: Rect, scale: f32) {
+    pen.small((r.x + 8.0, r.y + 5.0), Align2::LEFT_TOP, &b.title, TEXT);
+    let p = bode_plot(r, scale);
+    let [x0, y0, x1, y1] = p;
+    if x1 - x0 < 20.0 || y1 - y0 < 20.0 {
+        return;
+    }
+    for i in 0..=4 {
+        let y = y1 - i as f32 / 4.0 * (y1 - y0);
+        let v = b.amplitude_top as f64 * i as f64 / 4.0;
+        pen.small((x0 - 4.0, y), Align2::RIGHT_CENTER, format_count(v), DIM);
+    }
+    let rs = bode_step(b);
+    let mut v = (b.rpm_range[0] / rs).ceil() * rs;
+    while v <= b.rpm_range[1] + 1e-3 {
+        let x = bode_px(b, p, [v, 0.0])[0];
+        pen.small(
+            (x, y1 + 3.0),
+            Align2::CENTER_TOP,
+            format_count(v as f64),
+            DIM,
+        );
+        v += rs;
+    }
+    pen.small(
+        (x1, y1 + 14.0 * pen.ppp),
+        Align2::RIGHT_TOP,
+        &b.x_label,
+        DIM,
+    );
+    for (i, c) in b.curves.iter().enumerate() {
+        pen.small(
+            (x0 + 6.0, y0 + 4.0 + 13.0 * pen.ppp * i as f32),
+            Align2::LEFT_TOP,
+            &c.label,
+            srgb(line_color(Some(c.rotor))),
+        );
     }
 }
 

@@ -222,6 +222,35 @@ pub struct FrameFacts {
     pub crossing: Option<usize>,
 }
 
+/// One spool's 1× amplitude against speed in the Bode strip.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BodeCurve {
+    /// Label, e.g. `1x LP`.
+    pub label: String,
+    /// Its rotor (colour).
+    pub rotor: usize,
+    /// `(reference speed rpm, amplitude µm)`, in the order the run passed them.
+    pub points: Vec<[f32; 2]>,
+}
+
+/// The Bode strip of a run-up: each spool's synchronous (1×) amplitude at the spectrum node
+/// against speed, built up as the run goes.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BodePanel {
+    /// Title.
+    pub title: String,
+    /// Speed axis label.
+    pub x_label: String,
+    /// Speed axis range, rpm.
+    pub rpm_range: [f32; 2],
+    /// Amplitude axis top, µm.
+    pub amplitude_top: f32,
+    /// One curve per turning spool.
+    pub curves: Vec<BodeCurve>,
+    /// The current reference speed, rpm.
+    pub current_rpm: f32,
+}
+
 /// A banner over the 3D view: a critical speed being crossed, or just passed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Banner {
@@ -258,6 +287,8 @@ pub struct Drawing {
     pub campbell: Option<CampbellPanel>,
     /// The crossing banner.
     pub banner: Option<Banner>,
+    /// The Bode strip (run-ups).
+    pub bode: Option<BodePanel>,
     /// Bounds of the undeflected scene, world m (for the camera).
     pub bounds: [[f32; 3]; 2],
 }

@@ -12,6 +12,7 @@
 //! World frame: `X` is the rotor axis (model `z`), `Y` is up (model `y`), `Z = −x`, a proper
 //! rotation of the model frame, so the view's whirl direction is the model's.
 
+mod bode;
 mod campbell;
 mod drawing;
 mod ghost;
@@ -87,6 +88,9 @@ pub struct SceneOptions {
     pub campbell: bool,
     /// Draw the 2× and ball-pass lines and their crossings in the Campbell panel too.
     pub campbell_all_lines: bool,
+    /// Show the Bode strip over this speed range (rpm, ascending): each spool's 1×
+    /// amplitude at the spectrum node against speed, built up as a run-up goes.
+    pub bode: Option<[f64; 2]>,
 }
 
 impl SceneOptions {
@@ -125,6 +129,7 @@ impl SceneOptions {
             exaggeration: None,
             campbell: true,
             campbell_all_lines: false,
+            bode: None,
         }
     }
 }
@@ -176,6 +181,8 @@ pub struct Scene {
     ghost: Option<ModeGhost>,
     /// The ghost of each crossing of `campbell`.
     crossing_ghosts: Vec<Option<ModeGhost>>,
+    /// The Bode strip's history: reference speed (rpm) and each rotor's 1× amplitude (m).
+    bode: Vec<(f64, Vec<f64>)>,
 }
 
 impl std::fmt::Debug for Scene {
@@ -340,6 +347,7 @@ impl Scene {
             watch: campbell::CrossingWatch::default(),
             ghost: None,
             crossing_ghosts: Vec::new(),
+            bode: Vec::new(),
             opts,
         })
     }
@@ -412,6 +420,7 @@ impl Scene {
         self.rows.clear();
         self.times.clear();
         self.waterfall.clear();
+        self.bode.clear();
     }
 
     /// Turns the waterfall on or off.
@@ -550,6 +559,7 @@ impl Scene {
         self.campbell_panel(out);
         let ghost = self.ghosts(out);
         self.spectrum(out);
+        self.bode_panel(out);
         self.overlay(out, info);
         out.overlay.extend(ghost);
     }

@@ -183,6 +183,7 @@ impl App {
             ),
             self.drawing.orbits.len(),
             self.drawing.campbell.is_some(),
+            self.drawing.bode.is_some(),
             ppp,
         );
         renderer.paint_text(ui.painter(), &self.drawing, &l, &self.camera, ppp);

@@ -245,3 +245,60 @@ mod picture {
         golden("campbell-crossing-640x360", &img);
     }
 }
+
+/// The Bode strip of a run-up: a whirl of fixed amplitude at 25 Hz seen by a run-up whose LP
+/// spool passes 25 Hz at 1250 rpm HP (ωL = 1.2 ωH) peaks there, at the whirl's amplitude.
+#[test]
+fn the_bode_strip_builds_the_synchronous_amplitude_against_speed() {
+    let model = presets::load("paper-study", &[]).unwrap();
+    let mut o = SceneOptions::defaults(&model, 1500.0);
+    o.exaggeration = Some(1000.0);
+    o.bode = Some([1000.0, 1500.0]);
+    let mut s = Scene::new(&model, o).unwrap();
+    let dofs = s.trace_dofs().to_vec();
+    let dt = model.integrator.dt;
+    // HP speed 1000 → 1500 rpm over 5 s; the rotors' angles follow it.
+    let rpm_at = |t: f64| 1000.0 + 100.0 * t;
+    let theta = |t: f64| TAU / 60.0 * (1000.0 * t + 50.0 * t * t);
+    let mut d = Drawing::default();
+    let steps = 16;
+    let n = (5.0 / (steps as f64 * dt)) as u64;
+    for k in 0..n {
+        let mut f = whirl::frame(&model, &dofs, TAU * 25.0, k, steps);
+        let w = rpm_at(f.time_s) * TAU / 60.0;
+        f.speed = model.rotors.iter().map(|r| r.speed_ratio * w).collect();
+        let width = dofs.len() + model.rotors.len();
+        for (row, t) in f.trace_time.iter().enumerate() {
+            for (ri, r) in model.rotors.iter().enumerate() {
+                f.trace[row * width + dofs.len() + ri] = r.speed_ratio * theta(*t);
+            }
+        }
+        s.push(&f);
+        if k % 8 == 0 {
+            s.drawing(&mut d, &[]);
+        }
+    }
+    let b = d.bode.as_ref().expect("a Bode strip");
+    let lp = b.curves.iter().find(|c| c.label == "1x LP").unwrap();
+    assert!(lp.points.len() > 50, "{} points", lp.points.len());
+    let top = lp
+        .points
+        .iter()
+        .copied()
+        .fold([0.0f32, 0.0], |a, p| if p[1] > a[1] { p } else { a });
+    assert!(
+        (top[0] - 1250.0).abs() < 15.0,
+        "the 1x LP peak at {} rpm, not 1250",
+        top[0]
+    );
+    // The whirl's amplitude at the spectrum node (a half sine along the machine).
+    let node = s.options().spectrum_node;
+    let (z0, z1) = model.axial_span();
+    let z = model.rotors[node.rotor].node_z[node.node];
+    let want = whirl::A * (std::f64::consts::PI * (z - z0) / (z1 - z0)).sin() * 1e6;
+    assert!(
+        (top[1] as f64 - want).abs() < 0.03 * want,
+        "peak {} µm, the whirl's {want} µm",
+        top[1]
+    );
+}
