@@ -741,7 +741,29 @@ fn render_writes_frames_and_refuses_bad_flags() {
         (vec!["render", "--fps", "0"], "--fps 0: give 1 to 240"),
         (vec!["render", "--frames", "0"], "--frames 0"),
         (vec!["render", "--rpm", "90000"], "it needs dt"),
-        (vec!["render", "--no-png"], "--no-png without --gif"),
+        (
+            vec!["render", "--no-png"],
+            "--no-png without --gif or --mp4",
+        ),
+        (
+            vec!["render", "--mp4", "movie.gif"],
+            "give a name ending in .mp4",
+        ),
+        (
+            vec!["render", "--mp4", "x.mp4", "--size", "201x120"],
+            "H.264 needs an even width and height",
+        ),
+        (
+            vec![
+                "render",
+                "--frames",
+                "1",
+                "--no-png",
+                "--mp4",
+                "/proc/no/such/x.mp4",
+            ],
+            "cannot write /proc/no/such",
+        ),
         (
             vec!["render", "--gif", "movie.mp4"],
             "give a name ending in .gif",

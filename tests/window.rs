@@ -31,25 +31,37 @@ fn display() -> Display {
             server: None,
         };
     }
-    // Tests run in parallel: one at a time picks a number and waits for its server.
-    static PICK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let _pick = PICK.lock().unwrap_or_else(|e| e.into_inner());
-    let n = (90..140)
-        .find(|n| !Path::new(&format!("/tmp/.X11-unix/X{n}")).exists())
-        .expect("a free X display number");
-    let name = format!(":{n}");
-    let server = Command::new("Xvfb")
-        .args([&name, "-screen", "0", "1280x800x24", "-nolisten", "tcp"])
+    // Xvfb picks a free display itself (it checks the lock files, which a stale socket left
+    // by a killed server does not fool) and writes its number on stdout (-displayfd 1).
+    let mut server = Command::new("Xvfb")
+        .args([
+            "-displayfd",
+            "1",
+            "-screen",
+            "0",
+            "1280x800x24",
+            "-nolisten",
+            "tcp",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap_or_else(|e| {
             panic!("this test needs a display or Xvfb (apt-get install xvfb; .ci/setup does): {e}")
         });
-    for _ in 0..100 {
-        if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
+    let mut line = String::new();
+    {
+        use std::io::BufRead;
+        let out = server.stdout.take().expect("Xvfb's stdout");
+        std::io::BufReader::new(out)
+            .read_line(&mut line)
+            .expect("Xvfb says its display");
     }
+    let n: u32 = line
+        .trim()
+        .parse()
+        .unwrap_or_else(|_| panic!("Xvfb said {line:?}"));
+    let name = format!(":{n}");
     Display {
         name,
         server: Some(server),

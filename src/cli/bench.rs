@@ -431,6 +431,7 @@ mod render_bench {
             size,
             out_dir: None,
             gif: None,
+            mp4: None,
             scene: SceneOptions::defaults(&model, model.rpm),
             labels: false,
             info: vec![],

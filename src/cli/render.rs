@@ -55,7 +55,11 @@ pub struct RenderArgs {
     /// Also write an animated GIF (half the frame size).
     #[arg(long)]
     pub gif: Option<PathBuf>,
-    /// Write no PNG sequence (with --gif: only the GIF).
+    /// Also write an MP4 (H.264) at the full size and frame rate, what slides take (even
+    /// width and height)
+    #[arg(long)]
+    pub mp4: Option<PathBuf>,
+    /// Write no PNG sequence (with --gif or --mp4: only those).
     #[arg(long)]
     pub no_png: bool,
     /// Slow-motion factor, video time over simulated time (default: a revolution of the
@@ -222,8 +226,23 @@ fn export_spec(args: &RenderArgs, loaded: &Loaded) -> Result<ExportSpec> {
             settle / dt
         );
     }
-    if args.no_png && args.gif.is_none() {
-        bail!("--no-png without --gif would write nothing");
+    if args.no_png && args.gif.is_none() && args.mp4.is_none() {
+        bail!("--no-png without --gif or --mp4 would write nothing");
+    }
+    if let Some(m) = &args.mp4 {
+        if !m.extension().is_some_and(|e| e.eq_ignore_ascii_case("mp4")) {
+            bail!(
+                "--mp4 {}: the file is an MP4 video; give a name ending in .mp4",
+                m.display()
+            );
+        }
+        if size[0] % 2 != 0 || size[1] % 2 != 0 {
+            bail!(
+                "--mp4 with --size {}x{}: H.264 needs an even width and height",
+                size[0],
+                size[1]
+            );
+        }
     }
     if let Some(g) = &args.gif
         && !g.extension().is_some_and(|e| e.eq_ignore_ascii_case("gif"))
@@ -250,6 +269,7 @@ fn export_spec(args: &RenderArgs, loaded: &Loaded) -> Result<ExportSpec> {
         size,
         out_dir: (!args.no_png).then(|| args.out.clone()),
         gif: args.gif.clone(),
+        mp4: args.mp4.clone(),
         scene,
         labels: args.labels,
         info: vec![loaded.origin.clone()],
@@ -372,6 +392,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     }
     if let Some(g) = &args.gif {
         wrote.push(format!("GIF {}", g.display()));
+    }
+    if let Some(m) = &args.mp4 {
+        wrote.push(format!("MP4 {}", m.display()));
     }
     if let Some(p) = rotorscope::export::frame_log_path(&spec) {
         wrote.push(format!("the per-frame log {}", p.display()));

@@ -79,6 +79,8 @@ pub struct ExportSpec {
     pub out_dir: Option<PathBuf>,
     /// Animated GIF to write, at half the frame size.
     pub gif: Option<PathBuf>,
+    /// MP4 (H.264) to write, at the full frame size and frame rate.
+    pub mp4: Option<PathBuf>,
     /// What the scene shows.
     pub scene: SceneOptions,
     /// Name the parts (teaching labels).
@@ -176,6 +178,26 @@ fn writers(n: usize, size: [u32; 2]) -> Result<Writers, ExportError> {
     Ok((tx, erx, handles))
 }
 
+/// Starts the MP4 writer of `path`: frames of `size` px arrive on its queue and are encoded
+/// at `fps` frames per second; `None` ends and commits the file.
+fn mp4_writer(path: PathBuf, size: [u32; 2], fps: f64) -> Result<GifWriter, ExportError> {
+    let (tx, rx) = bounded::<Option<Arc<Vec<u8>>>>(4);
+    let mut stream = crate::report::mp4::Mp4Stream::create(&path, size, fps)?;
+    let h = std::thread::Builder::new()
+        .name("rotorscope-mp4".into())
+        .spawn(move || -> Result<(), ExportError> {
+            while let Ok(Some(data)) = rx.recv() {
+                stream.push(&data)?;
+            }
+            Ok(stream.finish()?)
+        })
+        .map_err(|source| ExportError::Thread {
+            what: "MP4 writer",
+            source,
+        })?;
+    Ok((tx, h))
+}
+
 /// Starts the GIF writer of `path`: frames of `size` px arrive on its queue and are written at
 /// half size, `fps` frames per second; `None` ends and commits the file.
 fn gif_writer(path: PathBuf, size: [u32; 2], fps: f64) -> Result<GifWriter, ExportError> {
@@ -224,6 +246,7 @@ struct Outputs {
     out_dir: Option<PathBuf>,
     png: Option<Writers>,
     gif: Option<GifWriter>,
+    mp4: Option<GifWriter>,
 }
 
 impl Outputs {
@@ -240,10 +263,15 @@ impl Outputs {
             Some(p) => Some(gif_writer(p.clone(), spec.size, spec.fps)?),
             None => None,
         };
+        let mp4 = match &spec.mp4 {
+            Some(p) => Some(mp4_writer(p.clone(), spec.size, spec.fps)?),
+            None => None,
+        };
         Ok(Self {
             out_dir: spec.out_dir.clone(),
             png,
             gif,
+            mp4,
         })
     }
 
@@ -256,6 +284,11 @@ impl Outputs {
             if tx.send((path, data.clone())).is_err() {
                 return Ok(false);
             }
+        }
+        if let Some((tx, _)) = &self.mp4
+            && tx.send(Some(data.clone())).is_err()
+        {
+            return Ok(false);
         }
         if let Some((tx, _)) = &self.gif
             && tx.send(Some(data)).is_err()
@@ -288,15 +321,16 @@ impl Outputs {
                 }
             }
         }
-        if let Some((tx, h)) = self.gif.take() {
+        for (what, w) in [("GIF", self.gif.take()), ("MP4", self.mp4.take())] {
+            let Some((tx, h)) = w else { continue };
             // A writer that already ended has nothing to be told.
             let _ = tx.send(None);
             match h.join() {
                 Ok(Err(e)) if failure.is_none() => failure = Some(e),
                 Err(_) if failure.is_none() => {
-                    failure = Some(ExportError::Invalid(
-                        "the GIF writer thread panicked".into(),
-                    ));
+                    failure = Some(ExportError::Invalid(format!(
+                        "the {what} writer thread panicked"
+                    )));
                 }
                 _ => {}
             }
@@ -358,9 +392,9 @@ impl Source {
 }
 
 /// Where the per-frame log of `spec` goes: `frames.csv` in the PNG folder, else beside the
-/// GIF (`NAME.frames.csv`).
+/// GIF or the MP4 (`NAME.frames.csv`).
 pub fn frame_log_path(spec: &ExportSpec) -> Option<PathBuf> {
-    match (&spec.out_dir, &spec.gif) {
+    match (&spec.out_dir, spec.gif.as_ref().or(spec.mp4.as_ref())) {
         (Some(d), _) => Some(d.join("frames.csv")),
         (None, Some(g)) => Some(g.with_extension("frames.csv")),
         (None, None) => None,

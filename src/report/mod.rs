@@ -8,6 +8,8 @@
 pub mod arrow;
 pub mod campbell;
 pub mod frames;
+#[cfg(feature = "render")]
+pub mod mp4;
 pub mod plot;
 pub mod points;
 pub mod record;
@@ -130,6 +132,15 @@ impl AtomicFile {
     pub fn reopen(&mut self) -> std::io::Result<File> {
         self.writer.flush()?;
         File::open(&self.tmp)
+    }
+
+    /// A second handle on the temporary, for a writer that must own its output (and seek in
+    /// it): what it writes is what [`AtomicFile::commit`] renames into place, as long as
+    /// nothing is written through [`AtomicFile::writer`] too.
+    pub fn reopen_for_writing(&self) -> std::io::Result<BufWriter<File>> {
+        Ok(BufWriter::new(
+            std::fs::OpenOptions::new().write(true).open(&self.tmp)?,
+        ))
     }
 
     /// An I/O error about the target.

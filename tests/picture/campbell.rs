@@ -198,6 +198,7 @@ mod picture {
             size: [256, 144],
             out_dir: Some(dir.clone()),
             gif: None,
+            mp4: None,
             scene: SceneOptions::defaults(&model, 1700.0),
             labels: false,
             info: vec![],

@@ -198,6 +198,7 @@ fn export_writes_whole_frames_that_change_where_the_rotor_moves() {
         size: [320, 200],
         out_dir: Some(dir.clone()),
         gif: Some(gif.clone()),
+        mp4: None,
         scene: SceneOptions::defaults(&model, 1530.0),
         labels: false,
         info: vec![],
@@ -286,5 +287,83 @@ fn export_writes_whole_frames_that_change_where_the_rotor_moves() {
     let gif_frames = dec.into_frames().collect_frames().unwrap();
     assert_eq!(gif_frames.len(), 5);
     assert_eq!(gif_frames[0].buffer().dimensions(), (160, 100));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The MP4 an export writes decodes back (demuxed with `mp4`, decoded with OpenH264) to as
+/// many frames as were written, of the export's size, and looks like the PNG frames.
+#[test]
+fn the_mp4_export_decodes_back_to_its_frames() {
+    let model = presets::load("paper-study", &[]).unwrap();
+    let dir = std::env::temp_dir().join(format!("rotorscope-mp4-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mp4_path = dir.join("orbit.mp4");
+    let spec = ExportSpec {
+        profile: SpeedProfile::Constant { rpm: 1530.0 },
+        frames: 12,
+        fps: 30.0,
+        sim_time_per_frame: 2e-3,
+        settle: 0.3,
+        size: [320, 180],
+        out_dir: Some(dir.clone()),
+        gif: None,
+        mp4: Some(mp4_path.clone()),
+        scene: SceneOptions::defaults(&model, 1530.0),
+        labels: false,
+        info: vec![],
+        cancel: None,
+        mode: None,
+    };
+    export(&model, &spec, &mut |_| {}, &mut |_| {}).unwrap();
+    let names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().all(|n| !n.contains(".tmp")), "{names:?}");
+    let bytes = std::fs::read(&mp4_path).unwrap();
+    let size = bytes.len() as u64;
+    let mut reader = mp4::Mp4Reader::read_header(std::io::Cursor::new(bytes), size).unwrap();
+    let (&id, track) = reader.tracks().iter().next().unwrap();
+    assert_eq!((track.width(), track.height()), (320, 180));
+    let n = reader.sample_count(id).unwrap();
+    assert_eq!(n, 12, "one sample per frame");
+    // Decode: the parameter sets, then each sample's NAL units with start codes.
+    let mut dec = openh264::decoder::Decoder::new().unwrap();
+    let sps = track.sequence_parameter_set().unwrap().to_vec();
+    let pps = track.picture_parameter_set().unwrap().to_vec();
+    let mut annexb = |nal: &[u8]| [&[0u8, 0, 0, 1][..], nal].concat();
+    let _ = dec.decode(&annexb(&sps));
+    let _ = dec.decode(&annexb(&pps));
+    let mut decoded = 0;
+    let mut last = Vec::new();
+    for i in 1..=n {
+        let s = reader.read_sample(id, i).unwrap().unwrap();
+        let mut b = &s.bytes[..];
+        let mut stream = Vec::new();
+        while b.len() >= 4 {
+            let len = u32::from_be_bytes([b[0], b[1], b[2], b[3]]) as usize;
+            stream.extend(annexb(&b[4..4 + len]));
+            b = &b[4 + len..];
+        }
+        if let Some(yuv) = dec.decode(&stream).unwrap() {
+            use openh264::formats::YUVSource;
+            assert_eq!(yuv.dimensions(), (320, 180));
+            last = vec![0u8; 320 * 180 * 3];
+            yuv.write_rgb8(&mut last);
+            decoded += 1;
+        }
+    }
+    decoded += dec.flush_remaining().map(|v| v.len()).unwrap_or(0);
+    assert_eq!(decoded, 12, "every frame decodes");
+    // The last decoded frame is the last PNG, up to compression.
+    let png = image::open(dir.join("frame_00012.png")).unwrap().to_rgb8();
+    let diff: f64 = png
+        .as_raw()
+        .iter()
+        .zip(&last)
+        .map(|(a, b)| (*a as f64 - *b as f64).abs())
+        .sum::<f64>()
+        / last.len().max(1) as f64;
+    assert!(diff < 6.0, "mean difference {diff:.2} levels from the PNG");
     let _ = std::fs::remove_dir_all(&dir);
 }
