@@ -236,7 +236,7 @@ fn export_spec(args: &RenderArgs, loaded: &Loaded) -> Result<ExportSpec> {
                 m.display()
             );
         }
-        if size[0] % 2 != 0 || size[1] % 2 != 0 {
+        if !size[0].is_multiple_of(2) || !size[1].is_multiple_of(2) {
             bail!(
                 "--mp4 with --size {}x{}: H.264 needs an even width and height",
                 size[0],

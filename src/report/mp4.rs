@@ -80,7 +80,7 @@ fn nal_units(stream: &[u8]) -> Vec<&[u8]> {
 impl Mp4Stream {
     /// Starts `path` for frames of `size` px (even width and height) at `fps` frames/s.
     pub fn create(path: &Path, size: [u32; 2], fps: f64) -> Result<Self, ReportError> {
-        if size[0] % 2 != 0 || size[1] % 2 != 0 {
+        if !size[0].is_multiple_of(2) || !size[1].is_multiple_of(2) {
             return Err(err(
                 path,
                 format!(
