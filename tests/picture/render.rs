@@ -331,7 +331,7 @@ fn the_mp4_export_decodes_back_to_its_frames() {
     let mut dec = openh264::decoder::Decoder::new().unwrap();
     let sps = track.sequence_parameter_set().unwrap().to_vec();
     let pps = track.picture_parameter_set().unwrap().to_vec();
-    let mut annexb = |nal: &[u8]| [&[0u8, 0, 0, 1][..], nal].concat();
+    let annexb = |nal: &[u8]| [&[0u8, 0, 0, 1][..], nal].concat();
     let _ = dec.decode(&annexb(&sps));
     let _ = dec.decode(&annexb(&pps));
     let mut decoded = 0;
