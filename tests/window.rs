@@ -306,3 +306,48 @@ fn at_a_critical_speed_the_viewer_shows_the_banner_and_the_campbell_panel() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `view --mode 2` animates paper-study's mode 2 alone (the simulation waits), and the exit
+/// report says so; `--mode 0` is refused.
+#[test]
+fn the_viewer_animates_a_mode_alone() {
+    let d = display();
+    let dir = std::env::temp_dir().join(format!("rotorscope-mode-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let last = dir.join("last.png");
+    let out = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+        .args([
+            "view",
+            "--mode",
+            "2",
+            "--size",
+            "960x600",
+            "--exit-after",
+            "10",
+            "--last-frame",
+        ])
+        .arg(&last)
+        .env("DISPLAY", &d.name)
+        .env("XDG_RUNTIME_DIR", runtime_dir())
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("animated alone: mode 2, forward on HP, 30.3 Hz"),
+        "{stdout}"
+    );
+    let bad = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+        .args(["view", "--mode", "0"])
+        .env("DISPLAY", &d.name)
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--mode 0: give a mode number"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

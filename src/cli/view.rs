@@ -43,6 +43,10 @@ pub struct ViewArgs {
     /// With --bench: print JSON.
     #[arg(long)]
     pub json: bool,
+    /// Start with mode N (1 = lowest, at the starting speed) animated alone at its natural
+    /// frequency, the simulation waiting (the control panel's "mode ghost" and "alone")
+    #[arg(long, value_name = "N")]
+    pub mode: Option<usize>,
 }
 
 /// The `view` command.
@@ -60,6 +64,11 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         bail!("--last-frame needs --exit-after N (which frame is the last)");
     }
     let size = parse_size(&args.size)?;
+    if let Some(n) = args.mode
+        && !(1..=40).contains(&n)
+    {
+        bail!("--mode {n}: give a mode number from 1 to 40 (1 is the lowest)");
+    }
     let scene = scene_options(&args.scene, &model, (rpm * 2.0).max(6000.0))?;
     let mut opts = ViewerOptions {
         model,
@@ -72,6 +81,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         bench: args.bench,
         teaching: args.teaching,
         cancel: Some(interrupt::flag()),
+        mode: args.mode,
     };
     if args.bench.is_some() {
         // The benchmark runs at real time.
@@ -110,6 +120,9 @@ pub fn run(args: &ViewArgs) -> Result<()> {
     } else if let Some(p) = &args.last_frame {
         if let Some(b) = &report.banner {
             outln!("banner: {b}");
+        }
+        if let Some(m) = &report.mode_alone {
+            outln!("animated alone: {m}");
         }
         outln!(
             "wrote {} ({}x{}, read from the {})",

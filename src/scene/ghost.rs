@@ -46,6 +46,11 @@ impl Scene {
         self.crossing_ghosts = ghosts;
     }
 
+    /// The mode chosen as the ghost, if any.
+    pub fn ghost(&self) -> Option<&ModeGhost> {
+        self.ghost.as_ref()
+    }
+
     /// The ghost drawn now: the chosen one, else the mode being crossed.
     fn current_ghost(&self) -> Option<&ModeGhost> {
         self.ghost.as_ref().or_else(|| {

@@ -48,6 +48,7 @@ impl App {
             sim_error: None,
             campbell,
             ghost_mode: 0,
+            mode_alone: None,
             screenshot: false,
             recording: None,
             help: false,
@@ -156,6 +157,7 @@ impl App {
             self.scene.set_campbell(None);
         }
         if o.rebuild_scene {
+            self.stop_mode_alone();
             self.rebuild_scene();
             // A restart runs through its start-up transient again before the pace applies.
             self.settled = false;
@@ -204,6 +206,12 @@ impl App {
 
     pub(super) fn drain(&mut self) {
         self.poll_campbell();
+        if let Some((m, k)) = &mut self.mode_alone {
+            let f = m.frame(*k);
+            *k += 1;
+            self.scene.push(&f);
+            return;
+        }
         if !self.settled && self.scene.time() >= SETTLE {
             self.settled = true;
             let o = self.state.apply(Action::ApplyPace);
@@ -317,6 +325,11 @@ impl App {
         }
         self.report.frames = self.frames;
         self.report.banner = self.drawing.banner.as_ref().map(|b| b.text.clone());
+        self.report.mode_alone = self
+            .mode_alone
+            .as_ref()
+            .and(self.scene.ghost())
+            .map(|g| g.title.clone());
         self.report.dropped = self.sim.dropped();
         self.report.recording = self.recording.clone();
         if let Some(g) = &self.gfx {

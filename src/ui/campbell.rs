@@ -61,6 +61,15 @@ impl App {
                 .is_some_and(|n| self.frames + ahead >= n)
     }
 
+    /// The reference speed shown, rpm: the simulation's latest, or the target before any
+    /// frame has arrived.
+    fn current_rpm(&self) -> f64 {
+        match self.scene.reference_rpm() {
+            Some(r) if self.scene.frames() > 0 => r,
+            _ => self.state.target_rpm,
+        }
+    }
+
     /// Takes the worker's diagram when it is done and gives it to the scene.
     pub(super) fn poll_campbell(&mut self) {
         if let CampbellState::Computing(rx) = &self.campbell {
@@ -122,6 +131,57 @@ impl App {
         if n != self.ghost_mode {
             self.ghost_mode = n;
             self.set_ghost_mode(n);
+            if n == 0 {
+                self.stop_mode_alone();
+            }
+        }
+        let mut alone = self.mode_alone.is_some();
+        ui.add_enabled_ui(self.ghost_mode > 0, |ui| {
+            ui.checkbox(&mut alone, "animate it alone (the simulation waits)");
+        });
+        if alone != self.mode_alone.is_some() {
+            if alone {
+                self.start_mode_alone();
+            } else {
+                self.stop_mode_alone();
+            }
+        }
+    }
+
+    /// Animates the ghost's mode alone: the simulation pauses, the scene is fed the mode's
+    /// motion at its natural frequency (10 µm at its largest translation), slowed 50 times
+    /// at about 60 redraws a second.
+    pub(super) fn start_mode_alone(&mut self) {
+        let Some(g) = self.scene.ghost().cloned() else {
+            return;
+        };
+        let model = &self.state.model;
+        let dt = model.integrator.dt;
+        let w = self.current_rpm() * std::f64::consts::TAU / 60.0;
+        let frames = crate::sim::ModeFrames {
+            shape: g.shape.clone(),
+            freq_hz: g.freq_hz,
+            amplitude_m: 10e-6,
+            speed: model.rotors.iter().map(|r| r.speed_ratio * w).collect(),
+            dt,
+            steps_per_frame: ((1.0 / (60.0 * 50.0 * dt)).ceil() as usize).max(1),
+            trace_dofs: self.scene.trace_dofs().to_vec(),
+            joint_k: model
+                .first_joint()
+                .map(|(_, _, j)| j.k_theta1)
+                .unwrap_or(0.0),
+        };
+        self.sim.send(Command::Pause(true));
+        self.scene.clear_history();
+        self.mode_alone = Some((frames, 0));
+        self.state.message = Some((format!("{} alone", g.title), false));
+    }
+
+    /// Back to the simulation from a mode animated alone.
+    pub(super) fn stop_mode_alone(&mut self) {
+        if self.mode_alone.take().is_some() {
+            self.scene.clear_history();
+            self.sim.send(Command::Pause(self.state.paused));
         }
     }
 
@@ -133,7 +193,7 @@ impl App {
             return;
         }
         let model = &self.state.model;
-        let rpm = self.scene.reference_rpm().unwrap_or(self.state.target_rpm);
+        let rpm = self.current_rpm();
         let found = System::assemble(model, AssemblyOptions::LINEAR)
             .map_err(|e| e.to_string())
             .and_then(|sys| {

@@ -95,6 +95,8 @@ pub struct ViewerOptions {
     /// Set (by a Ctrl-C or SIGTERM handler) to close the viewer cleanly; the report then
     /// says it was interrupted.
     pub cancel: Option<&'static std::sync::atomic::AtomicBool>,
+    /// Start with mode N (1-based, at the starting speed) animated alone (`view --mode`).
+    pub mode: Option<usize>,
 }
 
 /// What a viewer run measured.
@@ -120,6 +122,8 @@ pub struct ViewerReport {
     pub recording: Option<(PathBuf, u64)>,
     /// The crossing banner of the last frame, if it had one.
     pub banner: Option<String>,
+    /// The mode animated alone at the end, if one was.
+    pub mode_alone: Option<String>,
 }
 
 struct Gfx {
@@ -166,6 +170,9 @@ struct App {
     campbell: CampbellState,
     /// The mode drawn as a ghost (1-based), or 0 for the mode being crossed.
     ghost_mode: usize,
+    /// The ghost's mode animated alone instead of the simulation (paused meanwhile): its
+    /// frames and the next one's number.
+    mode_alone: Option<(crate::sim::ModeFrames, u64)>,
     screenshot: bool,
     recording: Option<(PathBuf, u64)>,
     help: bool,
@@ -188,7 +195,13 @@ const SETTLE: f64 = 1.5;
 pub fn run(opts: ViewerOptions) -> Result<ViewerReport, ViewerError> {
     let event_loop = EventLoop::new().map_err(|e| ViewerError::NoWindow(e.to_string()))?;
     event_loop.set_control_flow(ControlFlow::Poll);
+    let mode = opts.mode;
     let mut app = App::new(opts)?;
+    if let Some(n) = mode {
+        app.ghost_mode = n;
+        app.set_ghost_mode(n);
+        app.start_mode_alone();
+    }
     event_loop
         .run_app(&mut app)
         .map_err(|e| ViewerError::NoWindow(e.to_string()))?;

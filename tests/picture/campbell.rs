@@ -245,12 +245,24 @@ mod picture {
         let img = render(&d, [640, 360], false);
         golden("campbell-crossing-640x360", &img);
     }
+
+    /// The Bode strip at the end of a run-up past a fixed whirl (no Campbell panel: the strip
+    /// takes the whole right column).
+    #[test]
+    fn the_bode_strip_renders_like_its_golden_image() {
+        let (_, _, d) = run_up_past_a_fixed_whirl();
+        assert!(d.bode.is_some() && d.campbell.is_none());
+        let img = render(&d, [640, 360], false);
+        golden("bode-strip-640x360", &img);
+    }
 }
 
 /// The Bode strip of a run-up: a whirl of fixed amplitude at 25 Hz seen by a run-up whose LP
 /// spool passes 25 Hz at 1250 rpm HP (ωL = 1.2 ωH) peaks there, at the whirl's amplitude.
-#[test]
-fn the_bode_strip_builds_the_synchronous_amplitude_against_speed() {
+/// paper-study's scene with a Bode strip over 1000–1500 rpm, fed 5 s of a whirl of fixed
+/// amplitude at 25 Hz while the speed runs up from 1000 to 1500 rpm HP (the rotors' angles
+/// following it), drawn every 8 frames.
+fn run_up_past_a_fixed_whirl() -> (Model, Scene, Drawing) {
     let model = presets::load("paper-study", &[]).unwrap();
     let mut o = SceneOptions::defaults(&model, 1500.0);
     o.exaggeration = Some(1000.0);
@@ -275,10 +287,16 @@ fn the_bode_strip_builds_the_synchronous_amplitude_against_speed() {
             }
         }
         s.push(&f);
-        if k % 8 == 0 {
-            s.drawing(&mut d, &[]);
+        if k % 8 == 0 || k + 1 == n {
+            s.drawing(&mut d, &["golden".to_string()]);
         }
     }
+    (model, s, d)
+}
+
+#[test]
+fn the_bode_strip_builds_the_synchronous_amplitude_against_speed() {
+    let (model, s, d) = run_up_past_a_fixed_whirl();
     let b = d.bode.as_ref().expect("a Bode strip");
     let lp = b.curves.iter().find(|c| c.label == "1x LP").unwrap();
     assert!(lp.points.len() > 50, "{} points", lp.points.len());
