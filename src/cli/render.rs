@@ -401,10 +401,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     }
     outln!("wrote {}", wrote.join(", "));
     outln!(
-        "{} steps/frame, slow motion ×{:.1}; {:.2} s in all: settling {:.2} s, first frame {:.2} s, \
-         then {:.1} frames/s",
+        "{} steps/frame, {}; {:.2} s in all: settling {:.2} s, first frame {:.2} s, then {:.1} \
+         frames/s",
         report.steps_per_frame,
-        report.slow_motion,
+        rotorscope::export::slow_motion_text(report.slow_motion),
         report.seconds + report.settle_seconds,
         report.settle_seconds,
         report.first_frame_seconds,

@@ -366,6 +366,26 @@ fn check(spec: &ExportSpec) -> Result<(), ExportError> {
     Ok(())
 }
 
+/// The overlay's slow-motion line: `slow motion ×48` (whole numbers from 10), `×2.5`, or for a
+/// video faster than the simulation `time-lapse ×4` (never `×0`).
+pub fn slow_motion_text(k: f64) -> String {
+    let n = |x: f64| {
+        if x >= 10.0 {
+            format!("{x:.0}")
+        } else {
+            format!("{}", (x * 10.0).round() / 10.0)
+        }
+    };
+    if k >= 0.95 || k <= 0.0 {
+        format!("slow motion ×{}", n(k))
+    } else {
+        format!(
+            "time-lapse ×{} (video faster than the simulation)",
+            n(1.0 / k)
+        )
+    }
+}
+
 /// Where an export's frames come from: the simulation thread, or one mode's motion (frames
 /// `next` of `total`).
 enum Source {
@@ -518,7 +538,7 @@ pub fn export(
             g.title.split(',').next().unwrap_or("the mode")
         ));
     }
-    info.push(format!("slow motion ×{:.0}", slow_motion));
+    info.push(slow_motion_text(slow_motion));
     let mut drawing = Drawing::default();
     let mut rgba = Vec::new();
     let mut written = 0u64;
@@ -608,4 +628,21 @@ pub fn export(
         interrupted,
         crossed_rpm: crossed,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::slow_motion_text;
+
+    #[test]
+    fn slow_motion_is_never_printed_as_zero() {
+        assert_eq!(slow_motion_text(48.5), "slow motion ×48");
+        assert_eq!(slow_motion_text(2.46), "slow motion ×2.5");
+        assert_eq!(slow_motion_text(1.0), "slow motion ×1");
+        assert_eq!(
+            slow_motion_text(0.8),
+            "time-lapse ×1.3 (video faster than the simulation)"
+        );
+        assert!(slow_motion_text(0.004).starts_with("time-lapse ×250"));
+    }
 }
