@@ -167,6 +167,58 @@ fn bounds(chart: &Chart) -> ((f64, f64), (f64, f64)) {
     (xr, yr)
 }
 
+/// The power of ten an axis over `lo..hi` is labelled in: 0 for magnitudes from 0.01 to
+/// 10 000, else a multiple of 3 (engineering notation), written `×10ⁿ` in the axis label, so
+/// that no tick reads `9600000.0`.
+pub fn axis_exponent(lo: f64, hi: f64) -> i32 {
+    let m = lo.abs().max(hi.abs());
+    if !(m.is_finite() && m > 0.0) || (1e-2..1e4).contains(&m) {
+        return 0;
+    }
+    (m.log10() / 3.0).floor() as i32 * 3
+}
+
+/// `×10ⁿ` for exponent `n` (empty for 0).
+fn exponent_text(n: i32) -> String {
+    if n == 0 {
+        return String::new();
+    }
+    let sup = |c: char| match c {
+        '-' => '⁻',
+        '0' => '⁰',
+        '1' => '¹',
+        '2' => '²',
+        '3' => '³',
+        '4' => '⁴',
+        '5' => '⁵',
+        '6' => '⁶',
+        '7' => '⁷',
+        '8' => '⁸',
+        _ => '⁹',
+    };
+    format!(" ×10{}", n.to_string().chars().map(sup).collect::<String>())
+}
+
+/// A tick label: `v / 10ⁿ` with at most three decimals, trailing zeros dropped (`700`,
+/// `0.25`, `9.6`).
+pub fn tick_text(v: f64, n: i32) -> String {
+    let x = v / 10f64.powi(n);
+    let s = format!("{x:.3}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.to_string() }
+}
+
+/// An axis label with its power of ten: `secant stiffness ×10⁶, N·m/rad`.
+fn with_exponent(label: &str, n: i32) -> String {
+    if n == 0 {
+        return label.to_string();
+    }
+    match label.rsplit_once(", ") {
+        Some((what, unit)) => format!("{what}{}, {unit}", exponent_text(n)),
+        None => format!("{label}{}", exponent_text(n)),
+    }
+}
+
 fn draw_chart<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Result<(), String>
 where
     DB::ErrorType: 'static,
@@ -181,9 +233,18 @@ where
         .y_label_area_size(80)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(e)?;
+    let (nx, ny) = (axis_exponent(x0, x1), axis_exponent(y0, y1));
+    let (x_desc, y_desc) = (
+        with_exponent(&chart.x_label, nx),
+        with_exponent(&chart.y_label, ny),
+    );
+    let fx = move |v: &f64| tick_text(*v, nx);
+    let fy = move |v: &f64| tick_text(*v, ny);
     c.configure_mesh()
-        .x_desc(&chart.x_label)
-        .y_desc(&chart.y_label)
+        .x_desc(&x_desc)
+        .y_desc(&y_desc)
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 15))
         .light_line_style(RGBColor(235, 235, 235))
@@ -439,4 +500,64 @@ where
 /// Draws a colour map to `base.png` and `base.svg`.
 pub fn color_map(base: &Path, m: &ColorMap, size: (u32, u32)) -> Result<Vec<PathBuf>, PlotError> {
     render_both(base, size, &|r| draw_map(r, m), &|r| draw_map(r, m))
+}
+
+#[cfg(test)]
+mod tick_tests {
+    use super::*;
+
+    #[test]
+    fn ticks_are_short_and_the_power_of_ten_goes_to_the_axis_label() {
+        assert_eq!(axis_exponent(8.0e6, 9.7e6), 6);
+        assert_eq!(tick_text(9.6e6, 6), "9.6");
+        assert_eq!(axis_exponent(0.0, 700.0), 0);
+        assert_eq!(tick_text(700.0, 0), "700");
+        assert_eq!(tick_text(0.25, 0), "0.25");
+        assert_eq!(tick_text(-0.0001, 0), "0");
+        assert_eq!(axis_exponent(0.0, 3e-5), -6);
+        assert_eq!(tick_text(2.5e-5, -6), "25");
+        assert_eq!(
+            with_exponent("secant bending stiffness, N·m/rad", 6),
+            "secant bending stiffness ×10⁶, N·m/rad"
+        );
+    }
+
+    /// A figure of values near 9.6e6 (a joint's stiffness): every tick label in the SVG is at
+    /// most 6 characters and the axis says ×10⁶.
+    #[test]
+    fn a_stiffness_figure_has_no_long_tick_labels() {
+        let dir = std::env::temp_dir().join(format!("rotorscope-ticks-{}", std::process::id()));
+        let mut chart = Chart::new("ticks", "time, s", "secant bending stiffness, N·m/rad");
+        chart.series.push(Series::line(
+            "k",
+            (0..50)
+                .map(|i| (i as f64 * 0.01, 8.73e6 - 1e4 * i as f64))
+                .collect(),
+            0,
+        ));
+        let written = line_chart(&dir.join("k"), &chart).unwrap();
+        let svg = std::fs::read_to_string(
+            written
+                .iter()
+                .find(|p| p.extension().is_some_and(|e| e == "svg"))
+                .unwrap(),
+        )
+        .unwrap();
+        assert!(svg.contains("×10⁶"), "no ×10⁶ in the axis label");
+        let texts: Vec<&str> = svg
+            .split("</text>")
+            .filter_map(|t| t.rsplit('>').next())
+            .map(str::trim)
+            .filter(|t| {
+                !t.is_empty()
+                    && t.chars()
+                        .all(|c| c.is_ascii_digit() || c == '.' || c == '-')
+            })
+            .collect();
+        assert!(!texts.is_empty());
+        for t in texts {
+            assert!(t.len() <= 6, "tick label {t:?}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
