@@ -297,6 +297,15 @@ fn waterfall_geometry(m: &mut Mesh2, s: &SpectrumPanel, plot: [f32; 4], (lo, hi)
     }
 }
 
+/// The multiples of `step` in `range` (its end included within `slack`): a panel's grid lines
+/// and tick labels.
+fn ticks(range: [f32; 2], step: f32, slack: f32) -> impl Iterator<Item = f32> {
+    let first = (range[0] / step).ceil();
+    (0..)
+        .map(move |k| (first + k as f32) * step)
+        .take_while(move |v| *v <= range[1] + slack)
+}
+
 /// The Campbell panel's plot area `[x0, y0, x1, y1]`, px.
 fn campbell_plot(r: Rect, k: f32) -> [f32; 4] {
     [
@@ -354,17 +363,13 @@ fn campbell_geometry(m: &mut Mesh2, c: &CampbellPanel, r: Rect, k: f32) {
     }
     m.frame(p, 1.0, AXIS);
     let (rs, hs) = campbell_steps(c);
-    let mut v = (c.rpm_range[0] / rs).ceil() * rs;
-    while v <= c.rpm_range[1] {
+    for v in ticks(c.rpm_range, rs, 0.0) {
         let x = campbell_px(c, p, [v, 0.0])[0];
         m.rect([x - 0.5, y0, x + 0.5, y1], GRID);
-        v += rs;
     }
-    let mut v = (c.hz_range[0] / hs).ceil() * hs;
-    while v <= c.hz_range[1] {
+    for v in ticks(c.hz_range, hs, 0.0) {
         let y = campbell_px(c, p, [0.0, v])[1];
         m.rect([x0, y - 0.5, x1, y + 0.5], GRID);
-        v += hs;
     }
     let top = c.hz_range[1];
     let mode = [0.80, 0.82, 0.86, 0.95];
@@ -553,11 +558,9 @@ fn bode_geometry(m: &mut Mesh2, b: &BodePanel, r: Rect, k: f32) {
         m.rect([x0, y - 0.5, x1, y + 0.5], GRID);
     }
     let rs = bode_step(b);
-    let mut v = (b.rpm_range[0] / rs).ceil() * rs;
-    while v <= b.rpm_range[1] {
+    for v in ticks(b.rpm_range, rs, 0.0) {
         let x = bode_px(b, p, [v, 0.0])[0];
         m.rect([x - 0.5, y0, x + 0.5, y1], GRID);
-        v += rs;
     }
     for c in &b.curves {
         let color = line_color(Some(c.rotor));
@@ -586,8 +589,7 @@ fn bode_text(pen: &Pen, b: &BodePanel, r: Rect, scale: f32) {
         pen.small((x0 - 4.0, y), Align2::RIGHT_CENTER, format_count(v), DIM);
     }
     let rs = bode_step(b);
-    let mut v = (b.rpm_range[0] / rs).ceil() * rs;
-    while v <= b.rpm_range[1] + 1e-3 {
+    for v in ticks(b.rpm_range, rs, 1e-3) {
         let x = bode_px(b, p, [v, 0.0])[0];
         pen.small(
             (x, y1 + 3.0),
@@ -595,7 +597,6 @@ fn bode_text(pen: &Pen, b: &BodePanel, r: Rect, scale: f32) {
             format_count(v as f64),
             DIM,
         );
-        v += rs;
     }
     pen.small(
         (x1, y1 + 14.0 * pen.ppp),
@@ -622,8 +623,7 @@ fn campbell_text(pen: &Pen, c: &CampbellPanel, r: Rect, scale: f32) {
         return;
     }
     let (rs, hs) = campbell_steps(c);
-    let mut v = (c.rpm_range[0] / rs).ceil() * rs;
-    while v <= c.rpm_range[1] + 1e-3 {
+    for v in ticks(c.rpm_range, rs, 1e-3) {
         let x = campbell_px(c, p, [v, 0.0])[0];
         pen.small(
             (x, y1 + 3.0),
@@ -631,7 +631,6 @@ fn campbell_text(pen: &Pen, c: &CampbellPanel, r: Rect, scale: f32) {
             format_count(v as f64),
             DIM,
         );
-        v += rs;
     }
     pen.small(
         (x1, y1 + 14.0 * pen.ppp),
@@ -639,8 +638,7 @@ fn campbell_text(pen: &Pen, c: &CampbellPanel, r: Rect, scale: f32) {
         &c.x_label,
         DIM,
     );
-    let mut v = (c.hz_range[0] / hs).ceil() * hs;
-    while v <= c.hz_range[1] + 1e-3 {
+    for v in ticks(c.hz_range, hs, 1e-3) {
         let y = campbell_px(c, p, [0.0, v])[1];
         pen.small(
             (x0 - 4.0, y),
@@ -648,7 +646,6 @@ fn campbell_text(pen: &Pen, c: &CampbellPanel, r: Rect, scale: f32) {
             format_count(v as f64),
             DIM,
         );
-        v += hs;
     }
     pen.small((x0 + 4.0, y0 + 2.0), Align2::LEFT_TOP, "Hz", DIM);
     for l in &c.lines {
