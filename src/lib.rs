@@ -9,6 +9,9 @@
 //! - [`analysis`]: modes, Campbell diagrams, transient runs, sweeps, run-ups, spectra — they
 //!   return data and write no file;
 //! - [`report`]: the only writer of files (CSV, JSON, figures, images), always atomically;
+//! - [`study`]: parameter studies: study files, designs, cases run as rotorscope commands
+//!   (locally, in shards, or as a Slurm job array), their tables and figures (through
+//!   [`report`]);
 //! - [`sim`]: the simulation thread streaming state frames through a bounded ring buffer;
 //! - [`scene`]: what a picture shows, as plain geometry (polylines, orbit traces, spectra);
 //! - `render` (feature `render`): the wgpu renderer; it knows [`scene::Drawing`] only;
@@ -29,6 +32,7 @@ pub mod report;
 pub mod scene;
 pub mod sim;
 pub mod solver;
+pub mod study;
 #[cfg(feature = "gui")]
 pub mod ui;
 

@@ -16,6 +16,7 @@ mod presets;
 mod render;
 mod runup;
 mod simulate;
+mod study;
 mod sweep;
 mod unbalance;
 #[cfg(feature = "gui")]
@@ -106,6 +107,9 @@ enum Command {
     #[cfg(feature = "gui")]
     #[command(allow_negative_numbers = true)]
     View(Box<view::ViewArgs>),
+    /// Parameter study: run an analysis over a grid or samples of scenario values, here or
+    /// as a Slurm job array; one table and figures of the collected quantities.
+    Study(Box<study::StudyArgs>),
     /// Measure speed: nonlinear Newmark steps per second on paper-study at 3000 rpm.
     #[command(allow_negative_numbers = true)]
     Bench(bench::BenchArgs),
@@ -166,6 +170,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Render(a) => render::run(&a),
         #[cfg(feature = "gui")]
         Command::View(a) => view::run(&a),
+        Command::Study(a) => study::run(&a),
         Command::Bench(a) => bench::run(&a),
     }
 }

@@ -14,6 +14,7 @@ pub mod plot;
 pub mod points;
 pub mod record;
 pub mod run_figures;
+pub mod study;
 pub mod unbalance;
 
 use std::fs::File;

@@ -24,7 +24,7 @@ pub struct PlotError {
 
 static FONT: Once = Once::new();
 
-fn register_font() {
+pub(crate) fn register_font() {
     FONT.call_once(|| {
         let bytes: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
         // Registration only fails on a malformed font, which the embedded one is not.
@@ -105,7 +105,7 @@ impl Chart {
     }
 }
 
-fn palette(i: i32) -> RGBColor {
+pub(crate) fn palette(i: i32) -> RGBColor {
     const P: [RGBColor; 8] = [
         RGBColor(31, 119, 180),
         RGBColor(214, 39, 40),
@@ -209,7 +209,7 @@ pub fn tick_text(v: f64, n: i32) -> String {
 }
 
 /// An axis label with its power of ten: `secant stiffness ×10⁶, N·m/rad`.
-fn with_exponent(label: &str, n: i32) -> String {
+pub fn with_exponent(label: &str, n: i32) -> String {
     if n == 0 {
         return label.to_string();
     }
@@ -310,11 +310,13 @@ pub fn png_bytes(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, String> {
 }
 
 /// Draws onto a bitmap.
-type PngDraw<'a> = &'a dyn for<'b> Fn(DrawingArea<BitMapBackend<'b>, Shift>) -> Result<(), String>;
+pub(crate) type PngDraw<'a> =
+    &'a dyn for<'b> Fn(DrawingArea<BitMapBackend<'b>, Shift>) -> Result<(), String>;
 /// Draws onto an SVG document.
-type SvgDraw<'a> = &'a dyn for<'b> Fn(DrawingArea<SVGBackend<'b>, Shift>) -> Result<(), String>;
+pub(crate) type SvgDraw<'a> =
+    &'a dyn for<'b> Fn(DrawingArea<SVGBackend<'b>, Shift>) -> Result<(), String>;
 
-fn render_both(
+pub(crate) fn render_both(
     base: &Path,
     size: (u32, u32),
     draw_png: PngDraw,
@@ -374,7 +376,7 @@ pub struct ColorMap {
     pub overlay: Vec<Series>,
 }
 
-fn viridis(t: f64) -> RGBColor {
+pub(crate) fn viridis(t: f64) -> RGBColor {
     // Five-point approximation of matplotlib's viridis.
     const C: [(f64, f64, f64); 5] = [
         (68.0, 1.0, 84.0),

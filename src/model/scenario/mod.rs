@@ -14,7 +14,7 @@ mod settings;
 
 use std::fmt;
 
-pub use overrides::parse_with_overrides;
+pub use overrides::{apply_overrides, parse_with_overrides, value_at};
 pub use rotor::MAX_ELEMENTS_PER_ROTOR;
 pub use schema::*;
 

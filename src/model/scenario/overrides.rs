@@ -17,6 +17,16 @@ pub fn parse_with_overrides(
     if overrides.is_empty() {
         return parse(file, src);
     }
+    parse(file, &apply_overrides(file, src, overrides)?)
+}
+
+/// The scenario text `src` (read from `file`) with the overrides `path=value` applied, as
+/// [`parse_with_overrides`] applies them; the text is not validated as a scenario.
+pub fn apply_overrides(
+    file: &str,
+    src: &str,
+    overrides: &[String],
+) -> Result<String, ScenarioError> {
     let err = |field: &str, value: &str, message: String| ScenarioError {
         file: file.to_string(),
         line: None,
@@ -42,7 +52,54 @@ pub fn parse_with_overrides(
         let segs: Vec<&str> = path.split('.').map(str::trim).collect();
         set_path(doc.as_table_mut(), &segs, v).map_err(|m| err(path, value, m))?;
     }
-    parse(file, &doc.to_string())
+    Ok(doc.to_string())
+}
+
+/// The value the scenario text `src` holds at `path` (the paths of [`parse_with_overrides`]),
+/// written as TOML; an error says why there is none (a missing key, a list item that does not
+/// exist, a table where a value was expected, or text that is not TOML).
+pub fn value_at(src: &str, path: &str) -> Result<String, String> {
+    let doc: toml_edit::DocumentMut = src
+        .parse()
+        .map_err(|e: toml_edit::TomlError| e.message().to_string())?;
+    let segs: Vec<&str> = path.split('.').map(str::trim).collect();
+    value_in_table(doc.as_table(), &segs)
+}
+
+fn value_in_table(t: &toml_edit::Table, segs: &[&str]) -> Result<String, String> {
+    let Some((first, rest)) = segs.split_first() else {
+        return Err("this names a list item, not a value".into());
+    };
+    let next = t
+        .get(first)
+        .ok_or_else(|| format!("there is no '{first}' here"))?;
+    if rest.is_empty() {
+        return match next.as_value() {
+            Some(v) => Ok(v.to_string().trim().to_string()),
+            None => Err("this names a table, not a value".into()),
+        };
+    }
+    if let Some(arr) = next.as_array_of_tables() {
+        let sel = rest[0];
+        let n = arr.len();
+        let item = arr
+            .iter()
+            .find(|t| t.get("name").and_then(|v| v.as_str()) == Some(sel))
+            .or_else(|| {
+                sel.parse::<usize>()
+                    .ok()
+                    .filter(|&k| k >= 1 && k <= n)
+                    .and_then(|k| arr.get(k - 1))
+            })
+            .ok_or_else(|| {
+                format!("'{first}' has no item named '{sel}' (nor a position 1 to {n})")
+            })?;
+        return value_in_table(item, &rest[1..]);
+    }
+    let sub = next
+        .as_table()
+        .ok_or_else(|| format!("'{first}' is a value, not a table"))?;
+    value_in_table(sub, rest)
 }
 
 fn set_path(
