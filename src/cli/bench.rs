@@ -36,6 +36,10 @@ pub struct BenchArgs {
     /// simulated s, with and without the check (about a minute).
     #[arg(long)]
     check_dt: bool,
+    /// Also time a parameter study (12 cases of a 43-speed sweep of paper-study, each about a
+    /// second) on 1 worker and on every core: cases per minute and the time per case.
+    #[arg(long)]
+    study: bool,
 }
 
 impl BenchArgs {
@@ -73,6 +77,91 @@ struct BenchReport {
     render: Option<serde_json::Value>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     check_dt: Vec<CheckBench>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    study: Vec<StudyBench>,
+}
+
+/// The study `bench --study` runs: 2 × 6 cases of a 43-speed sweep.
+const BENCH_STUDY: &str = r#"name = "bench"
+scenario = "paper-study"
+analysis = "sweep"
+collect = ["peaks:2", "joint"]
+
+[options]
+from = 900
+to = 3000
+step = 50
+settle = 0.2
+first_settle = 1.0
+record = 0.5
+
+[[parameter]]
+path = "rotor.LP.disk.disk 1.node"
+values = [3, 4]
+
+[[parameter]]
+path = "rotor.LP.disk.disk 1.eccentricity"
+from = 3e-5
+to = 9e-5
+count = 6
+"#;
+
+#[derive(Serialize)]
+struct StudyBench {
+    cases: usize,
+    workers: usize,
+    seconds: f64,
+    cases_per_minute: f64,
+    /// Median wall time of one case (its own process), s.
+    case_seconds_median: f64,
+    case_seconds_min: f64,
+    case_seconds_max: f64,
+}
+
+/// Runs [`BENCH_STUDY`] in a temporary folder with `workers` cases at once.
+fn bench_study(workers: usize) -> Result<StudyBench> {
+    use rotorscope::study::run::{Event, RunOptions, run};
+    let dir = std::env::temp_dir().join(format!(
+        "rotorscope-bench-study-{}-{workers}",
+        std::process::id()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    let s = rotorscope::study::spec::parse(std::path::Path::new("bench-study.toml"), BENCH_STUDY)?;
+    let opts = RunOptions {
+        exe: std::env::current_exe()?,
+        shard: None,
+        workers,
+    };
+    let times = std::sync::Mutex::new(Vec::new());
+    let start = std::time::Instant::now();
+    let summary = run(&s, &dir, &opts, super::interrupt::flag(), &|e| {
+        if let Event::Finished(r) = e
+            && let Ok(mut t) = times.lock()
+        {
+            t.push(r.seconds);
+        }
+    });
+    let secs = start.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir_all(&dir);
+    let summary = summary?;
+    if summary.ok != s.cases.len() {
+        bail!(
+            "the bench study ran {} of {} cases",
+            summary.ok,
+            s.cases.len()
+        );
+    }
+    let mut t = times.into_inner().unwrap_or_default();
+    t.sort_by(f64::total_cmp);
+    Ok(StudyBench {
+        cases: s.cases.len(),
+        workers,
+        seconds: secs,
+        cases_per_minute: 60.0 * s.cases.len() as f64 / secs,
+        case_seconds_median: t[t.len() / 2],
+        case_seconds_min: t[0],
+        case_seconds_max: t[t.len() - 1],
+    })
 }
 
 #[derive(Serialize)]
@@ -291,9 +380,19 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     } else {
         Vec::new()
     };
+    let study = if args.study {
+        let mut v = vec![bench_study(1)?];
+        if threads(None) > 1 {
+            v.push(bench_study(threads(None))?);
+        }
+        v
+    } else {
+        Vec::new()
+    };
     let report = BenchReport {
         render,
         check_dt,
+        study,
         rotorscope_version: env!("CARGO_PKG_VERSION"),
         machine: machine(),
         threads: 1,
@@ -369,6 +468,19 @@ fn print_report(report: &BenchReport) -> Result<()> {
             100.0 * c.extra_share,
             show(c.restart_s),
             show(c.window_s)
+        );
+    }
+    for s in &report.study {
+        outln!(
+            "study ({} cases of a 43-speed sweep, {} at a time): {:.1} s, {:.1} cases/min, \
+                 {:.2} s per case (median; {:.2} to {:.2})",
+            s.cases,
+            s.workers,
+            s.seconds,
+            s.cases_per_minute,
+            s.case_seconds_median,
+            s.case_seconds_min,
+            s.case_seconds_max
         );
     }
     if let Some(r) = &report.render {

@@ -166,12 +166,13 @@ where
                 WHITE
             };
             if xs.len() <= 12 && ys.len() <= 12 {
-                c.draw_series(std::iter::once(Text::new(
-                    text,
-                    (i - 0.2, j + 0.05),
-                    ("sans-serif", 14).into_font().color(&ink),
-                )))
-                .map_err(e)?;
+                use plotters::style::text_anchor::{HPos, Pos, VPos};
+                let style = ("sans-serif", 14)
+                    .into_font()
+                    .color(&ink)
+                    .pos(Pos::new(HPos::Center, VPos::Center));
+                c.draw_series(std::iter::once(Text::new(text, (i, j), style)))
+                    .map_err(e)?;
             }
         }
     } else {

@@ -477,3 +477,59 @@ values = [5e6, 1e7]
     );
     assert!(a.join("figures/mode1_hz.png").exists());
 }
+
+/// A case's quantities are the command's own results: case 00005 of the small study (disk 1
+/// at node 4, e1 = 5e-5 m) has the peak that `rotorscope sweep` with those values finds.
+#[test]
+fn a_cases_quantities_are_what_its_command_gives_directly() {
+    let dir = fresh("direct");
+    let study = dir.join("small.toml");
+    std::fs::write(&study, small_sweep_study("small")).unwrap();
+    let out = dir.join("out");
+    let o = rotorscope(&[
+        "study",
+        study.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", said(&o));
+    let direct = dir.join("direct");
+    let o = rotorscope(&[
+        "sweep",
+        "--from",
+        "1400",
+        "--to",
+        "1700",
+        "--step",
+        "50",
+        "--settle",
+        "0.1",
+        "--first-settle",
+        "0.5",
+        "--record",
+        "0.2",
+        "--threads",
+        "1",
+        "--set",
+        "rotor.LP.disk.disk 1.node=4",
+        "--set",
+        "rotor.LP.disk.disk 1.eccentricity=5e-5",
+        "--out",
+        direct.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", said(&o));
+    let sweep: serde_json::Value = serde_json::from_str(&read(&direct.join("sweep.json"))).unwrap();
+    let peak = &sweep["peaks"][0];
+    let case: serde_json::Value =
+        serde_json::from_str(&read(&out.join("cases/00005/case.json"))).unwrap();
+    assert_eq!(case["parameters"][1][1], "5e-5");
+    assert_eq!(case["quantities"][0].as_f64(), peak["rpm"].as_f64());
+    assert_eq!(
+        case["quantities"][1].as_f64(),
+        peak["amplitude_m"].as_f64().map(|a| a * 1e6)
+    );
+    // The case's own sweep.json holds the same rows as the direct run's.
+    let mine: serde_json::Value =
+        serde_json::from_str(&read(&out.join("cases/00005/sweep.json"))).unwrap();
+    assert_eq!(mine["rows"], sweep["rows"]);
+}
