@@ -729,7 +729,7 @@ fn orbit_text(pen: &Pen, p: &OrbitPanel, r: Rect, scale: f32) {
     pen.small(
         (r.x + 8.0, r.y + 5.0),
         Align2::LEFT_TOP,
-        format!("{}   peak {:.1} µm", p.title, p.peak),
+        format!("{}   r max {:.1} µm", p.title, p.peak),
         srgb(lighten(p.color, 0.45)),
     );
     let hr = format_count(p.half_range as f64);
@@ -745,7 +745,7 @@ fn orbit_text(pen: &Pen, p: &OrbitPanel, r: Rect, scale: f32) {
         format!("-{hr}"),
         DIM,
     );
-    pen.small((left, cy), Align2::RIGHT_CENTER, "y", DIM);
+    pen.small((left, cy), Align2::RIGHT_CENTER, "y (µm)", DIM);
 }
 
 /// The spectrum panel's title, axes, excitation labels, waterfall rows and filling notice.

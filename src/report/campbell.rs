@@ -7,8 +7,11 @@ use std::path::Path;
 use serde::Serialize;
 
 use super::plot::{Chart, Mark, Series, line_chart};
+
+/// The colour of the critical-speed dots: one no line of the figure uses.
+const CRITICAL_COLOUR: i32 = 6;
 use super::{Provenance, ReportError, write_atomic};
-use crate::analysis::campbell::Campbell;
+use crate::analysis::campbell::{Campbell, Source};
 use crate::analysis::modes::Whirl;
 use crate::model::Model;
 
@@ -110,54 +113,83 @@ fn campbell_figure(
     );
     chart.y_range = Some((0.0, fmax * 1.05));
     chart.x_range = Some((0.0, to));
+    // Modes in black, the whirl by line style; each branch is split where its whirl changes,
+    // the point of change in both parts so the branch stays one unbroken curve.
     for b in &c.branches {
-        for (w, col, name) in [
-            (Whirl::Forward, 0, "forward"),
-            (Whirl::Backward, 1, "backward"),
-            (Whirl::Mixed, -1, "planar"),
+        for (w, col, mark, name) in [
+            (Whirl::Forward, -2, Mark::Line, "forward whirl"),
+            (Whirl::Backward, -2, Mark::Dashed, "backward whirl"),
+            (Whirl::Mixed, -1, Mark::Dotted, "planar (mixed whirl)"),
         ] {
-            let pts: Vec<(f64, f64)> = rpm
-                .iter()
-                .zip(&b.freq_hz)
-                .zip(&b.whirl)
-                .filter(|(_, ww)| **ww == w)
-                .map(|((r, f), _)| (*r, *f))
+            let n = rpm.len().min(b.freq_hz.len()).min(b.whirl.len());
+            let pts: Vec<(f64, f64)> = (0..n)
+                .map(|i| {
+                    let here = b.whirl[i] == w;
+                    let next_starts = i + 1 < n && b.whirl[i + 1] == w;
+                    if here || next_starts {
+                        (rpm[i], b.freq_hz[i])
+                    } else {
+                        (f64::NAN, f64::NAN)
+                    }
+                })
                 .collect();
-            if !pts.is_empty() {
-                let label = if b.index == 1 || !chart.series.iter().any(|s| s.name == name) {
-                    name.to_string()
-                } else {
+            if pts.iter().any(|p| p.0.is_finite()) {
+                let label = if chart.series.iter().any(|s| s.name == name) {
                     String::new()
+                } else {
+                    name.to_string()
                 };
-                chart.series.push(Series {
-                    name: label,
-                    points: pts,
-                    mark: Mark::Dots,
-                    color: col,
-                });
+                chart.series.push(Series::styled(label, pts, mark, col));
             }
         }
     }
-    for (i, e) in c.excitations.iter().enumerate() {
-        chart.series.push(Series {
-            name: e.label.clone(),
-            points: vec![(0.0, 0.0), (to, e.hz_per_rev_s * to / 60.0)],
-            mark: Mark::Dashed,
-            color: 2 + i as i32,
-        });
+    // Excitation lines: a rotor's orders in its colour (1× solid, 2× dashed), each bearing's
+    // ball-pass line dotted in a colour of its own; named where they leave the frame.
+    const ROTOR_COLOURS: [i32; 3] = [1, 0, 7];
+    const BALL_PASS_COLOURS: [i32; 4] = [2, 3, 5, 4];
+    let mut ball_pass = 0;
+    let mut lines: Vec<Series> = Vec::new();
+    for e in &c.excitations {
+        let (mark, color) = match e.source {
+            Source::Order { order, rotor } => (
+                if order == 1 { Mark::Line } else { Mark::Dashed },
+                ROTOR_COLOURS[rotor % ROTOR_COLOURS.len()],
+            ),
+            Source::BallPass { .. } => {
+                ball_pass += 1;
+                (
+                    Mark::Dotted,
+                    BALL_PASS_COLOURS[(ball_pass - 1) % BALL_PASS_COLOURS.len()],
+                )
+            }
+        };
+        let end = (to, e.hz_per_rev_s * to / 60.0);
+        // Lines that coincide (two bearings of the same geometry on one rotor) are one line
+        // with both names.
+        if let Some(same) = lines
+            .iter_mut()
+            .find(|l| (l.points[1].1 - end.1).abs() <= 1e-9 * end.1.abs().max(1e-300))
+        {
+            same.name = format!("{} = {}", same.name, e.label);
+            continue;
+        }
+        lines.push(
+            Series::styled(e.label.clone(), vec![(0.0, 0.0), end], mark, color).labelled_at_edge(),
+        );
     }
+    chart.series.extend(lines);
     let crit: Vec<(f64, f64)> = c
         .crossings
         .iter()
         .filter(|x| x.source.is_synchronous())
         .map(|x| (x.rpm, x.freq_hz))
         .collect();
-    chart.series.push(Series {
-        name: "1x crossings".into(),
-        points: crit,
-        mark: Mark::Dots,
-        color: 1,
-    });
+    chart.series.push(Series::styled(
+        "1x critical speeds",
+        crit,
+        Mark::Dots,
+        CRITICAL_COLOUR,
+    ));
     line_chart(&out.join("campbell"), &chart)?;
     Ok(())
 }

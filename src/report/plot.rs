@@ -33,12 +33,14 @@ pub(crate) fn register_font() {
 }
 
 /// How a series is drawn.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Mark {
-    /// A line through the points.
+    /// A solid line through the points.
     Line,
     /// A dashed line.
     Dashed,
+    /// A dotted line.
+    Dotted,
     /// Dots.
     Dots,
 }
@@ -46,25 +48,44 @@ pub enum Mark {
 /// One named series.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
-    /// Legend label.
+    /// Legend label (empty: not in the legend).
     pub name: String,
-    /// Points (x, y).
+    /// Points (x, y); a non-finite point breaks the line.
     pub points: Vec<(f64, f64)>,
     /// How to draw it.
     pub mark: Mark,
-    /// Palette index (−1: grey).
+    /// Palette index (−1: grey, −2: black).
     pub color: i32,
+    /// Also write the name where the line leaves the frame (order and excitation lines).
+    pub edge_label: bool,
 }
 
 impl Series {
-    /// A line series.
+    /// A solid line series.
     pub fn line(name: impl Into<String>, points: Vec<(f64, f64)>, color: i32) -> Self {
+        Self::styled(name, points, Mark::Line, color)
+    }
+
+    /// A series drawn with `mark`.
+    pub fn styled(
+        name: impl Into<String>,
+        points: Vec<(f64, f64)>,
+        mark: Mark,
+        color: i32,
+    ) -> Self {
         Self {
             name: name.into(),
             points,
-            mark: Mark::Line,
+            mark,
             color,
+            edge_label: false,
         }
+    }
+
+    /// The same series, its name also written where it leaves the frame.
+    pub fn labelled_at_edge(mut self) -> Self {
+        self.edge_label = true;
+        self
     }
 }
 
@@ -105,23 +126,29 @@ impl Chart {
     }
 }
 
+/// The categorical palette: Okabe and Ito's eight colours, safe for the common forms of colour
+/// blindness (blue, vermillion, bluish green, orange, reddish purple, sky blue, yellow-brown,
+/// dark grey); −1 is light grey, −2 black.
 pub(crate) fn palette(i: i32) -> RGBColor {
     const P: [RGBColor; 8] = [
-        RGBColor(31, 119, 180),
-        RGBColor(214, 39, 40),
-        RGBColor(44, 160, 44),
-        RGBColor(255, 127, 14),
-        RGBColor(148, 103, 189),
-        RGBColor(140, 86, 75),
-        RGBColor(227, 119, 194),
-        RGBColor(23, 190, 207),
+        RGBColor(0, 114, 178),
+        RGBColor(213, 94, 0),
+        RGBColor(0, 158, 115),
+        RGBColor(230, 159, 0),
+        RGBColor(204, 121, 167),
+        RGBColor(86, 180, 233),
+        RGBColor(160, 140, 0),
+        RGBColor(80, 80, 80),
     ];
-    if i < 0 {
-        RGBColor(150, 150, 150)
-    } else {
-        P[i as usize % P.len()]
+    match i {
+        -2 => RGBColor(0, 0, 0),
+        i if i < 0 => RGBColor(150, 150, 150),
+        i => P[i as usize % P.len()],
     }
 }
+
+/// Colours in the palette before one repeats.
+pub const PALETTE_LEN: i32 = 8;
 
 fn bounds(chart: &Chart) -> ((f64, f64), (f64, f64)) {
     let pts = chart.series.iter().flat_map(|s| s.points.iter());
@@ -159,10 +186,18 @@ fn bounds(chart: &Chart) -> ((f64, f64), (f64, f64)) {
     }
     if chart.equal_aspect {
         let (cx, cy) = ((xr.0 + xr.1) / 2.0, (yr.0 + yr.1) / 2.0);
-        let h = ((xr.1 - xr.0).max(yr.1 - yr.0)) / 2.0;
-        let aspect = chart.size.0 as f64 / chart.size.1 as f64;
-        xr = (cx - h * aspect, cx + h * aspect);
-        yr = (cy - h, cy + h);
+        // The plot's own width over height: the chart less its legend, axis labels, caption
+        // and margins (as draw_chart lays them out).
+        let lw = legend_width(chart) as f64;
+        let caption = if chart.size.1 < 400 { 26.0 } else { 32.0 };
+        let w =
+            (chart.size.0 as f64 - lw - 80.0 - 12.0 - if lw > 0.0 { 8.0 } else { 28.0 }).max(10.0);
+        let h = (chart.size.1 as f64 - caption - 48.0 - 24.0).max(10.0);
+        let aspect = w / h;
+        // Half the height shown: enough for the data across and up.
+        let half = ((xr.1 - xr.0) / 2.0 / aspect).max((yr.1 - yr.0) / 2.0);
+        xr = (cx - half * aspect, cx + half * aspect);
+        yr = (cy - half, cy + half);
     }
     (xr, yr)
 }
@@ -219,17 +254,217 @@ pub fn with_exponent(label: &str, n: i32) -> String {
     }
 }
 
+/// The legend's entries: each distinct named series once, in order (name, colour, mark,
+/// marker shape).
+fn legend_entries(chart: &Chart) -> Vec<(String, i32, Mark, Option<usize>)> {
+    let shapes = marker_shapes(chart);
+    let mut out: Vec<(String, i32, Mark, Option<usize>)> = Vec::new();
+    // One curve alone is named by the title.
+    if chart.series.len() == 1 {
+        return out;
+    }
+    for (k, s) in chart.series.iter().enumerate() {
+        if !s.name.is_empty() && !out.iter().any(|e| e.0 == s.name) {
+            out.push((s.name.clone(), s.color, s.mark, shapes[k]));
+        }
+    }
+    out
+}
+
+/// Which line series carry sparse markers, and which shape: every solid line of a chart with
+/// two or more of them, so that a curve lying under another still shows.
+fn marker_shapes(chart: &Chart) -> Vec<Option<usize>> {
+    let dense = |s: &Series| s.mark == Mark::Line && !s.name.is_empty() && s.points.len() >= 16;
+    let lines = chart.series.iter().filter(|s| dense(s)).count();
+    let mut next = 0;
+    let mut named: Vec<(String, usize)> = Vec::new();
+    chart
+        .series
+        .iter()
+        .map(|s| {
+            if lines < 2 || !dense(s) {
+                return None;
+            }
+            if let Some((_, k)) = named.iter().find(|(n, _)| *n == s.name) {
+                return Some(*k);
+            }
+            named.push((s.name.clone(), next));
+            next += 1;
+            Some(next - 1)
+        })
+        .collect()
+}
+
+/// Width of the legend column, px: the longest name at 13 px (about 7.4 px a character) and
+/// the line sample; 0 without a legend.
+pub fn legend_width(chart: &Chart) -> u32 {
+    let entries = legend_entries(chart);
+    if entries.is_empty() {
+        return 0;
+    }
+    let chars = entries
+        .iter()
+        .map(|e| e.0.chars().count())
+        .max()
+        .unwrap_or(0);
+    (chars as f64 * 7.4 + 56.0)
+        .ceil()
+        .min(chart.size.0 as f64 * 0.4) as u32
+}
+
+/// What is wrong with a chart against the house's figure rules: two legend entries of the same
+/// colour and line style, an axis label without a unit (`quantity, unit`), a legend that is
+/// not beside the plot. Empty when it follows them.
+pub fn problems(chart: &Chart) -> Vec<String> {
+    let mut out = Vec::new();
+    let entries = legend_entries(chart);
+    for (i, a) in entries.iter().enumerate() {
+        for b in &entries[i + 1..] {
+            if palette(a.1) == palette(b.1) && a.2 == b.2 && a.3 == b.3 {
+                out.push(format!(
+                    "legend entries '{}' and '{}' share a colour and a style",
+                    a.0, b.0
+                ));
+            }
+        }
+    }
+    for (axis, label) in [("x", &chart.x_label), ("y", &chart.y_label)] {
+        if !has_unit(label) {
+            out.push(format!("the {axis} axis label '{label}' has no unit"));
+        }
+    }
+    // The legend column starts where the chart's area ends: the plot, its labels and every
+    // point drawn lie left of it.
+    let w = legend_width(chart);
+    if w > 0 && w >= chart.size.0 / 2 {
+        out.push(format!(
+            "the legend ({w} px) leaves too little room for the plot ({} px wide)",
+            chart.size.0
+        ));
+    }
+    out
+}
+
+/// Whether an axis label names a unit: `quantity, unit` with a unit after the last comma.
+pub fn has_unit(label: &str) -> bool {
+    label
+        .rsplit_once(", ")
+        .is_some_and(|(q, u)| !q.trim().is_empty() && !u.trim().is_empty())
+}
+
+/// Cuts the polyline `pts` to the rectangle `xr` × `yr` (Liang–Barsky per segment): the parts
+/// inside, each a polyline; a non-finite point breaks the line.
+pub fn clip_polyline(pts: &[(f64, f64)], xr: (f64, f64), yr: (f64, f64)) -> Vec<Vec<(f64, f64)>> {
+    let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut open = false;
+    let inside = |p: (f64, f64)| p.0 >= xr.0 && p.0 <= xr.1 && p.1 >= yr.0 && p.1 <= yr.1;
+    let finite = |p: (f64, f64)| p.0.is_finite() && p.1.is_finite();
+    if pts.len() == 1 && finite(pts[0]) && inside(pts[0]) {
+        return vec![vec![pts[0]]];
+    }
+    for w in pts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        if !finite(a) || !finite(b) {
+            open = false;
+            continue;
+        }
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+        let mut keep = true;
+        for (p, q) in [
+            (-dx, a.0 - xr.0),
+            (dx, xr.1 - a.0),
+            (-dy, a.1 - yr.0),
+            (dy, yr.1 - a.1),
+        ] {
+            if p == 0.0 {
+                if q < 0.0 {
+                    keep = false;
+                }
+            } else {
+                let r = q / p;
+                if p < 0.0 {
+                    t0 = t0.max(r);
+                } else {
+                    t1 = t1.min(r);
+                }
+            }
+        }
+        if !keep || t0 > t1 {
+            open = false;
+            continue;
+        }
+        let pa = (a.0 + t0 * dx, a.1 + t0 * dy);
+        let pb = (a.0 + t1 * dx, a.1 + t1 * dy);
+        if open && t0 == 0.0 {
+            if let Some(l) = out.last_mut() {
+                l.push(pb);
+            }
+        } else {
+            out.push(vec![pa, pb]);
+        }
+        open = t1 == 1.0;
+    }
+    out
+}
+
+/// Marker positions along a series: about eight, offset by the shape's index so that markers
+/// of curves lying on each other do not coincide.
+fn marker_points(pts: &[(f64, f64)], shape: usize, shapes: usize) -> Vec<(f64, f64)> {
+    let n = pts.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    let per = 8.0;
+    let step = n as f64 / per;
+    let offset = step * (shape as f64 + 0.5) / shapes.max(1) as f64;
+    (0..per as usize)
+        .map(|j| ((offset + j as f64 * step) as usize).min(n - 1))
+        .map(|i| pts[i])
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect()
+}
+
+/// Draws marker `shape` (circle, triangle, square, cross, …) at `p`, px size `r`.
+fn marker<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    p: (i32, i32),
+    shape: usize,
+    col: RGBColor,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let r = 4;
+    match shape % 5 {
+        0 => area.draw(&Circle::new(p, r, col.filled())),
+        1 => area.draw(&TriangleMarker::new(p, r + 1, col.filled())),
+        2 => area.draw(&Rectangle::new(
+            [(p.0 - r, p.1 - r), (p.0 + r, p.1 + r)],
+            col.filled(),
+        )),
+        3 => area.draw(&Cross::new(p, r + 1, col.stroke_width(2))),
+        _ => area.draw(&Circle::new(p, r, col.stroke_width(2))),
+    }
+    .map_err(e)
+}
+
 fn draw_chart<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Result<(), String>
 where
     DB::ErrorType: 'static,
 {
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     root.fill(&WHITE).map_err(e)?;
+    let lw = legend_width(chart);
+    let (area, legend) = root.split_horizontally(root.dim_in_pixel().0 - lw);
     let ((x0, x1), (y0, y1)) = bounds(chart);
-    let mut c = ChartBuilder::on(&root)
-        .caption(&chart.title, ("sans-serif", 20))
+    let small = chart.size.1 < 400;
+    let mut c = ChartBuilder::on(&area)
+        .caption(&chart.title, ("sans-serif", if small { 15 } else { 19 }))
         .margin(12)
-        .x_label_area_size(45)
+        .margin_right(if lw > 0 { 8 } else { 28 })
+        .x_label_area_size(48)
         .y_label_area_size(80)
         .build_cartesian_2d(x0..x1, y0..y1)
         .map_err(e)?;
@@ -245,57 +480,168 @@ where
         .y_desc(&y_desc)
         .x_label_formatter(&fx)
         .y_label_formatter(&fy)
+        .y_labels((chart.size.1 as usize / 55).clamp(3, 10))
+        .x_labels((chart.size.0 as usize / 90).clamp(3, 10))
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 15))
-        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .light_line_style(RGBColor(242, 242, 242))
         .draw()
         .map_err(e)?;
-    let mut any_label = false;
-    for s in &chart.series {
+    let shapes = marker_shapes(chart);
+    let n_shapes = shapes.iter().flatten().max().map_or(0, |m| m + 1);
+    let plot = c.plotting_area().strip_coord_spec();
+    let (ax, ay) = plot.get_base_pixel();
+    let local = |p: (i32, i32)| (p.0 - ax, p.1 - ay);
+    let mut edge_labels: Vec<(String, (f64, f64), RGBColor)> = Vec::new();
+    for (k, s) in chart.series.iter().enumerate() {
         let col = palette(s.color);
-        // A non-finite point breaks a line: a gap in the data is drawn as a gap.
-        let mut segments: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
-        for &(x, y) in &s.points {
-            if x.is_finite() && y.is_finite() {
-                if let Some(seg) = segments.last_mut() {
-                    seg.push((x, y));
+        // Lines are cut at the frame (and at gaps); dots outside it are left out.
+        let segments = if s.mark == Mark::Dots {
+            vec![
+                s.points
+                    .iter()
+                    .copied()
+                    .filter(|p| p.0 >= x0 && p.0 <= x1 && p.1 >= y0 && p.1 <= y1)
+                    .collect::<Vec<_>>(),
+            ]
+        } else {
+            clip_polyline(&s.points, (x0, x1), (y0, y1))
+        };
+        for pts in segments.into_iter().filter(|seg| !seg.is_empty()) {
+            match s.mark {
+                Mark::Line => {
+                    c.draw_series(LineSeries::new(pts.clone(), col.stroke_width(2)))
+                        .map_err(e)?;
                 }
-            } else if segments.last().is_some_and(|seg| !seg.is_empty()) {
-                segments.push(Vec::new());
+                Mark::Dashed => {
+                    c.draw_series(DashedLineSeries::new(
+                        pts.clone(),
+                        7,
+                        5,
+                        col.stroke_width(2),
+                    ))
+                    .map_err(e)?;
+                }
+                Mark::Dotted => {
+                    c.draw_series(DashedLineSeries::new(
+                        pts.clone(),
+                        2,
+                        4,
+                        col.stroke_width(2),
+                    ))
+                    .map_err(e)?;
+                }
+                Mark::Dots => {
+                    c.draw_series(pts.iter().map(|p| Circle::new(*p, 4, col.filled())))
+                        .map_err(e)?;
+                }
+            }
+            if let Some(&last) = pts.last()
+                && s.edge_label
+            {
+                edge_labels.retain(|l| l.0 != s.name);
+                edge_labels.push((s.name.clone(), last, col));
             }
         }
-        let segments = segments.into_iter().filter(|seg| !seg.is_empty());
-        for (i, pts) in segments.enumerate() {
-            let anno = match s.mark {
-                Mark::Line => c
-                    .draw_series(LineSeries::new(pts, col.stroke_width(2)))
-                    .map_err(e)?,
-                Mark::Dashed => c
-                    .draw_series(DashedLineSeries::new(pts, 6, 4, col.stroke_width(1)))
-                    .map_err(e)?,
-                Mark::Dots => c
-                    .draw_series(pts.into_iter().map(|p| Circle::new(p, 3, col.filled())))
-                    .map_err(e)?,
-            };
-            // The legend names a series once, on its first segment.
-            if i == 0 && !s.name.is_empty() {
-                any_label = true;
-                anno.label(&s.name).legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2))
-                });
+        if let Some(shape) = shapes[k] {
+            for p in marker_points(&s.points, shape, n_shapes) {
+                if p.0 >= x0 && p.0 <= x1 && p.1 >= y0 && p.1 <= y1 {
+                    marker(&plot, local(c.backend_coord(&p)), shape, col)?;
+                }
             }
         }
     }
-    if any_label {
-        c.configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
+    // An order line's name where it leaves the frame, inside the plot.
+    use plotters::style::text_anchor::{HPos, Pos, VPos};
+    // Labels that would overlap one already placed move down a line.
+    let mut placed: Vec<(i32, i32, i32, i32)> = Vec::new();
+    let (w, _) = plot.dim_in_pixel();
+    for (name, p, col) in &edge_labels {
+        let (px, py) = local(c.backend_coord(p));
+        let right = px > w as i32 * 3 / 4;
+        let tw = (name.chars().count() as f64 * 7.0) as i32;
+        let mut x = if right { px - 4 - tw } else { px + 4 };
+        x = x.clamp(2, (w as i32 - tw - 2).max(2));
+        let mut y = py + 3;
+        while placed
+            .iter()
+            .any(|r| x < r.2 && x + tw > r.0 && y < r.3 && y + 15 > r.1)
+        {
+            y += 15;
+        }
+        placed.push((x, y, x + tw, y + 15));
+        let style = ("sans-serif", 13)
+            .into_font()
+            .color(col)
+            .pos(Pos::new(HPos::Left, VPos::Top));
+        plot.draw(&Text::new(name.clone(), (x, y), style))
             .map_err(e)?;
     }
-    root.present().map_err(e)?;
+    draw_legend(&legend, chart, &shapes, n_shapes)?;
+    // No `present` here: a panel of small multiples is drawn into a part of one document,
+    // which its caller presents once.
+    Ok(())
+}
+
+/// The legend, in its own column right of the chart: a sample of each entry's line, dots or
+/// marker, and its name.
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    chart: &Chart,
+    _shapes: &[Option<usize>],
+    _n_shapes: usize,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let entries = legend_entries(chart);
+    if entries.is_empty() {
+        return Ok(());
+    }
+    let top = 48;
+    let row = 20;
+    for (i, (name, color, mark, shape)) in entries.iter().enumerate() {
+        let col = palette(*color);
+        let y = top + i as i32 * row;
+        let (x0, x1) = (4, 30);
+        match mark {
+            Mark::Line => area.draw(&PathElement::new(
+                vec![(x0, y), (x1, y)],
+                col.stroke_width(2),
+            )),
+            Mark::Dashed => area
+                .draw(&PathElement::new(
+                    vec![(x0, y), (x0 + 10, y)],
+                    col.stroke_width(2),
+                ))
+                .and_then(|_| {
+                    area.draw(&PathElement::new(
+                        vec![(x0 + 16, y), (x1, y)],
+                        col.stroke_width(2),
+                    ))
+                }),
+            Mark::Dotted => (0..5).try_for_each(|k| {
+                area.draw(&PathElement::new(
+                    vec![(x0 + 6 * k, y), (x0 + 6 * k + 2, y)],
+                    col.stroke_width(2),
+                ))
+            }),
+            Mark::Dots => area.draw(&Circle::new(((x0 + x1) / 2, y), 3, col.filled())),
+        }
+        .map_err(e)?;
+        if let Some(s) = shape {
+            marker(area, ((x0 + x1) / 2, y), *s, col)?;
+        }
+        use plotters::style::text_anchor::{HPos, Pos, VPos};
+        let style = ("sans-serif", 13)
+            .into_font()
+            .color(&BLACK)
+            .pos(Pos::new(HPos::Left, VPos::Center));
+        area.draw(&Text::new(name.clone(), (x1 + 8, y), style))
+            .map_err(e)?;
+    }
     Ok(())
 }
 
@@ -309,18 +655,55 @@ pub fn png_bytes(rgb: &[u8], w: u32, h: u32) -> Result<Vec<u8>, String> {
     Ok(out)
 }
 
-/// Draws onto a bitmap.
-pub(crate) type PngDraw<'a> =
-    &'a dyn for<'b> Fn(DrawingArea<BitMapBackend<'b>, Shift>) -> Result<(), String>;
 /// Draws onto an SVG document.
 pub(crate) type SvgDraw<'a> =
     &'a dyn for<'b> Fn(DrawingArea<SVGBackend<'b>, Shift>) -> Result<(), String>;
 
+/// The fonts the PNG rasteriser knows: the embedded DejaVu Sans, as every generic family.
+fn font_db() -> std::sync::Arc<resvg::usvg::fontdb::Database> {
+    static DB: std::sync::OnceLock<std::sync::Arc<resvg::usvg::fontdb::Database>> =
+        std::sync::OnceLock::new();
+    DB.get_or_init(|| {
+        let mut db = resvg::usvg::fontdb::Database::new();
+        db.load_font_data(include_bytes!("../../assets/fonts/DejaVuSans.ttf").to_vec());
+        db.set_sans_serif_family("DejaVu Sans");
+        db.set_serif_family("DejaVu Sans");
+        std::sync::Arc::new(db)
+    })
+    .clone()
+}
+
+/// The SVG document `svg` rasterised (resvg: antialiased lines and text) as PNG bytes.
+pub fn svg_to_png(svg: &str) -> Result<Vec<u8>, String> {
+    let opt = resvg::usvg::Options {
+        fontdb: font_db(),
+        font_family: "DejaVu Sans".into(),
+        ..Default::default()
+    };
+    let tree = resvg::usvg::Tree::from_str(svg, &opt).map_err(|e| e.to_string())?;
+    let size = tree.size().to_int_size();
+    let mut pixmap = resvg::tiny_skia::Pixmap::new(size.width(), size.height())
+        .ok_or_else(|| format!("cannot make a {}x{} image", size.width(), size.height()))?;
+    pixmap.fill(resvg::tiny_skia::Color::WHITE);
+    resvg::render(
+        &tree,
+        resvg::tiny_skia::Transform::default(),
+        &mut pixmap.as_mut(),
+    );
+    let rgba = pixmap.take();
+    let rgb: Vec<u8> = rgba
+        .chunks_exact(4)
+        .flat_map(|p| [p[0], p[1], p[2]])
+        .collect();
+    png_bytes(&rgb, size.width(), size.height())
+}
+
+/// Draws a figure once, as SVG, writes it to `base.svg`, and rasterises that same document
+/// to `base.png`: one drawing, two files that show the same thing.
 pub(crate) fn render_both(
     base: &Path,
     size: (u32, u32),
-    draw_png: PngDraw,
-    draw_svg: SvgDraw,
+    draw: SvgDraw,
 ) -> Result<Vec<PathBuf>, PlotError> {
     register_font();
     let png = base.with_extension("png");
@@ -329,27 +712,71 @@ pub(crate) fn render_both(
         path: path.to_path_buf(),
         message,
     };
-    let mut buf = vec![255u8; (size.0 * size.1 * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
-        draw_png(root).map_err(|m| err(&png, m))?;
-    }
-    let bytes = png_bytes(&buf, size.0, size.1).map_err(|m| err(&png, m))?;
-    write_atomic(&png, &bytes).map_err(|e| err(&png, e.to_string()))?;
     let mut text = String::new();
     {
         let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
-        draw_svg(root).map_err(|m| err(&svg, m))?;
+        draw(root).map_err(|m| err(&svg, m))?;
     }
+    let bytes = svg_to_png(&text).map_err(|m| err(&png, m))?;
+    write_atomic(&png, &bytes).map_err(|e| err(&png, e.to_string()))?;
     write_atomic(&svg, text.as_bytes()).map_err(|e| err(&svg, e.to_string()))?;
     Ok(vec![png, svg])
 }
 
-/// Draws `chart` to `base.png` and `base.svg`.
+/// Draws `chart` to `base.png` and `base.svg`. In a debug build (the tests) a chart that breaks
+/// the figure rules ([`problems`]) is an error, so every figure a test writes is checked.
 pub fn line_chart(base: &Path, chart: &Chart) -> Result<Vec<PathBuf>, PlotError> {
-    render_both(base, chart.size, &|r| draw_chart(r, chart), &|r| {
-        draw_chart(r, chart)
+    let wrong = problems(chart);
+    if cfg!(debug_assertions) && !wrong.is_empty() {
+        return Err(PlotError {
+            path: base.with_extension("png"),
+            message: format!("the figure breaks the figure rules: {}", wrong.join("; ")),
+        });
+    }
+    render_both(base, chart.size, &|r| {
+        draw_chart(r.clone(), chart)?;
+        r.present().map_err(|e| e.to_string())
     })
+}
+
+/// Draws `charts` as small multiples, `grid` = (rows, columns) of panels under one `title`,
+/// to `base.png` and `base.svg` (`size` px in all): one panel per curve where more than a few
+/// would share an axis and hide each other. The figure rules hold for every panel.
+pub fn small_multiples(
+    base: &Path,
+    title: &str,
+    charts: &[Chart],
+    grid: (usize, usize),
+    size: (u32, u32),
+) -> Result<Vec<PathBuf>, PlotError> {
+    let wrong: Vec<String> = charts.iter().flat_map(problems).collect();
+    if cfg!(debug_assertions) && !wrong.is_empty() {
+        return Err(PlotError {
+            path: base.with_extension("png"),
+            message: format!("the figure breaks the figure rules: {}", wrong.join("; ")),
+        });
+    }
+    render_both(base, size, &|r| draw_multiples(r, title, charts, grid))
+}
+
+fn draw_multiples<DB: DrawingBackend>(
+    root: DrawingArea<DB, Shift>,
+    title: &str,
+    charts: &[Chart],
+    grid: (usize, usize),
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    root.fill(&WHITE).map_err(e)?;
+    let body = root.titled(title, ("sans-serif", 19)).map_err(e)?;
+    let areas = body.split_evenly((grid.0.max(1), grid.1.max(1)));
+    for (area, chart) in areas.into_iter().zip(charts) {
+        draw_chart(area, chart)?;
+    }
+    root.present().map_err(e)?;
+    Ok(())
 }
 
 /// A colour map: `z[i][j]` at (`x[i]`, `y[j]`), drawn in dB relative to the largest value over
@@ -422,9 +849,14 @@ where
         .y_label_area_size(70)
         .build_cartesian_2d(x0 - dx / 2.0..x1 + dx / 2.0, y0..y1)
         .map_err(e)?;
+    let (nx, ny) = (axis_exponent(x0, x1), axis_exponent(y0, y1));
+    let fx = move |v: &f64| tick_text(*v, nx);
+    let fy = move |v: &f64| tick_text(*v, ny);
     c.configure_mesh()
-        .x_desc(&m.x_label)
-        .y_desc(&m.y_label)
+        .x_desc(with_exponent(&m.x_label, nx))
+        .y_desc(with_exponent(&m.y_label, ny))
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 15))
         .disable_mesh()
@@ -456,18 +888,56 @@ where
         )
         .map_err(e)?;
     }
+    // Order lines: white, 1× dashed and 2× dotted, each named where it leaves the frame.
+    let plot = c.plotting_area().strip_coord_spec();
+    let (ax, ay) = plot.get_base_pixel();
+    let (pw, _) = plot.dim_in_pixel();
+    let mut placed: Vec<(i32, i32)> = Vec::new();
     for s in &m.overlay {
-        let col = palette(s.color);
-        let anno = c
-            .draw_series(DashedLineSeries::new(
-                s.points.clone(),
-                5,
-                4,
-                WHITE.mix(0.9).stroke_width(1),
-            ))
-            .map_err(e)?;
-        anno.label(&s.name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
+        let ink = WHITE.mix(0.9);
+        for seg in clip_polyline(&s.points, (x0 - dx / 2.0, x1 + dx / 2.0), (y0, y1)) {
+            match s.mark {
+                Mark::Dotted => c
+                    .draw_series(DashedLineSeries::new(
+                        seg.clone(),
+                        2,
+                        4,
+                        ink.stroke_width(2),
+                    ))
+                    .map_err(e)?,
+                _ => c
+                    .draw_series(DashedLineSeries::new(
+                        seg.clone(),
+                        6,
+                        4,
+                        ink.stroke_width(1),
+                    ))
+                    .map_err(e)?,
+            };
+            if let Some(last) = seg.last() {
+                use plotters::style::text_anchor::{HPos, Pos, VPos};
+                let (px, py) = c.backend_coord(last);
+                let (px, mut py) = (px - ax, py - ay);
+                while placed
+                    .iter()
+                    .any(|(x, y)| (x - px).abs() < 60 && (y - py).abs() < 14)
+                {
+                    py += 14;
+                }
+                placed.push((px, py));
+                let right = px > pw as i32 * 3 / 4;
+                let style = ("sans-serif", 13).into_font().color(&WHITE).pos(Pos::new(
+                    if right { HPos::Right } else { HPos::Left },
+                    VPos::Bottom,
+                ));
+                plot.draw(&Text::new(
+                    s.name.clone(),
+                    (px + if right { -4 } else { 4 }, py - 2),
+                    style,
+                ))
+                .map_err(e)?;
+            }
+        }
     }
     // Colour bar.
     let mut cb = ChartBuilder::on(&bar)
@@ -477,9 +947,11 @@ where
         .y_label_area_size(55)
         .build_cartesian_2d(0.0..1.0, -m.range_db..0.0)
         .map_err(e)?;
+    let fz = |v: &f64| tick_text(*v, 0);
     cb.configure_mesh()
         .disable_mesh()
         .disable_x_axis()
+        .y_label_formatter(&fz)
         .y_desc(&m.z_label)
         .label_style(("sans-serif", 12))
         .axis_desc_style(("sans-serif", 13))
@@ -501,12 +973,53 @@ where
 
 /// Draws a colour map to `base.png` and `base.svg`.
 pub fn color_map(base: &Path, m: &ColorMap, size: (u32, u32)) -> Result<Vec<PathBuf>, PlotError> {
-    render_both(base, size, &|r| draw_map(r, m), &|r| draw_map(r, m))
+    render_both(base, size, &|r| draw_map(r, m))
 }
 
 #[cfg(test)]
 mod tick_tests {
     use super::*;
+
+    /// The rules catch what they are for: two entries alike, an axis without a unit.
+    #[test]
+    fn the_figure_rules_catch_a_shared_style_and_a_missing_unit() {
+        let mut c = Chart::new("t", "time, s", "x, µm");
+        c.series
+            .push(Series::line("a", vec![(0.0, 0.0), (1.0, 1.0)], 0));
+        c.series.push(Series::styled(
+            "b",
+            vec![(0.0, 1.0), (1.0, 0.0)],
+            Mark::Dashed,
+            0,
+        ));
+        assert!(problems(&c).is_empty(), "{:?}", problems(&c));
+        c.series
+            .push(Series::line("c", vec![(0.0, 2.0), (1.0, 2.0)], PALETTE_LEN));
+        let p = problems(&c);
+        assert!(p.iter().any(|m| m.contains("'a' and 'c'")), "{p:?}");
+        let c = Chart::new("t", "time", "x, µm");
+        assert!(problems(&c).iter().any(|m| m.contains("no unit")));
+        assert!(!has_unit("amplitude"));
+        assert!(has_unit("frequency, Hz"));
+    }
+
+    /// Clipping keeps the parts inside, cut exactly at the frame, and breaks at gaps.
+    #[test]
+    fn a_polyline_is_cut_at_the_frame() {
+        let pts = [(0.0, 0.0), (2.0, 2.0), (4.0, 0.0)];
+        let parts = clip_polyline(&pts, (0.0, 4.0), (0.0, 1.0));
+        assert_eq!(
+            parts,
+            vec![vec![(0.0, 0.0), (1.0, 1.0)], vec![(3.0, 1.0), (4.0, 0.0)]]
+        );
+        let parts = clip_polyline(
+            &[(0.0, 0.5), (f64::NAN, 0.0), (1.0, 0.5), (2.0, 0.5)],
+            (0.0, 4.0),
+            (0.0, 1.0),
+        );
+        assert_eq!(parts, vec![vec![(1.0, 0.5), (2.0, 0.5)]]);
+        assert!(clip_polyline(&[(5.0, 5.0), (6.0, 6.0)], (0.0, 1.0), (0.0, 1.0)).is_empty());
+    }
 
     #[test]
     fn ticks_are_short_and_the_power_of_ten_goes_to_the_axis_label() {

@@ -281,35 +281,51 @@ fn write_figures(
         "half peak-to-peak amplitude, µm",
     );
     chart.series.push(Series::line(
-        "half p-p",
+        "half peak-to-peak",
         broken(pts.iter().map(|p| (p.rpm, p.half_pp * 1e6)).collect(), gaps),
         0,
     ));
     for (ri, r) in model.rotors.iter().enumerate() {
         chart.series.push(Series {
-            name: format!("1x {}", r.name),
+            name: format!("1× {} component", r.name),
             points: broken(
                 pts.iter().map(|p| (p.rpm, p.one_x[ri] * 1e6)).collect(),
                 gaps,
             ),
             mark: Mark::Dashed,
             color: ri as i32 + 1,
+            edge_label: false,
         });
     }
     chart.series.push(Series {
-        name: "peaks".into(),
+        name: "resonance peaks".into(),
         points: peaks.iter().map(|p| (p.rpm, p.amplitude_m * 1e6)).collect(),
         mark: Mark::Dots,
         color: 3,
+        edge_label: false,
     });
     line_chart(&out.join("amplitude"), &chart)?;
-    let ny = pts.iter().map(|p| p.spectrum.len()).max().unwrap_or(0);
+    // The figure shows up to four times the fastest rotor's speed at the top of the sweep
+    // (rounded up to 50 Hz), where the orders an engineer reads are; cascade.csv keeps them all.
+    let top_rpm = rpm.iter().copied().fold(0.0_f64, f64::max);
+    let fastest = model
+        .rotors
+        .iter()
+        .map(|r| r.speed_ratio.abs())
+        .fold(0.0_f64, f64::max);
+    let f_show = ((4.0 * fastest * top_rpm / 60.0) / 50.0).ceil() * 50.0;
+    let ny_all = pts.iter().map(|p| p.spectrum.len()).max().unwrap_or(0);
+    let ny = if df > 0.0 && f_show > 0.0 {
+        ny_all.min((f_show / df).ceil() as usize + 1)
+    } else {
+        ny_all
+    };
     if ny > 1 && pts.len() > 1 {
         let mut overlay = Vec::new();
         for (ri, r) in model.rotors.iter().enumerate() {
             for k in [1.0, 2.0] {
                 overlay.push(Series {
-                    name: format!("{k}x {}", r.name),
+                    name: format!("{k}× {}", r.name),
                     points: vec![
                         (rpm[0], k * r.speed_ratio * rpm[0] / 60.0),
                         (
@@ -317,19 +333,26 @@ fn write_figures(
                             k * r.speed_ratio * rpm[rpm.len() - 1] / 60.0,
                         ),
                     ],
-                    mark: Mark::Dashed,
+                    mark: if k == 1.0 { Mark::Dashed } else { Mark::Dotted },
                     color: ri as i32 + 1,
+                    edge_label: true,
                 });
             }
         }
         let map = ColorMap {
-            title: format!("{}: cascade of {label} x{mark}", model.name),
+            title: format!(
+                "{}: cascade of {label} x (amplitude spectrum at each speed){mark}",
+                model.name
+            ),
             x_label: super::speed_axis(model, ""),
             y_label: "frequency, Hz".into(),
-            z_label: "amplitude, dB re max".into(),
+            z_label: "amplitude re the largest, dB".into(),
             x: rpm.clone(),
             y: (0..ny).map(|k| k as f64 * df).collect(),
-            z: pts.iter().map(|p| p.spectrum.clone()).collect(),
+            z: pts
+                .iter()
+                .map(|p| p.spectrum.iter().take(ny).copied().collect())
+                .collect(),
             range_db: 80.0,
             overlay,
         };
@@ -344,12 +367,12 @@ fn write_figures(
         "secant bending stiffness, N·m/rad",
     );
     kc.series.push(Series::line(
-        "max",
+        "largest over the window",
         broken(pts.iter().map(|p| (p.rpm, p.k_joint_max)).collect(), gaps),
         0,
     ));
     kc.series.push(Series::line(
-        "min",
+        "smallest over the window",
         broken(pts.iter().map(|p| (p.rpm, p.k_joint_min)).collect(), gaps),
         1,
     ));
@@ -471,6 +494,7 @@ pub fn write_both(
         points: curve(down),
         mark: Mark::Dashed,
         color: 1,
+        edge_label: false,
     });
     let top = up
         .iter()
@@ -493,6 +517,7 @@ pub fn write_both(
             ],
             mark: Mark::Dashed,
             color: 3,
+            edge_label: false,
         });
     }
     line_chart(&out.join("both"), &chart)?;

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use super::ReportError;
-use super::plot::{Chart, Series, line_chart};
+use super::plot::{Chart, Series, line_chart, small_multiples};
 use crate::analysis::spectrum::{amplitude_spectrum, full_spectrum};
 
 fn read_err(path: &Path, message: String) -> ReportError {
@@ -68,6 +68,54 @@ pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>), ReportError
     Ok((header, cols))
 }
 
+/// A figure title's start for the run in `input`: its scenario (from the file's header) and
+/// its reference speed over the part shown (`paper-study, 1830 rpm (HP)`; a run-up gives
+/// its range), else the file's name.
+fn run_title(input: &Path, header: &[String], cols: &[Vec<f64>], i0: usize) -> String {
+    let scenario = std::fs::File::open(input).ok().and_then(|f| {
+        use std::io::BufRead;
+        std::io::BufReader::new(f)
+            .lines()
+            .take(40)
+            .map_while(Result::ok)
+            .find_map(|l| {
+                l.strip_prefix("# scenario: ")
+                    .map(|s| s.split(" (").next().unwrap_or(s).trim().to_string())
+            })
+    });
+    let scenario = scenario.unwrap_or_else(|| {
+        input
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    });
+    // The reference rotor's speed is the last speed column (the CSV lists rotors in order and
+    // the reference is named by the header's speed line; both agree for every preset).
+    let speed = header
+        .iter()
+        .enumerate()
+        .rev()
+        .find(|(_, h)| h.starts_with("speed_") && h.ends_with("_rpm"))
+        .map(|(j, h)| {
+            let name = h.trim_start_matches("speed_").trim_end_matches("_rpm");
+            let v = &cols[j][i0.min(cols[j].len())..];
+            let (lo, hi) = v
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                    (a.min(*x), b.max(*x))
+                });
+            if !lo.is_finite() {
+                String::new()
+            } else if hi - lo < 0.5 {
+                format!(", {:.0} rpm ({name})", 0.5 * (lo + hi))
+            } else {
+                format!(", {:.0}–{:.0} rpm ({name})", lo, hi)
+            }
+        })
+        .unwrap_or_default();
+    format!("{scenario}{speed}")
+}
+
 /// A `simulate` CSV read back, cut to the part shown.
 struct RunTable {
     header: Vec<String>,
@@ -121,10 +169,7 @@ impl RunTable {
             None => t[0] + 0.5 * (t_end - t[0]),
         };
         let i0 = t.iter().position(|&x| x >= keep_from).unwrap_or(0);
-        let title = input
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default();
+        let title = run_title(input, &header, &cols, i0);
         let nodes = header
             .iter()
             .filter_map(|h| h.strip_suffix("_x_m").map(str::to_string))
@@ -179,38 +224,98 @@ pub fn plot_run(input: &Path, out: &Path, last: Option<f64>) -> Result<Vec<PathB
     Ok(written)
 }
 
-/// Every node's orbit, µm.
+/// Most curves that share one axis; more are drawn as small multiples.
+const SHARED_AXIS_MAX: usize = 4;
+
+/// Rows and columns of small multiples for `n` panels of at most `cols` columns.
+fn grid(n: usize, cols: usize) -> (usize, usize) {
+    let c = cols.min(n).max(1);
+    (n.div_ceil(c), c)
+}
+
+/// Every node's orbit, µm: on one axis for a few nodes, else one panel per node.
 fn orbit_figure(run: &RunTable, out: &Path) -> Result<Vec<PathBuf>, ReportError> {
-    let mut orbit = Chart::new(&format!("{}: orbits", run.title), "x, µm", "y, µm");
-    orbit.equal_aspect = true;
-    orbit.size = (760, 700);
-    for (i, n) in run.nodes.iter().enumerate() {
-        if let (Some(x), Some(y)) = (run.col(&format!("{n}_x_m")), run.col(&format!("{n}_y_m"))) {
-            orbit.series.push(Series::line(
+    let orbits: Vec<(String, Vec<(f64, f64)>)> = run
+        .nodes
+        .iter()
+        .filter_map(|n| {
+            let (x, y) = (run.col(&format!("{n}_x_m"))?, run.col(&format!("{n}_y_m"))?);
+            Some((
                 n.clone(),
                 x.iter().zip(y).map(|(a, b)| (a * 1e6, b * 1e6)).collect(),
-                i as i32,
-            ));
-        }
+            ))
+        })
+        .collect();
+    let title = format!("{}: orbits (x, y of each node)", run.title);
+    if orbits.len() > SHARED_AXIS_MAX {
+        let (rows, cols) = grid(orbits.len(), 3);
+        let charts: Vec<Chart> = orbits
+            .into_iter()
+            .enumerate()
+            .map(|(i, (n, pts))| {
+                let mut c = Chart::new(&n, "x, µm", "y, µm");
+                c.equal_aspect = true;
+                c.size = (400, 380);
+                c.series.push(Series::line("", pts, i as i32));
+                c
+            })
+            .collect();
+        return Ok(small_multiples(
+            &out.join("orbit"),
+            &title,
+            &charts,
+            (rows, cols),
+            (400 * cols as u32, 380 * rows as u32 + 40),
+        )?);
+    }
+    let mut orbit = Chart::new(&title, "x, µm", "y, µm");
+    orbit.equal_aspect = true;
+    orbit.size = (760, 700);
+    for (i, (n, pts)) in orbits.into_iter().enumerate() {
+        orbit.series.push(Series::line(n, pts, i as i32));
     }
     Ok(line_chart(&out.join("orbit"), &orbit)?)
 }
 
-/// Every node's x against time, µm.
+/// Every node's x against time, µm: on one axis for a few nodes, else one panel per node
+/// with a shared time axis.
 fn time_figure(run: &RunTable, out: &Path) -> Result<Vec<PathBuf>, ReportError> {
-    let mut th = Chart::new(
-        &format!("{}: time histories", run.title),
-        "time, s",
-        "x displacement, µm",
-    );
-    for (i, n) in run.nodes.iter().enumerate() {
-        if let Some(x) = run.col(&format!("{n}_x_m")) {
-            th.series.push(Series::line(
-                format!("{n} x"),
+    let curves: Vec<(String, Vec<(f64, f64)>)> = run
+        .nodes
+        .iter()
+        .filter_map(|n| {
+            let x = run.col(&format!("{n}_x_m"))?;
+            Some((
+                n.clone(),
                 run.t().iter().zip(x).map(|(a, b)| (*a, b * 1e6)).collect(),
-                i as i32,
-            ));
-        }
+            ))
+        })
+        .collect();
+    let title = format!("{}: x displacement against time", run.title);
+    if curves.len() > SHARED_AXIS_MAX {
+        let n = curves.len();
+        let charts: Vec<Chart> = curves
+            .into_iter()
+            .enumerate()
+            .map(|(i, (name, pts))| {
+                let mut c = Chart::new(&format!("{name} x"), "time, s", "x, µm");
+                c.size = (900, 200);
+                c.series.push(Series::line("", pts, i as i32));
+                c
+            })
+            .collect();
+        return Ok(small_multiples(
+            &out.join("time"),
+            &title,
+            &charts,
+            (n, 1),
+            (900, 200 * n as u32 + 40),
+        )?);
+    }
+    let mut th = Chart::new(&title, "time, s", "x displacement, µm");
+    for (i, (n, pts)) in curves.into_iter().enumerate() {
+        th.series
+            .push(Series::line(format!("{n} x"), pts, i as i32));
     }
     Ok(line_chart(&out.join("time"), &th)?)
 }
@@ -279,7 +384,7 @@ fn stiffness_figures(run: &RunTable, out: &Path) -> Result<Vec<PathBuf>, ReportE
                 "secant bending stiffness, N·m/rad",
             );
             kc.series.push(Series::line(
-                "k secant (eq. 16)",
+                "secant stiffness (eq. 16)",
                 run.t().iter().zip(k).map(|(a, b)| (*a, *b)).collect(),
                 1,
             ));
@@ -420,6 +525,7 @@ pub fn compare_with_linear(
                     .collect(),
                 mark: super::plot::Mark::Dashed,
                 color: chart.chart.series.len() as i32,
+                edge_label: false,
             });
         }
     }

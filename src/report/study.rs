@@ -250,7 +250,7 @@ fn pad(lo: f64, hi: f64) -> (f64, f64) {
 
 /// Draws `m` to `base.png` and `base.svg`.
 pub fn heat_map(base: &Path, m: &HeatMap) -> Result<Vec<PathBuf>, PlotError> {
-    render_both(base, (900, 640), &|r| draw_heat(r, m), &|r| draw_heat(r, m))
+    render_both(base, (900, 640), &|r| draw_heat(r, m))
 }
 
 /// One quantity against each of several parameters: a row of scatter panels.
@@ -330,5 +330,5 @@ where
 /// Draws `m` to `base.png` and `base.svg`.
 pub fn scatter_row(base: &Path, m: &ScatterRow) -> Result<Vec<PathBuf>, PlotError> {
     let w = (320 * m.panels.len().max(1) as u32 + 60).clamp(700, 2400);
-    render_both(base, (w, 420), &|r| draw_row(r, m), &|r| draw_row(r, m))
+    render_both(base, (w, 420), &|r| draw_row(r, m))
 }

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use super::plot::{Chart, Mark, Series, line_chart};
+use super::plot::{Chart, Mark, Series, line_chart, small_multiples};
 use super::{Provenance, ReportError, comment_text, write_atomic};
 use crate::analysis::unbalance::{NodeResponse, Response, ResponsePeak};
 use crate::model::{DOF_PER_NODE, Model, show};
@@ -110,25 +110,92 @@ pub fn write_unbalance(
     Ok(written)
 }
 
+/// Most curves one axis carries; more are drawn as one panel per node.
+const SHARED_AXIS_MAX: usize = 4;
+
 /// One series per node and spool, a point per speed: `point(response)` (the node's response
-/// to that spool's unbalance at that speed) gives (x, y).
+/// to that spool's unbalance at that speed) gives (x, y). The node is told by colour, the
+/// spool whose unbalance drives it by line style.
 fn per_curve(resp: &Response, point: impl Fn(f64, &NodeResponse) -> (f64, f64)) -> Vec<Series> {
     let mut out = Vec::new();
-    for (ni, node) in resp.nodes.iter().enumerate() {
-        for (si, spool) in resp.spools.iter().enumerate() {
-            out.push(Series {
-                name: format!("{node}, {spool} unbalance"),
-                points: resp
-                    .speeds
+    for ni in 0..resp.nodes.len() {
+        out.extend(node_curves(resp, ni, true, &point));
+    }
+    out
+}
+
+/// Node `ni`'s series, one per spool (named with the node when `with_node`).
+fn node_curves(
+    resp: &Response,
+    ni: usize,
+    with_node: bool,
+    point: &impl Fn(f64, &NodeResponse) -> (f64, f64),
+) -> Vec<Series> {
+    resp.spools
+        .iter()
+        .enumerate()
+        .map(|(si, spool)| {
+            let name = if with_node {
+                format!("{}, {spool} unbalance", resp.nodes[ni])
+            } else {
+                format!("{spool} unbalance")
+            };
+            Series::styled(
+                name,
+                resp.speeds
                     .iter()
                     .map(|sp| point(sp.rpm, &sp.spools[si][ni]))
                     .collect(),
-                mark: if si == 0 { Mark::Line } else { Mark::Dashed },
-                color: out.len() as i32,
-            });
-        }
+                [Mark::Line, Mark::Dashed, Mark::Dotted][si % 3],
+                if with_node { ni as i32 } else { 0 },
+            )
+        })
+        .collect()
+}
+
+/// A figure of every node: on one chart when the curves are few, else one panel per node
+/// (stacked, sharing the speed axis; `cols` panels a row). `extra(node)` adds a panel's
+/// marks (peaks, the operating range).
+#[allow(clippy::too_many_arguments)]
+fn node_figure(
+    base: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    resp: &Response,
+    point: &impl Fn(f64, &NodeResponse) -> (f64, f64),
+    extra: &dyn Fn(Option<&str>) -> Vec<Series>,
+    equal_aspect: bool,
+    cols: usize,
+) -> Result<Vec<PathBuf>, ReportError> {
+    if resp.nodes.len() * resp.spools.len() <= SHARED_AXIS_MAX {
+        let mut c = Chart::new(title, x_label, y_label);
+        c.equal_aspect = equal_aspect;
+        c.series = per_curve(resp, point);
+        c.series.extend(extra(None));
+        return Ok(line_chart(base, &c)?);
     }
-    out
+    let n = resp.nodes.len();
+    let cols = cols.min(n).max(1);
+    let rows = n.div_ceil(cols);
+    let (w, h) = if cols == 1 { (900, 230) } else { (420, 380) };
+    let charts: Vec<Chart> = (0..n)
+        .map(|ni| {
+            let mut c = Chart::new(&resp.nodes[ni], x_label, y_label);
+            c.size = (w, h);
+            c.equal_aspect = equal_aspect;
+            c.series = node_curves(resp, ni, false, point);
+            c.series.extend(extra(Some(&resp.nodes[ni])));
+            c
+        })
+        .collect();
+    Ok(small_multiples(
+        base,
+        title,
+        &charts,
+        (rows, cols),
+        (w * cols as u32, h * rows as u32 + 40),
+    )?)
 }
 
 /// Bode (amplitude, phase), polar and deflected-shape figures.
@@ -140,57 +207,79 @@ fn figures(
     operating: Option<(f64, f64)>,
 ) -> Result<Vec<PathBuf>, ReportError> {
     let mut written = Vec::new();
-    let mut amp = Chart::new(
-        &format!(
-            "{}: unbalance response (linear), major semi-axis",
-            model.name
-        ),
-        &crate::report::speed_axis(model, ""),
-        "major semi-axis, µm",
-    );
-    amp.series = per_curve(resp, |rpm, r| (rpm, 1e6 * r.major_m));
-    if let Some((lo, hi)) = operating {
-        let top = amp
-            .series
+    let speed = crate::report::speed_axis(model, "");
+    let top = |node: Option<&str>| {
+        resp.speeds
             .iter()
-            .flat_map(|s| s.points.iter().map(|p| p.1))
-            .fold(0.0, f64::max);
-        for (x, name) in [(lo, "operating range"), (hi, "")] {
-            amp.series.push(Series {
-                name: name.into(),
-                points: vec![(x, 0.0), (x, top)],
-                mark: Mark::Dashed,
-                color: -1,
-            });
+            .flat_map(|sp| sp.spools.iter())
+            .flat_map(|per_node| {
+                per_node
+                    .iter()
+                    .enumerate()
+                    .filter(move |(ni, _)| node.is_none_or(|n| resp.nodes[*ni] == n))
+                    .map(|(_, r)| r.major_m * 1e6)
+            })
+            .fold(0.0_f64, f64::max)
+    };
+    let marks = |node: Option<&str>| -> Vec<Series> {
+        let mut v = Vec::new();
+        if let Some((lo, hi)) = operating {
+            let t = top(node);
+            for (x, name) in [(lo, "operating range"), (hi, "")] {
+                v.push(Series::styled(
+                    name,
+                    vec![(x, 0.0), (x, t)],
+                    Mark::Dashed,
+                    -1,
+                ));
+            }
         }
-    }
-    for p in peaks {
-        amp.series.push(Series {
-            name: String::new(),
-            points: vec![(p.rpm, 1e6 * p.amplitude_m)],
-            mark: Mark::Dots,
-            color: -1,
-        });
-    }
-    written.extend(line_chart(&out.join("bode_amplitude"), &amp)?);
-    let mut phase = Chart::new(
-        &format!("{}: unbalance response (linear), phase of x", model.name),
-        &crate::report::speed_axis(model, ""),
-        "phase of x, degrees",
-    );
-    phase.series = per_curve(resp, |rpm, r| (rpm, r.x_phase_deg));
-    written.extend(line_chart(&out.join("bode_phase"), &phase)?);
-    let mut polar = Chart::new(
+        let here: Vec<(f64, f64)> = peaks
+            .iter()
+            .filter(|p| node.is_none_or(|n| p.node == n))
+            .map(|p| (p.rpm, 1e6 * p.amplitude_m))
+            .collect();
+        if !here.is_empty() {
+            v.push(Series::styled("resonance peaks", here, Mark::Dots, -2));
+        }
+        v
+    };
+    written.extend(node_figure(
+        &out.join("bode_amplitude"),
         &format!(
-            "{}: unbalance response (linear), polar plot of x",
+            "{}: linear unbalance response, major semi-axis of each node's orbit",
             model.name
         ),
+        &speed,
+        "major semi-axis, µm",
+        resp,
+        &|rpm, r: &NodeResponse| (rpm, 1e6 * r.major_m),
+        &marks,
+        false,
+        1,
+    )?);
+    written.extend(node_figure(
+        &out.join("bode_phase"),
+        &format!("{}: linear unbalance response, phase of x", model.name),
+        &speed,
+        "phase of x, degrees",
+        resp,
+        &|rpm, r: &NodeResponse| (rpm, r.x_phase_deg),
+        &|_| Vec::new(),
+        false,
+        1,
+    )?);
+    written.extend(node_figure(
+        &out.join("polar"),
+        &format!("{}: linear unbalance response, polar plot of x", model.name),
         "Re X, µm",
         "Im X, µm",
-    );
-    polar.equal_aspect = true;
-    polar.series = per_curve(resp, |_, r| (1e6 * r.x.re, 1e6 * r.x.im));
-    written.extend(line_chart(&out.join("polar"), &polar)?);
+        resp,
+        &|_, r: &NodeResponse| (1e6 * r.x.re, 1e6 * r.x.im),
+        &|_| Vec::new(),
+        true,
+        3,
+    )?);
     for (rpm, full) in &resp.shapes {
         written.extend(shape(out, model, resp, *rpm, full)?);
     }
@@ -215,7 +304,6 @@ fn shape(
         "axial position z, m",
         "major semi-axis, µm",
     );
-    let mut colour = 0;
     for (ri, r) in model.rotors.iter().enumerate() {
         for (si, spool) in resp.spools.iter().enumerate() {
             let points = (0..r.node_z.len())
@@ -229,12 +317,13 @@ fn shape(
             chart.series.push(Series {
                 name: format!("rotor {}, {spool} unbalance", model.rotors[ri].name),
                 points,
-                mark: if si == 0 { Mark::Line } else { Mark::Dashed },
-                color: colour,
+                mark: [Mark::Line, Mark::Dashed, Mark::Dotted][si % 3],
+                color: ri as i32,
+                edge_label: false,
             });
-            colour += 1;
         }
     }
+    let mut colour = model.rotors.len() as i32;
     // Supports (housings, pedestals): their motion as dots at their bearings' positions.
     for (si, spool) in resp.spools.iter().enumerate() {
         let points: Vec<(f64, f64)> = (0..model.supports.len())
@@ -254,6 +343,7 @@ fn shape(
                 points,
                 mark: Mark::Dots,
                 color: colour,
+                edge_label: false,
             });
             colour += 1;
         }

@@ -31,7 +31,7 @@ impl Scene {
         }
         if let Some((p, o)) = out.orbits.first().zip(self.opts.orbit_nodes.first()) {
             out.overlay.push(format!(
-                "amplitude {}: {:.2} µm",
+                "orbit radius at {}: {:.2} µm (largest over the trail)",
                 self.model.node_label(*o),
                 p.peak
             ));

@@ -214,11 +214,17 @@ fn toml_value(v: &toml::Value) -> Option<Value> {
 
 /// Reads one parameter for `design`; field names in errors are relative to the parameter.
 pub fn parameter(p: &ParameterFile, design: &Design) -> Result<Parameter, FieldError> {
+    // Figures need a unit on every axis: a label without one says the scenario's (SI).
     let label = p
         .label
         .clone()
         .filter(|l| !l.trim().is_empty())
         .unwrap_or_else(|| p.path.clone());
+    let label = if crate::report::plot::has_unit(&label) {
+        label
+    } else {
+        format!("{label}, SI unit")
+    };
     let range = p.from.is_some() || p.to.is_some() || p.count.is_some();
     let dist = p.distribution.is_some()
         || p.low.is_some()

@@ -352,6 +352,7 @@ fn figures(study: &Study, out: &Path, merged: &Merged) -> Result<Vec<PathBuf>, S
                     points: pts,
                     mark: Mark::Dots,
                     color: 0,
+                    edge_label: false,
                 });
                 line_chart(&base, &chart)?
             }

@@ -174,7 +174,8 @@ fn the_banner_announces_a_critical_speed_exactly_inside_its_band() {
 #[cfg(feature = "render")]
 mod picture {
     use super::*;
-    use crate::render::{golden, render};
+    use crate::golden::golden;
+    use crate::render::render;
     use rotorscope::export::{ExportSpec, export};
     use rotorscope::solver::newmark::SpeedProfile;
 

@@ -8,6 +8,8 @@
 mod common;
 
 mod campbell;
+mod figures;
+mod golden;
 #[cfg(feature = "render")]
 mod render;
 mod scene;

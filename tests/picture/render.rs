@@ -7,8 +7,9 @@
 use crate::common;
 
 use std::f64::consts::TAU;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
+use crate::golden::golden;
 use common::whirl;
 use image::RgbaImage;
 use rotorscope::export::{ExportSpec, Progress, export};
@@ -88,75 +89,6 @@ pub(crate) fn render(d: &Drawing, size: [u32; 2], labels: bool) -> RgbaImage {
     let mut rgba = Vec::new();
     h.render(d, &mut rgba).unwrap();
     RgbaImage::from_raw(size[0], size[1], rgba).unwrap()
-}
-
-/// Pixels whose largest channel difference exceeds this count as different.
-const CHANNEL_TOLERANCE: u8 = 48;
-/// Share of pixels allowed to differ. Lavapipe (Vulkan) and llvmpipe (GL) rasterise edges
-/// differently; see docs/performance.md for the measured difference between the two.
-const ALLOWED_SHARE: f64 = 0.005;
-
-pub(crate) fn golden(name: &str, img: &RgbaImage) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let path = root.join("tests/golden").join(format!("{name}.png"));
-    if std::env::var_os("ROTORSCOPE_UPDATE_GOLDEN").is_some() {
-        img.save(&path).unwrap();
-        eprintln!("wrote {}", path.display());
-        return;
-    }
-    let fail_dir: PathBuf = root.join("target/golden-failures");
-    let keep = |why: String| -> ! {
-        std::fs::create_dir_all(&fail_dir).unwrap();
-        let new = fail_dir.join(format!("{name}.png"));
-        img.save(&new).unwrap();
-        panic!("{why}; the new image is {}", new.display());
-    };
-    let Ok(want) = image::open(&path) else {
-        keep(format!(
-            "no golden image {}: run with ROTORSCOPE_UPDATE_GOLDEN=1",
-            path.display()
-        ));
-    };
-    let want = want.to_rgba8();
-    if want.dimensions() != img.dimensions() {
-        keep(format!(
-            "size {:?} differs from the golden's {:?}",
-            img.dimensions(),
-            want.dimensions()
-        ));
-    }
-    let mut diff = RgbaImage::new(img.width(), img.height());
-    let mut differing = 0usize;
-    let mut worst = 0u8;
-    for (x, y, p) in img.enumerate_pixels() {
-        let q = want.get_pixel(x, y);
-        let d = (0..3).map(|c| p[c].abs_diff(q[c])).max().unwrap();
-        worst = worst.max(d);
-        if d > CHANNEL_TOLERANCE {
-            differing += 1;
-            diff.put_pixel(x, y, image::Rgba([255, 0, 0, 255]));
-        } else {
-            let g = p[1] / 3;
-            diff.put_pixel(x, y, image::Rgba([g, g, g, 255]));
-        }
-    }
-    let share = differing as f64 / (img.width() * img.height()) as f64;
-    eprintln!(
-        "{name}: {differing} pixels ({:.3}%) differ by more than {CHANNEL_TOLERANCE}; largest \
-         difference {worst}",
-        100.0 * share
-    );
-    if share > ALLOWED_SHARE {
-        std::fs::create_dir_all(&fail_dir).unwrap();
-        diff.save(fail_dir.join(format!("{name}.diff.png")))
-            .unwrap();
-        keep(format!(
-            "{name}: {:.3}% of pixels differ (allowed {:.1}%); diff image in {}",
-            100.0 * share,
-            100.0 * ALLOWED_SHARE,
-            fail_dir.display()
-        ));
-    }
 }
 
 #[test]
