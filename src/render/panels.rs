@@ -225,6 +225,16 @@ fn spectrum_geometry(m: &mut Mesh2, s: &SpectrumPanel, r: Rect, k: f32) {
     }
     if !s.waterfall.is_empty() {
         waterfall_geometry(m, s, [x0, y0, x1, y1], (lo, hi));
+        // Its colour scale, in the amplitude axis's place: low at the bottom, high at the top.
+        let (bx0, bx1) = (r.x + 10.0 * k, r.x + 18.0 * k);
+        let steps = 48;
+        for i in 0..steps {
+            let t0 = i as f32 / steps as f32;
+            let t1 = (i + 1) as f32 / steps as f32;
+            let (ya, yb) = (y1 - t1 * (y1 - y0), y1 - t0 * (y1 - y0));
+            m.rect([bx0, ya, bx1, yb], heat(0.5 * (t0 + t1)));
+        }
+        m.frame([bx0, y0, bx1, y1], 1.0, AXIS);
         for mk in &s.markers {
             m.dashed_vline(fx(mk.freq_hz), y0, y1, 1.0, marker_color(&mk.label));
         }
@@ -767,16 +777,44 @@ fn spectrum_text(pen: &Pen, s: &SpectrumPanel, r: Rect, scale: f32) {
     }
     let step = freq_step(f1 - f0);
     let mut f = (f0 / step).ceil() * step;
+    // The unit goes with the last tick ("250 Hz"), right-aligned there when it would
+    // leave the panel, so it never sits on another tick.
+    let last = ((f1 + 1e-3) / step).floor() * step;
     while f <= f1 + 1e-3 {
-        let text = if f < 0.0 {
+        let mut text = if f < 0.0 {
             format!("-{}", format_count(-f as f64))
         } else {
             format_count(f as f64)
         };
-        pen.small((fx(f), y1 + 3.0), Align2::CENTER_TOP, text, DIM);
+        let mut align = Align2::CENTER_TOP;
+        let mut x = fx(f);
+        if (f - last).abs() < 1e-3 {
+            text.push_str(" Hz");
+            if x1 - x < 30.0 * scale {
+                align = Align2::RIGHT_TOP;
+                x = x.max(x1 - 2.0) + 10.0 * scale;
+            }
+        }
+        pen.small((x, y1 + 3.0), align, text, DIM);
         f += step;
     }
-    pen.small((x1, y1 + 14.0), Align2::RIGHT_TOP, "Hz", DIM);
+    if !s.waterfall.is_empty() {
+        // The colour scale's ends (µm), beside the bar.
+        let bx = r.x + 20.0 * scale;
+        pen.small(
+            (bx, y0),
+            Align2::LEFT_TOP,
+            format_count(10f64.powf(hi as f64)),
+            DIM,
+        );
+        pen.small(
+            (bx, y1),
+            Align2::LEFT_BOTTOM,
+            format_count(10f64.powf(lo as f64)),
+            DIM,
+        );
+        pen.small((bx, 0.5 * (y0 + y1)), Align2::LEFT_CENTER, "µm", DIM);
+    }
     excitation_labels(pen, s, y0, &fx);
     if !s.waterfall.is_empty() {
         let n = s.waterfall.len();
