@@ -971,8 +971,36 @@ where
     Ok(())
 }
 
-/// Draws a colour map to `base.png` and `base.svg`.
+/// What is wrong with a colour map against the figure rules: an axis or the colour bar
+/// without a unit, two overlay lines of the same name and style.
+pub fn map_problems(m: &ColorMap) -> Vec<String> {
+    let mut out = Vec::new();
+    for (axis, label) in [("x", &m.x_label), ("y", &m.y_label), ("colour", &m.z_label)] {
+        if !has_unit(label) {
+            out.push(format!("the {axis} axis label '{label}' has no unit"));
+        }
+    }
+    for (i, a) in m.overlay.iter().enumerate() {
+        if m.overlay[i + 1..]
+            .iter()
+            .any(|b| b.name == a.name && b.mark == a.mark)
+        {
+            out.push(format!("two overlay lines named '{}'", a.name));
+        }
+    }
+    out
+}
+
+/// Draws a colour map to `base.png` and `base.svg` (in a debug build, one that breaks the
+/// figure rules is an error, as for [`line_chart`]).
 pub fn color_map(base: &Path, m: &ColorMap, size: (u32, u32)) -> Result<Vec<PathBuf>, PlotError> {
+    let wrong = map_problems(m);
+    if cfg!(debug_assertions) && !wrong.is_empty() {
+        return Err(PlotError {
+            path: base.with_extension("png"),
+            message: format!("the figure breaks the figure rules: {}", wrong.join("; ")),
+        });
+    }
     render_both(base, size, &|r| draw_map(r, m))
 }
 

@@ -248,8 +248,19 @@ fn pad(lo: f64, hi: f64) -> (f64, f64) {
     }
 }
 
-/// Draws `m` to `base.png` and `base.svg`.
+/// Draws `m` to `base.png` and `base.svg` (in a debug build, an axis or colour bar without a
+/// unit is an error, as for every figure).
 pub fn heat_map(base: &Path, m: &HeatMap) -> Result<Vec<PathBuf>, PlotError> {
+    let missing: Vec<&String> = [&m.x_label, &m.y_label, &m.z_label]
+        .into_iter()
+        .filter(|l| !super::plot::has_unit(l))
+        .collect();
+    if cfg!(debug_assertions) && !missing.is_empty() {
+        return Err(PlotError {
+            path: base.with_extension("png"),
+            message: format!("the figure breaks the figure rules: no unit in {missing:?}"),
+        });
+    }
     render_both(base, (900, 640), &|r| draw_heat(r, m))
 }
 
