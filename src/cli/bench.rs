@@ -36,6 +36,9 @@ pub struct BenchArgs {
     /// simulated s, with and without the check (about a minute).
     #[arg(long)]
     check_dt: bool,
+    /// Runs of the sweep and of the export benchmarks (each reported as median, min and max).
+    #[arg(long, default_value_t = 3)]
+    repeat: usize,
     /// Also time a parameter study (12 cases of a 43-speed sweep of paper-study, each about a
     /// second) on 1 worker and on every core: cases per minute and the time per case.
     #[arg(long)]
@@ -50,18 +53,19 @@ impl BenchArgs {
 }
 
 #[cfg(feature = "render")]
-fn bench_render(frames: Option<u64>) -> Result<Option<serde_json::Value>> {
+fn bench_render(frames: Option<u64>, repeat: usize) -> Result<Option<serde_json::Value>> {
     match frames {
         Some(n) if n > 0 => Ok(Some(serde_json::to_value(render_bench::bench_render(
             [1280, 720],
             n,
+            repeat,
         )?)?)),
         _ => Ok(None),
     }
 }
 
 #[cfg(not(feature = "render"))]
-fn bench_render(_frames: Option<u64>) -> Result<Option<serde_json::Value>> {
+fn bench_render(_frames: Option<u64>, _repeat: usize) -> Result<Option<serde_json::Value>> {
     Ok(None)
 }
 
@@ -227,6 +231,31 @@ fn bench_check(model: &Model, duration: f64) -> Result<CheckBench> {
     })
 }
 
+/// Several runs of one measurement.
+#[derive(Serialize, Clone, Copy)]
+struct Spread {
+    median: f64,
+    min: f64,
+    max: f64,
+    runs: usize,
+}
+
+impl Spread {
+    fn of(mut v: Vec<f64>) -> Self {
+        v.sort_by(f64::total_cmp);
+        Self {
+            median: if v.is_empty() {
+                f64::NAN
+            } else {
+                v[v.len() / 2]
+            },
+            min: v.first().copied().unwrap_or(f64::NAN),
+            max: v.last().copied().unwrap_or(f64::NAN),
+            runs: v.len(),
+        }
+    }
+}
+
 #[derive(Serialize)]
 struct SweepBench {
     scenario: String,
@@ -238,7 +267,10 @@ struct SweepBench {
     first_settle_s: f64,
     record_s: f64,
     threads: usize,
+    /// Median run, s.
     seconds: f64,
+    /// Every run's wall time, s.
+    seconds_spread: Spread,
     seconds_per_speed_per_thread: f64,
     peak_rss_mib: f64,
 }
@@ -256,7 +288,7 @@ fn peak_rss_mib() -> f64 {
         .unwrap_or(f64::NAN)
 }
 
-fn bench_sweep(model: &Model) -> Result<SweepBench> {
+fn bench_sweep(model: &Model, repeat: usize) -> Result<SweepBench> {
     let speeds: Vec<f64> = (0..511).map(|i| 900.0 + 10.0 * i as f64).collect();
     let threads = threads(None);
     let (ri, n, _) = model.first_joint().context("paper-study has a joint")?;
@@ -271,21 +303,27 @@ fn bench_sweep(model: &Model) -> Result<SweepBench> {
         threads,
     };
     let count = std::sync::atomic::AtomicUsize::new(0);
-    let start = std::time::Instant::now();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()?;
-    pool.install(|| {
-        run_sweep(
-            model,
-            &spec,
-            &std::sync::atomic::AtomicBool::new(false),
-            &|_| {
-                count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            },
-        )
-    });
-    let secs = start.elapsed().as_secs_f64();
+    let mut runs = Vec::new();
+    for _ in 0..repeat.max(1) {
+        count.store(0, std::sync::atomic::Ordering::Relaxed);
+        let start = std::time::Instant::now();
+        pool.install(|| {
+            run_sweep(
+                model,
+                &spec,
+                &std::sync::atomic::AtomicBool::new(false),
+                &|_| {
+                    count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                },
+            )
+        });
+        runs.push(start.elapsed().as_secs_f64());
+    }
+    let spread = Spread::of(runs);
+    let secs = spread.median;
     Ok(SweepBench {
         scenario: model.name.clone(),
         speeds: count.into_inner(),
@@ -297,6 +335,7 @@ fn bench_sweep(model: &Model) -> Result<SweepBench> {
         record_s: 1.0,
         threads,
         seconds: secs,
+        seconds_spread: spread,
         seconds_per_speed_per_thread: secs * threads as f64 / speeds.len() as f64,
         peak_rss_mib: peak_rss_mib(),
     })
@@ -339,6 +378,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if !(seconds.is_finite() && seconds > 0.0) {
         bail!("--seconds {seconds}: give a positive time");
     }
+    if args.repeat == 0 {
+        bail!("--repeat 0: give 1 or more runs");
+    }
     let model = presets::load(presets::DEFAULT, &[])?;
     let rpm = 3000.0;
     let mut integ =
@@ -367,11 +409,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     let median = windows[windows.len() / 2];
     let sps = 1.0 / median;
     let sweep = if sweep {
-        Some(bench_sweep(&model)?)
+        Some(bench_sweep(&model, args.repeat)?)
     } else {
         None
     };
-    let render = bench_render(render)?;
+    let render = bench_render(render, args.repeat)?;
     let check_dt = if args.check_dt {
         [2.0, 20.0, 60.0]
             .into_iter()
@@ -442,8 +484,9 @@ fn print_report(report: &BenchReport) -> Result<()> {
     );
     if let Some(s) = &report.sweep {
         outln!(
-            "sweep ({}, {} speeds {}-{} rpm, settle {} s, record {} s, {} threads): {:.1} s, \
-                 {:.3} s per speed per thread, peak memory {:.0} MiB",
+            "sweep ({}, {} speeds {}-{} rpm, settle {} s, record {} s, {} threads): {:.1} s \
+                 (median of {}: {:.1} to {:.1}), {:.3} s per speed per thread, peak memory \
+                 {:.0} MiB",
             s.scenario,
             s.speeds,
             s.from_rpm,
@@ -452,6 +495,9 @@ fn print_report(report: &BenchReport) -> Result<()> {
             s.record_s,
             s.threads,
             s.seconds,
+            s.seconds_spread.runs,
+            s.seconds_spread.min,
+            s.seconds_spread.max,
             s.seconds_per_speed_per_thread,
             s.peak_rss_mib
         );
@@ -485,14 +531,24 @@ fn print_report(report: &BenchReport) -> Result<()> {
     }
     if let Some(r) = &report.render {
         outln!(
-            "render ({}, {}x{}, {} frames): {:.1} frames/s render + readback, {:.1} frames/s \
-                 with PNG encode and write (end to end, simulation included)",
+            "render ({}, {}x{}, {} frames): {:.1} frames/s render + readback ({:.1} to {:.1}), \
+                 {:.1} frames/s with PNG encode and write ({:.1} to {:.1}; end to end, \
+                 simulation included; medians of {} runs)",
             r["adapter"].as_str().unwrap_or("?"),
             r["width"],
             r["height"],
             r["frames"],
             r["render_readback_fps"].as_f64().unwrap_or(0.0),
-            r["export_png_fps"].as_f64().unwrap_or(0.0)
+            r["render_readback_fps_spread"]["min"]
+                .as_f64()
+                .unwrap_or(0.0),
+            r["render_readback_fps_spread"]["max"]
+                .as_f64()
+                .unwrap_or(0.0),
+            r["export_png_fps"].as_f64().unwrap_or(0.0),
+            r["export_png_fps_spread"]["min"].as_f64().unwrap_or(0.0),
+            r["export_png_fps_spread"]["max"].as_f64().unwrap_or(0.0),
+            r["export_png_fps_spread"]["runs"]
         );
     }
     Ok(())
@@ -517,15 +573,20 @@ mod render_bench {
         height: u32,
         frames: u64,
         steps_per_frame: usize,
-        /// Render + readback (and the simulation feeding it), frames/s.
+        /// Render + readback (and the simulation feeding it), frames/s: the median run.
         render_readback_fps: f64,
-        /// Render + readback + PNG encode (fast, 2 writer threads) + write, frames/s.
+        /// Every run's render + readback frames/s.
+        render_readback_fps_spread: super::Spread,
+        /// Render + readback + PNG encode (fast, 2 writer threads) + write, frames/s: the
+        /// median run.
         export_png_fps: f64,
+        /// Every run's export frames/s.
+        export_png_fps_spread: super::Spread,
     }
 
     /// Times the headless export of paper-study at `size`: once without writing (render and
     /// readback), once writing PNGs to a temporary folder.
-    pub fn bench_render(size: [u32; 2], frames: u64) -> Result<RenderBench> {
+    pub fn bench_render(size: [u32; 2], frames: u64, repeat: usize) -> Result<RenderBench> {
         let model = rotorscope::model::presets::load(rotorscope::model::presets::DEFAULT, &[])?;
         let profile = SpeedProfile::Constant { rpm: model.rpm };
         let f_fast = model
@@ -551,20 +612,30 @@ mod render_bench {
             mode: None,
         };
         let mut adapter = String::new();
-        let bare = export(&model, &spec, &mut |_| {}, &mut |a| adapter = a.to_string())?;
-        spec.out_dir = Some(dir.clone());
-        let png = export(&model, &spec, &mut |_| {}, &mut |_| {});
-        let _ = std::fs::remove_dir_all(&dir);
-        let png = png?;
+        let (mut bare_fps, mut png_fps) = (Vec::new(), Vec::new());
+        let mut steps_per_frame = 0;
+        for _ in 0..repeat.max(1) {
+            spec.out_dir = None;
+            let bare = export(&model, &spec, &mut |_| {}, &mut |a| adapter = a.to_string())?;
+            steps_per_frame = bare.steps_per_frame;
+            bare_fps.push(bare.fps);
+            spec.out_dir = Some(dir.clone());
+            let png = export(&model, &spec, &mut |_| {}, &mut |_| {});
+            let _ = std::fs::remove_dir_all(&dir);
+            png_fps.push(png?.fps);
+        }
+        let (bare, png) = (super::Spread::of(bare_fps), super::Spread::of(png_fps));
         Ok(RenderBench {
             adapter,
             scenario: model.name.clone(),
             width: size[0],
             height: size[1],
             frames,
-            steps_per_frame: bare.steps_per_frame,
-            render_readback_fps: bare.fps,
-            export_png_fps: png.fps,
+            steps_per_frame,
+            render_readback_fps: bare.median,
+            render_readback_fps_spread: bare,
+            export_png_fps: png.median,
+            export_png_fps_spread: png,
         })
     }
 }

@@ -259,10 +259,6 @@ pub fn with_exponent(label: &str, n: i32) -> String {
 fn legend_entries(chart: &Chart) -> Vec<(String, i32, Mark, Option<usize>)> {
     let shapes = marker_shapes(chart);
     let mut out: Vec<(String, i32, Mark, Option<usize>)> = Vec::new();
-    // One curve alone is named by the title.
-    if chart.series.len() == 1 {
-        return out;
-    }
     for (k, s) in chart.series.iter().enumerate() {
         if !s.name.is_empty() && !out.iter().any(|e| e.0 == s.name) {
             out.push((s.name.clone(), s.color, s.mark, shapes[k]));

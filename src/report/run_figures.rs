@@ -337,8 +337,9 @@ fn spectrum_figures(run: &RunTable, main: &str, out: &Path) -> Result<Vec<PathBu
         "amplitude, µm",
     );
     sc.x_range = Some((0.0, 500.0_f64.min(0.5 / dt)));
+    // One curve, named by the title: no legend.
     sc.series.push(Series::line(
-        format!("{main} x"),
+        "",
         s.freq_hz
             .iter()
             .zip(&s.amplitude)
@@ -356,7 +357,7 @@ fn spectrum_figures(run: &RunTable, main: &str, out: &Path) -> Result<Vec<PathBu
     let lim = 300.0_f64.min(0.5 / dt);
     fc.x_range = Some((-lim, lim));
     fc.series.push(Series::line(
-        format!("{main} x + j y"),
+        "",
         fs.freq_hz
             .iter()
             .zip(&fs.amplitude)
@@ -379,12 +380,12 @@ fn stiffness_figures(run: &RunTable, out: &Path) -> Result<Vec<PathBuf>, ReportE
         if let Some(k) = run.col(h) {
             let name = h.trim_end_matches("_k_secant_Nm_per_rad");
             let mut kc = Chart::new(
-                &format!("{}: bending stiffness of {name}", run.title),
+                &format!("{}: secant bending stiffness (eq. 16) of {name}", run.title),
                 "time, s",
                 "secant bending stiffness, N·m/rad",
             );
             kc.series.push(Series::line(
-                "secant stiffness (eq. 16)",
+                "",
                 run.t().iter().zip(k).map(|(a, b)| (*a, *b)).collect(),
                 1,
             ));

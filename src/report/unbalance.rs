@@ -348,6 +348,14 @@ fn shape(
             colour += 1;
         }
     }
+    let top = chart
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|p| p.1))
+        .filter(|v| v.is_finite())
+        .fold(0.0_f64, f64::max);
+    // A deflection is read from zero.
+    chart.y_range = Some((0.0, if top > 0.0 { 1.05 * top } else { 1.0 }));
     Ok(line_chart(
         &out.join(format!("shape_{}rpm", show(rpm))),
         &chart,
