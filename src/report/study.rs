@@ -334,12 +334,46 @@ where
         c.draw_series(pts.iter().map(|&p| Circle::new(p, 3, col.filled())))
             .map_err(e)?;
     }
-    root.present().map_err(e)?;
+    // No `present`: a row may be part of a scatter matrix, presented once by its caller.
     Ok(())
 }
 
 /// Draws `m` to `base.png` and `base.svg`.
 pub fn scatter_row(base: &Path, m: &ScatterRow) -> Result<Vec<PathBuf>, PlotError> {
     let w = (320 * m.panels.len().max(1) as u32 + 60).clamp(700, 2400);
-    render_both(base, (w, 420), &|r| draw_row(r, m))
+    render_both(base, (w, 420), &|r| {
+        draw_row(r.clone(), m)?;
+        r.present().map_err(|e| e.to_string())
+    })
+}
+
+/// Every quantity against every parameter, one row of panels per quantity (the rows of a
+/// scatter matrix): `rows` as for [`scatter_row`], under one `title`.
+pub fn scatter_matrix(
+    base: &Path,
+    title: &str,
+    rows: &[ScatterRow],
+) -> Result<Vec<PathBuf>, PlotError> {
+    let cols = rows
+        .iter()
+        .map(|r| r.panels.len())
+        .max()
+        .unwrap_or(1)
+        .max(1) as u32;
+    let n = rows.len().max(1) as u32;
+    let w = (300 * cols + 60).clamp(700, 2400);
+    let h = (300 * n + 40).min(9000);
+    render_both(base, (w, h), &|root| {
+        let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+        root.fill(&WHITE).map_err(e)?;
+        let body = root.titled(title, ("sans-serif", 19)).map_err(e)?;
+        for (area, row) in body
+            .split_evenly((rows.len().max(1), 1))
+            .into_iter()
+            .zip(rows)
+        {
+            draw_row(area, row)?;
+        }
+        root.present().map_err(e)
+    })
 }

@@ -12,7 +12,9 @@ use super::design::Value;
 use super::run::{case_dir, read_record};
 use super::{Study, StudyError};
 use crate::report::plot::{Chart, Mark, Series, line_chart};
-use crate::report::study::{HeatMap, ScatterRow, heat_map, scatter_row, write_table};
+use crate::report::study::{
+    HeatMap, ScatterRow, heat_map, scatter_matrix, scatter_row, write_table,
+};
 use crate::report::write_atomic;
 
 /// How a case stands in the merged tables.
@@ -395,6 +397,51 @@ fn figures(study: &Study, out: &Path, merged: &Merged) -> Result<Vec<PathBuf>, S
             )?,
         };
         written.extend(files);
+    }
+    // Three or more parameters: every quantity against every parameter in one figure too.
+    if numeric.len() > 2 {
+        let rows: Vec<ScatterRow> = merged
+            .columns
+            .iter()
+            .enumerate()
+            .filter_map(|(k, col)| {
+                let value = |r: &Row| {
+                    r.quantities
+                        .get(k)
+                        .copied()
+                        .flatten()
+                        .filter(|v| v.is_finite())
+                };
+                merged
+                    .rows
+                    .iter()
+                    .any(|r| value(r).is_some())
+                    .then(|| ScatterRow {
+                        title: String::new(),
+                        y_label: quantity_label(col),
+                        panels: numeric
+                            .iter()
+                            .map(|&j| {
+                                (
+                                    study.parameters[j].label.clone(),
+                                    merged
+                                        .rows
+                                        .iter()
+                                        .filter_map(|r| Some((r.values[j].number()?, value(r)?)))
+                                        .collect(),
+                                )
+                            })
+                            .collect(),
+                    })
+            })
+            .collect();
+        if !rows.is_empty() {
+            written.extend(scatter_matrix(
+                &dir.join("scatter_matrix"),
+                &format!("{}: each quantity against each parameter", study.name),
+                &rows,
+            )?);
+        }
     }
     Ok(written)
 }

@@ -476,6 +476,8 @@ values = [5e6, 1e7]
         "one mass per sixth of the range: {masses:?}"
     );
     assert!(a.join("figures/mode1_hz.png").exists());
+    assert!(a.join("figures/scatter_matrix.png").exists());
+    assert!(a.join("figures/scatter_matrix.svg").exists());
 }
 
 /// A case's quantities are the command's own results: case 00005 of the small study (disk 1
