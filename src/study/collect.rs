@@ -162,6 +162,22 @@ pub fn collect(
                     })
                     .unwrap_or_default();
                 peaks.sort_by(|a, b| a.0.total_cmp(&b.0));
+                if analysis == Analysis::Unbalance {
+                    // One resonance seen at several nodes is one peak: speeds within 1% are
+                    // merged, keeping the largest amplitude.
+                    let mut merged: Vec<(f64, f64)> = Vec::new();
+                    for p in peaks {
+                        match merged.last_mut() {
+                            Some(m) if (p.0 - m.0).abs() <= 0.01 * m.0.abs() => {
+                                if p.1 > m.1 {
+                                    *m = p;
+                                }
+                            }
+                            _ => merged.push(p),
+                        }
+                    }
+                    peaks = merged;
+                }
                 for k in 0..*n {
                     let p = peaks.get(k);
                     cells.push(p.map(|p| p.0));

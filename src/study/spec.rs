@@ -200,16 +200,35 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, StudyError> {
     let mut parameters = Vec::with_capacity(sf.parameters.len());
     for (i, p) in sf.parameters.iter().enumerate() {
         let field = format!("parameter[{}]", i + 1);
+        let param = design::parameter(p, &design).map_err(|(f, v, m)| {
+            bad(
+                &format!("{field}.{f}"),
+                &v,
+                format!("{} ({}): {m}", p.path, field),
+            )
+        })?;
         if let Err(m) = value_at(&base.text, &p.path) {
-            return Err(bad(
-                &format!("{field}.path"),
-                &p.path,
-                format!(
-                    "{m} in {}: a parameter changes a value the scenario has (write it there \
-                     first; paths as --set takes them, docs/scenario.md)",
-                    base.origin
-                ),
-            ));
+            // A field the base leaves out (an optional one, e.g. a disk's eccentricity) is a
+            // parameter too if the scenario takes it: the base with the first value must read.
+            let first = design::cases(std::slice::from_ref(&param), &design)
+                .ok()
+                .and_then(|c| c.first().map(|c| c.values[0].toml()));
+            let readable = first.is_some_and(|v| {
+                apply_overrides(&base.origin, &base.text, &[format!("{}={v}", p.path)])
+                    .ok()
+                    .is_some_and(|t| crate::model::scenario::parse(&base.origin, &t).is_ok())
+            });
+            if !readable {
+                return Err(bad(
+                    &format!("{field}.path"),
+                    &p.path,
+                    format!(
+                        "{m} in {}, and the scenario does not take it there (paths as --set \
+                         takes them, docs/scenario.md)",
+                        base.origin
+                    ),
+                ));
+            }
         }
         if parameters.iter().any(|q: &Parameter| q.path == p.path) {
             return Err(bad(
@@ -218,13 +237,7 @@ pub fn parse(path: &Path, text: &str) -> Result<Study, StudyError> {
                 "this path is already a parameter".into(),
             ));
         }
-        parameters.push(design::parameter(p, &design).map_err(|(f, v, m)| {
-            bad(
-                &format!("{field}.{f}"),
-                &v,
-                format!("{} ({}): {m}", p.path, field),
-            )
-        })?);
+        parameters.push(param);
     }
     let cases = design::cases(&parameters, &design).map_err(|m| bad("parameter", "", m))?;
     if cases.is_empty() {

@@ -535,3 +535,55 @@ fn a_cases_quantities_are_what_its_command_gives_directly() {
         serde_json::from_str(&read(&out.join("cases/00005/sweep.json"))).unwrap();
     assert_eq!(mine["rows"], sweep["rows"]);
 }
+
+/// An unbalance study of the Jeffcott rotor: its one resonance is at the critical speed (to
+/// 0.5%; damping ratio about 0.2%), seen once however many nodes show it, and its amplitude is
+/// proportional to the eccentricity (the response is linear).
+#[test]
+fn an_unbalance_study_finds_the_jeffcott_critical_and_a_linear_amplitude() {
+    let dir = fresh("unbalance");
+    std::fs::write(dir.join("jeffcott.toml"), JEFFCOTT).unwrap();
+    let study = dir.join("ub.toml");
+    std::fs::write(
+        &study,
+        r#"name = "jeffcott unbalance"
+scenario = "jeffcott.toml"
+analysis = "unbalance"
+collect = ["peaks:2"]
+
+[options]
+from = 600
+to = 1600
+step = 5
+node = ["s:2", "s:1"]
+
+[[parameter]]
+path = "rotor.s.disk.disk.eccentricity"
+values = [1e-5, 2e-5]
+"#,
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = rotorscope(&[
+        "study",
+        study.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", said(&o));
+    let csv = read(&out.join("study.csv"));
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .filter(|l| l.starts_with("0000"))
+        .map(|l| l.split(',').collect())
+        .collect();
+    let crit = jeffcott_hz(12.0, 0.02) * 60.0;
+    let (r0, a0): (f64, f64) = (rows[0][3].parse().unwrap(), rows[0][4].parse().unwrap());
+    let a1: f64 = rows[1][4].parse().unwrap();
+    assert!(
+        (r0 / crit - 1.0).abs() < 5e-3,
+        "peak at {r0} rpm, critical {crit} rpm"
+    );
+    assert_eq!(rows[0][5], "", "one resonance, one peak: {:?}", rows[0]);
+    assert!((a1 / a0 - 2.0).abs() < 1e-9, "amplitudes {a0}, {a1}");
+}
