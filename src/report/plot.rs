@@ -574,7 +574,7 @@ where
         plot.draw(&Text::new(name.clone(), (x, y), style))
             .map_err(e)?;
     }
-    draw_legend(&legend, chart, &shapes, n_shapes)?;
+    draw_legend(&legend, chart)?;
     // No `present` here: a panel of small multiples is drawn into a part of one document,
     // which its caller presents once.
     Ok(())
@@ -585,8 +585,6 @@ where
 fn draw_legend<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     chart: &Chart,
-    _shapes: &[Option<usize>],
-    _n_shapes: usize,
 ) -> Result<(), String>
 where
     DB::ErrorType: 'static,

@@ -97,3 +97,57 @@ pub mod whirl {
         }
     }
 }
+
+/// A Jeffcott rotor: a 12 kg disk at mid-span of a 0.8 m, 20 mm shaft of negligible mass on
+/// two linear bearings of 1e7 N/m.
+#[allow(dead_code)]
+pub const JEFFCOTT: &str = r#"
+name = "jeffcott"
+[[rotor]]
+name = "s"
+material = { E = 2.1e11, nu = 0.3, rho = 1.0 }
+[[rotor.element]]
+length = 0.4
+outer_diameter = 0.02
+repeat = 2
+[[rotor.disk]]
+name = "disk"
+node = 2
+mass = 12.0
+jd = 0.0
+jp = 0.0
+eccentricity = 1e-5
+[[bearing]]
+name = "a"
+kind = "linear"
+rotor = "s"
+node = 1
+kxx = 1e7
+kyy = 1e7
+cxx = 100.0
+cyy = 100.0
+[[bearing]]
+name = "b"
+kind = "linear"
+rotor = "s"
+node = 3
+kxx = 1e7
+kyy = 1e7
+cxx = 100.0
+cyy = 100.0
+[integrator]
+dt = 2e-4
+"#;
+
+/// The Jeffcott rotor's natural frequency, Hz, for disk mass `m` (kg) and shaft diameter `d`
+/// (m): Timoshenko beam flexibility at mid-span (bending and shear) in series with the two
+/// bearings.
+#[allow(dead_code)]
+pub fn jeffcott_hz(m: f64, d: f64) -> f64 {
+    let (l, e, g, kb): (f64, f64, f64, f64) = (0.8, 2.1e11, 2.1e11 / 2.6, 1e7);
+    let a = std::f64::consts::PI * d * d / 4.0;
+    let i = std::f64::consts::PI * d.powi(4) / 64.0;
+    let kappa = 6.0 * 1.3 / (7.0 + 6.0 * 0.3);
+    let flex = l.powi(3) / (48.0 * e * i) + l / (4.0 * kappa * g * a) + 1.0 / (2.0 * kb);
+    (1.0 / (flex * m)).sqrt() / std::f64::consts::TAU
+}

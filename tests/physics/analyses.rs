@@ -3,6 +3,7 @@
 //! first two resonances where the paper reports them, and the validation system beats at the
 //! difference frequency.
 
+use crate::common;
 use std::sync::Mutex;
 use std::sync::atomic::AtomicBool;
 
@@ -44,57 +45,13 @@ fn sweep(
     v
 }
 
-const JEFFCOTT: &str = r#"
-name = "jeffcott"
-[[rotor]]
-name = "s"
-material = { E = 2.1e11, nu = 0.3, rho = 1.0 }
-[[rotor.element]]
-length = 0.4
-outer_diameter = 0.02
-repeat = 2
-[[rotor.disk]]
-name = "disk"
-node = 2
-mass = 12.0
-jd = 0.0
-jp = 0.0
-eccentricity = 1e-5
-[[bearing]]
-name = "a"
-kind = "linear"
-rotor = "s"
-node = 1
-kxx = 1e7
-kyy = 1e7
-cxx = 100.0
-cyy = 100.0
-[[bearing]]
-name = "b"
-kind = "linear"
-rotor = "s"
-node = 3
-kxx = 1e7
-kyy = 1e7
-cxx = 100.0
-cyy = 100.0
-[integrator]
-dt = 2e-4
-"#;
-
 fn jeffcott_critical_rpm() -> f64 {
-    let (l, d, e, g, m, kb): (f64, f64, f64, f64, f64, f64) =
-        (0.8, 0.02, 2.1e11, 2.1e11 / 2.6, 12.0, 1e7);
-    let a = std::f64::consts::PI * d * d / 4.0;
-    let i = std::f64::consts::PI * d.powi(4) / 64.0;
-    let kappa = 6.0 * 1.3 / (7.0 + 6.0 * 0.3);
-    let flex = l.powi(3) / (48.0 * e * i) + l / (4.0 * kappa * g * a) + 1.0 / (2.0 * kb);
-    (1.0 / (flex * m)).sqrt() * 60.0 / std::f64::consts::TAU
+    common::jeffcott_hz(12.0, 0.02) * 60.0
 }
 
 #[test]
 fn a_sweep_finds_the_jeffcott_critical_speed() {
-    let model = parse("jeffcott.toml", JEFFCOTT).unwrap();
+    let model = parse("jeffcott.toml", common::JEFFCOTT).unwrap();
     let crit = jeffcott_critical_rpm();
     // A light damping builds the resonance up slowly: settle long enough at each speed that the
     // sweep is quasi-static.
@@ -128,7 +85,7 @@ fn a_sweep_finds_the_jeffcott_critical_speed() {
 
 #[test]
 fn campbell_crossings_sit_at_the_natural_frequency() {
-    let model = parse("jeffcott.toml", JEFFCOTT).unwrap();
+    let model = parse("jeffcott.toml", common::JEFFCOTT).unwrap();
     let sys = System::assemble(&model, AssemblyOptions::LINEAR).unwrap();
     let rpm: Vec<f64> = (0..=80).map(|i| 100.0 * i as f64).collect();
     let c = campbell(&model, &sys, &rpm, 2).unwrap();

@@ -2,59 +2,8 @@
 //! whole, sharded and resumed runs, failed cases recorded, foreign folders left alone, and
 //! clear errors for bad input.
 
+use super::common::{JEFFCOTT, jeffcott_hz};
 use super::{fresh, read, rotorscope, rotorscope_in, said, small_sweep_study};
-
-/// A Jeffcott rotor: a 12 kg disk at mid-span of a 0.8 m shaft of negligible mass on two
-/// linear bearings (tests/physics/analyses.rs has the same rotor).
-pub const JEFFCOTT: &str = r#"
-name = "jeffcott"
-[[rotor]]
-name = "s"
-material = { E = 2.1e11, nu = 0.3, rho = 1.0 }
-[[rotor.element]]
-length = 0.4
-outer_diameter = 0.02
-repeat = 2
-[[rotor.disk]]
-name = "disk"
-node = 2
-mass = 12.0
-jd = 0.0
-jp = 0.0
-eccentricity = 1e-5
-[[bearing]]
-name = "a"
-kind = "linear"
-rotor = "s"
-node = 1
-kxx = 1e7
-kyy = 1e7
-cxx = 100.0
-cyy = 100.0
-[[bearing]]
-name = "b"
-kind = "linear"
-rotor = "s"
-node = 3
-kxx = 1e7
-kyy = 1e7
-cxx = 100.0
-cyy = 100.0
-[integrator]
-dt = 2e-4
-"#;
-
-/// The Jeffcott rotor's natural frequency, Hz, for disk mass `m` (kg) and shaft diameter `d`
-/// (m): Timoshenko beam flexibility at mid-span (bending and shear) in series with the two
-/// bearings.
-fn jeffcott_hz(m: f64, d: f64) -> f64 {
-    let (l, e, g, kb): (f64, f64, f64, f64) = (0.8, 2.1e11, 2.1e11 / 2.6, 1e7);
-    let a = std::f64::consts::PI * d * d / 4.0;
-    let i = std::f64::consts::PI * d.powi(4) / 64.0;
-    let kappa = 6.0 * 1.3 / (7.0 + 6.0 * 0.3);
-    let flex = l.powi(3) / (48.0 * e * i) + l / (4.0 * kappa * g * a) + 1.0 / (2.0 * kb);
-    (1.0 / (flex * m)).sqrt() / std::f64::consts::TAU
-}
 
 fn write(dir: &std::path::Path, name: &str, text: &str) -> std::path::PathBuf {
     let p = dir.join(name);
