@@ -1,11 +1,16 @@
 //! Small dense kernels of the time step, compiled for AVX2+FMA as well as the baseline and
 //! picked at run time by `multiversion` (no `unsafe` here, no target flags needed).
+//!
+//! The products and the LU use fused multiply-adds (`f64::mul_add`), so a result is the same
+//! to the last bit on every machine; a CPU without FMA (before 2013) computes them in
+//! software, correctly but several times slower.
 
 use multiversion::multiversion;
 
-/// `y = alpha·y_in + A x` for a column-major `rows × cols` matrix `a` (`y_in` is `y` when
-/// `accumulate`), written as four columns at a time so that `y` is loaded and stored once per
-/// four columns.
+/// `y = y_in + scale·A x` for a column-major `rows × cols` matrix `a` (`y_in` is `y` when
+/// `accumulate`, else 0). Register-blocked: a strip of 32 or 16 rows of `y` stays in registers while
+/// every column streams past (fused multiply-adds; a strip of 32 rows is eight independent
+/// chains, enough to hide the FMA latency), so each element of `a` is loaded once and `y` once per strip.
 #[multiversion(targets("x86_64+avx2+fma"))]
 pub fn gemv_colmajor(
     a: &[f64],
@@ -17,37 +22,47 @@ pub fn gemv_colmajor(
 ) {
     debug_assert_eq!(a.len(), rows * x.len());
     debug_assert_eq!(y.len(), rows);
-    if !accumulate {
-        y.fill(0.0);
+    let mut r0 = 0;
+    while r0 + 32 <= rows {
+        gemv_strip::<32>(a, rows, r0, x, y, scale, accumulate);
+        r0 += 32;
     }
-    let cols = x.len();
-    let mut j = 0;
-    while j + 4 <= cols {
-        let (x0, x1, x2, x3) = (
-            scale * x[j],
-            scale * x[j + 1],
-            scale * x[j + 2],
-            scale * x[j + 3],
-        );
-        let block = &a[j * rows..(j + 4) * rows];
-        let (c0, rest) = block.split_at(rows);
-        let (c1, rest) = rest.split_at(rows);
-        let (c2, c3) = rest.split_at(rows);
-        let y = &mut y[..rows];
-        let (c1, c2, c3) = (&c1[..rows], &c2[..rows], &c3[..rows]);
-        for i in 0..rows {
-            y[i] += c0[i] * x0 + c1[i] * x1 + c2[i] * x2 + c3[i] * x3;
-        }
-        j += 4;
+    while r0 + 16 <= rows {
+        gemv_strip::<16>(a, rows, r0, x, y, scale, accumulate);
+        r0 += 16;
     }
-    while j < cols {
-        let xj = scale * x[j];
-        let c = &a[j * rows..(j + 1) * rows];
-        let y = &mut y[..rows];
-        for i in 0..rows {
-            y[i] += c[i] * xj;
+    while r0 + 4 <= rows {
+        gemv_strip::<4>(a, rows, r0, x, y, scale, accumulate);
+        r0 += 4;
+    }
+    while r0 < rows {
+        gemv_strip::<1>(a, rows, r0, x, y, scale, accumulate);
+        r0 += 1;
+    }
+}
+
+/// Rows `r0..r0 + S` of [`gemv_colmajor`]; inlined into each of its target versions.
+#[inline(always)]
+fn gemv_strip<const S: usize>(
+    a: &[f64],
+    rows: usize,
+    r0: usize,
+    x: &[f64],
+    y: &mut [f64],
+    scale: f64,
+    accumulate: bool,
+) {
+    let mut acc = [0.0; S];
+    for (col, &xj) in a.chunks_exact(rows).zip(x) {
+        let c = &col[r0..r0 + S];
+        for k in 0..S {
+            acc[k] = c[k].mul_add(xj, acc[k]);
         }
-        j += 1;
+    }
+    let y = &mut y[r0..r0 + S];
+    for k in 0..S {
+        let base = if accumulate { y[k] } else { 0.0 };
+        y[k] = scale.mul_add(acc[k], base);
     }
 }
 
@@ -84,34 +99,112 @@ pub fn newmark_correct(c: [f64; 5], q_new: &[f64], q: &mut [f64], v: &mut [f64],
     }
 }
 
-/// `out[i] = base[i] + sign·(T x)[i]` for a row-major `n × n` matrix `t`.
-pub fn affine_rowmajor(t: &[f64], x: &[f64], base: &[f64], sign: f64, out: &mut [f64]) {
-    let n = x.len();
-    let (t, base, out) = (&t[..n * n], &base[..n], &mut out[..n]);
-    for i in 0..n {
-        let row = &t[i * n..(i + 1) * n];
-        let mut s = 0.0;
-        for j in 0..n {
-            s += row[j] * x[j];
-        }
-        out[i] = base[i] + sign * s;
+/// Factors the column-major `n × n` matrix `a` in place by LU with partial pivoting (whole rows
+/// are swapped; `pivots[k]` is the row swapped with row k at step k). For the small Newton
+/// system (ten unknowns for the paper), where a general library LU costs more than the rest of
+/// the time step; the common sizes are compiled for their size (loops of known length).
+/// Returns false if `a` is singular.
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub fn lu_factor_colmajor(a: &mut [f64], pivots: &mut [usize]) -> bool {
+    match pivots.len() {
+        2 => lu_factor_n::<2>(a, pivots),
+        4 => lu_factor_n::<4>(a, pivots),
+        6 => lu_factor_n::<6>(a, pivots),
+        8 => lu_factor_n::<8>(a, pivots),
+        10 => lu_factor_n::<10>(a, pivots),
+        12 => lu_factor_n::<12>(a, pivots),
+        _ => lu_factor_any(a, pivots),
     }
 }
 
-/// Factors the row-major `n × n` matrix `a` in place by LU with partial pivoting (`pivots[k]` is
-/// the row swapped with row k). For the small Newton system (ten unknowns for the paper), where
-/// a general library LU costs more than the rest of the time step. Returns false if `a` is
-/// singular. Plain scalar code: at this size vector loops only add overhead.
-pub fn small_lu_factor(a: &mut [f64], pivots: &mut [usize]) -> bool {
+/// Solves `a x = b` in place with the factors and pivots of [`lu_factor_colmajor`].
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub fn lu_solve_colmajor(a: &[f64], pivots: &[usize], b: &mut [f64]) {
+    match pivots.len() {
+        2 => lu_solve_n::<2>(a, pivots, b),
+        4 => lu_solve_n::<4>(a, pivots, b),
+        6 => lu_solve_n::<6>(a, pivots, b),
+        8 => lu_solve_n::<8>(a, pivots, b),
+        10 => lu_solve_n::<10>(a, pivots, b),
+        12 => lu_solve_n::<12>(a, pivots, b),
+        _ => lu_solve_any(a, pivots, b),
+    }
+}
+
+#[inline(always)]
+fn lu_factor_n<const N: usize>(a: &mut [f64], pivots: &mut [usize]) -> bool {
+    let (a, pivots) = (&mut a[..N * N], &mut pivots[..N]);
+    // Every inner loop runs over whole columns (rows at or above k masked to zero), so that
+    // each has a length known at compile time and is unrolled into vector instructions.
+    let mut l = [0.0; N];
+    for k in 0..N {
+        let mut piv = k;
+        let mut best = a[k * N + k].abs();
+        for i in k + 1..N {
+            let v = a[k * N + i].abs();
+            let better = v > best;
+            best = if better { v } else { best };
+            piv = if better { i } else { piv };
+        }
+        if best == 0.0 || !best.is_finite() {
+            return false;
+        }
+        pivots[k] = piv;
+        if piv != k {
+            for j in 0..N {
+                a.swap(j * N + k, j * N + piv);
+            }
+        }
+        let d = a[k * N + k];
+        for i in 0..N {
+            let x = a[k * N + i];
+            l[i] = if i > k { x / d } else { 0.0 };
+            a[k * N + i] = if i > k { l[i] } else { x };
+        }
+        for j in k + 1..N {
+            let ukj = a[j * N + k];
+            let col = &mut a[j * N..(j + 1) * N];
+            for i in 0..N {
+                col[i] = (-l[i]).mul_add(ukj, col[i]);
+            }
+        }
+    }
+    true
+}
+
+#[inline(always)]
+fn lu_solve_n<const N: usize>(a: &[f64], pivots: &[usize], b: &mut [f64]) {
+    let (a, pivots, b) = (&a[..N * N], &pivots[..N], &mut b[..N]);
+    for (k, &p) in pivots.iter().enumerate() {
+        b.swap(k, p.min(N - 1));
+    }
+    for k in 0..N {
+        let bk = b[k];
+        for i in k + 1..N {
+            b[i] = (-a[k * N + i]).mul_add(bk, b[i]);
+        }
+    }
+    for k in (0..N).rev() {
+        b[k] /= a[k * N + k];
+        let bk = b[k];
+        for i in 0..k {
+            b[i] = (-a[k * N + i]).mul_add(bk, b[i]);
+        }
+    }
+}
+
+/// [`lu_factor_colmajor`] for any size.
+#[inline(always)]
+fn lu_factor_any(a: &mut [f64], pivots: &mut [usize]) -> bool {
     let n = pivots.len();
     let a = &mut a[..n * n];
     for k in 0..n {
+        let col = &a[k * n..(k + 1) * n];
         let mut piv = k;
-        let mut best = a[k * n + k].abs();
-        for i in k + 1..n {
-            let v = a[i * n + k].abs();
-            if v > best {
-                best = v;
+        let mut best = col[k].abs();
+        for (i, v) in col.iter().enumerate().skip(k + 1) {
+            if v.abs() > best {
+                best = v.abs();
                 piv = i;
             }
         }
@@ -120,50 +213,83 @@ pub fn small_lu_factor(a: &mut [f64], pivots: &mut [usize]) -> bool {
         }
         pivots[k] = piv;
         if piv != k {
-            let (lo, hi) = a.split_at_mut(piv * n);
-            lo[k * n..(k + 1) * n].swap_with_slice(&mut hi[..n]);
+            for colj in a.chunks_exact_mut(n) {
+                colj.swap(k, piv);
+            }
         }
-        let (top, rest) = a.split_at_mut((k + 1) * n);
-        let pivot = &top[k * n + k..(k + 1) * n];
-        let d = pivot[0];
-        for row in rest.chunks_exact_mut(n) {
-            let row = &mut row[k..];
-            let l = row[0] / d;
-            row[0] = l;
-            if l != 0.0 {
-                for (x, &p) in row[1..].iter_mut().zip(&pivot[1..]) {
-                    *x -= l * p;
-                }
+        let (left, right) = a.split_at_mut((k + 1) * n);
+        let colk = &mut left[k * n..];
+        let d = colk[k];
+        for l in &mut colk[k + 1..] {
+            *l /= d;
+        }
+        let lower = &colk[k + 1..];
+        for colj in right.chunks_exact_mut(n) {
+            let ukj = colj[k];
+            for (x, &l) in colj[k + 1..].iter_mut().zip(lower) {
+                *x = (-l).mul_add(ukj, *x);
             }
         }
     }
     true
 }
 
-/// Solves `a x = b` in place with the factors and pivots of [`small_lu_factor`].
-pub fn small_lu_resolve(a: &[f64], pivots: &[usize], b: &mut [f64]) {
+/// [`lu_solve_colmajor`] for any size.
+#[inline(always)]
+fn lu_solve_any(a: &[f64], pivots: &[usize], b: &mut [f64]) {
     let n = pivots.len();
-    let a = &a[..n * n];
+    let (a, b) = (&a[..n * n], &mut b[..n]);
     for (k, &p) in pivots.iter().enumerate() {
         b.swap(k, p);
     }
-    for i in 1..n {
-        let row = &a[i * n..i * n + i];
-        let mut s = b[i];
-        for (&l, &x) in row.iter().zip(&b[..i]) {
-            s -= l * x;
+    for (k, col) in a.chunks_exact(n).enumerate() {
+        let bk = b[k];
+        for (x, &l) in b[k + 1..].iter_mut().zip(&col[k + 1..]) {
+            *x = (-l).mul_add(bk, *x);
         }
-        b[i] = s;
     }
-    for k in (0..n).rev() {
-        let row = &a[k * n + k..(k + 1) * n];
-        let (head, tail) = b.split_at_mut(k + 1);
-        let mut s = head[k];
-        for (&r, &x) in row[1..].iter().zip(tail.iter()) {
-            s -= r * x;
+    for (k, col) in a.chunks_exact(n).enumerate().rev() {
+        let (head, last) = b[..k + 1].split_at_mut(k);
+        last[0] /= col[k];
+        let bk = last[0];
+        for (x, &u) in head.iter_mut().zip(&col[..k]) {
+            *x = (-u).mul_add(bk, *x);
         }
-        head[k] = s / row[0];
     }
+}
+
+/// Lanes of [`hertz_sum`]: ball tables are padded to a multiple of this.
+pub const BALL_LANES: usize = 4;
+
+/// Sum over the balls of a Hertz bearing at relative displacement `(x, y)` (m): with
+/// `δi = x cᵢ + y sᵢ − γᵢ` and `fi = kc δi^1.5` for `δi > 0`, returns
+/// `[Σ fi cᵢ, Σ fi sᵢ, Σ ki cᵢ², Σ ki cᵢ sᵢ, Σ ki sᵢ²]` (N, N/m) with `ki = 1.5 kc δi^0.5`.
+/// `c`, `s` are the balls' direction cosines and sines, `clear` their clearances (m); padding
+/// lanes carry `c = s = 0`, `γ = +∞`. Branch-free, four balls at a time.
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub fn hertz_sum(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -> [f64; 5] {
+    let mut acc = [[0.0; BALL_LANES]; 5];
+    let kt = 1.5 * kc;
+    for ((c4, s4), g4) in c
+        .chunks_exact(BALL_LANES)
+        .zip(s.chunks_exact(BALL_LANES))
+        .zip(clear.chunks_exact(BALL_LANES))
+    {
+        for l in 0..BALL_LANES {
+            let delta = x.mul_add(c4[l], y * s4[l]) - g4[l];
+            let dp = if delta > 0.0 { delta } else { 0.0 };
+            let root = dp.sqrt();
+            let fi = kc * dp * root;
+            let ki = kt * root;
+            let (kc_, ks_) = (ki * c4[l], ki * s4[l]);
+            acc[0][l] = fi.mul_add(c4[l], acc[0][l]);
+            acc[1][l] = fi.mul_add(s4[l], acc[1][l]);
+            acc[2][l] = kc_.mul_add(c4[l], acc[2][l]);
+            acc[3][l] = kc_.mul_add(s4[l], acc[3][l]);
+            acc[4][l] = ks_.mul_add(s4[l], acc[4][l]);
+        }
+    }
+    acc.map(|a| (a[0] + a[1]) + (a[2] + a[3]))
 }
 
 #[cfg(test)]
@@ -171,33 +297,72 @@ mod tests {
     use super::*;
 
     #[test]
-    fn small_lu_solves_a_system_that_needs_pivoting() {
-        let mut a = vec![0.0, 2.0, 1.0, 1.0, 1.0, 0.0, 3.0, 0.0, 1.0];
+    fn lu_solves_a_system_that_needs_pivoting() {
+        let a0 = [0.0, 2.0, 1.0, 1.0, 1.0, 0.0, 3.0, 0.0, 1.0];
         let x = [1.0, -2.0, 0.5];
-        let a0 = a.clone();
         let mut b: Vec<f64> = (0..3)
             .map(|i| (0..3).map(|j| a0[i * 3 + j] * x[j]).sum())
             .collect();
+        // Column-major copy of the row-major `a0`.
+        let mut a: Vec<f64> = (0..9).map(|k| a0[(k % 3) * 3 + k / 3]).collect();
         let mut piv = [0; 3];
-        assert!(small_lu_factor(&mut a, &mut piv));
-        small_lu_resolve(&a, &piv, &mut b);
+        assert!(lu_factor_colmajor(&mut a, &mut piv));
+        lu_solve_colmajor(&a, &piv, &mut b);
         for i in 0..3 {
             assert!((b[i] - x[i]).abs() < 1e-12);
         }
         let mut singular = vec![1.0, 2.0, 2.0, 4.0];
-        assert!(!small_lu_factor(&mut singular, &mut [0; 2]));
+        assert!(!lu_factor_colmajor(&mut singular, &mut [0; 2]));
+    }
+
+    #[test]
+    fn lu_solves_every_size_it_is_compiled_for_and_others() {
+        // Sizes with their own code (2..12 even) and the general path (3, 7, 14).
+        for n in [2, 3, 4, 6, 7, 8, 10, 12, 14] {
+            // Diagonal dominance would hide a pivoting error: a zero diagonal forces swaps.
+            let a0: Vec<f64> = (0..n * n)
+                .map(|k| {
+                    let (i, j) = (k % n, k / n);
+                    if i == j {
+                        0.0
+                    } else {
+                        ((k as f64) * 0.731).sin() + if (i + 1) % n == j { 3.0 } else { 0.0 }
+                    }
+                })
+                .collect();
+            let x: Vec<f64> = (0..n).map(|i| (i as f64 * 1.7).cos()).collect();
+            let mut b: Vec<f64> = (0..n)
+                .map(|i| (0..n).map(|j| a0[j * n + i] * x[j]).sum())
+                .collect();
+            let (mut a, mut piv) = (a0.clone(), vec![0; n]);
+            assert!(lu_factor_colmajor(&mut a, &mut piv), "n = {n}");
+            lu_solve_colmajor(&a, &piv, &mut b);
+            for i in 0..n {
+                assert!(
+                    (b[i] - x[i]).abs() < 1e-12,
+                    "n = {n}, x[{i}] = {} not {}",
+                    b[i],
+                    x[i]
+                );
+            }
+        }
     }
 
     #[test]
     fn gemv_matches_a_plain_product() {
-        let (rows, cols) = (7, 11);
-        let a: Vec<f64> = (0..rows * cols).map(|i| (i as f64 * 0.37).sin()).collect();
-        let x: Vec<f64> = (0..cols).map(|i| (i as f64 * 1.3).cos()).collect();
-        let mut y = vec![1.0; rows];
-        gemv_colmajor(&a, rows, &x, &mut y, -2.0, true);
-        for (i, yi) in y.iter().enumerate() {
-            let want = 1.0 - 2.0 * (0..cols).map(|j| a[j * rows + i] * x[j]).sum::<f64>();
-            assert!((yi - want).abs() < 1e-12);
+        // Every strip width (32, 16, 4, 1) and both modes.
+        for (rows, cols) in [(7, 11), (53, 9), (80, 10), (1, 3)] {
+            let a: Vec<f64> = (0..rows * cols).map(|i| (i as f64 * 0.37).sin()).collect();
+            let x: Vec<f64> = (0..cols).map(|i| (i as f64 * 1.3).cos()).collect();
+            for accumulate in [true, false] {
+                let mut y = vec![1.0; rows];
+                gemv_colmajor(&a, rows, &x, &mut y, -2.0, accumulate);
+                let base = if accumulate { 1.0 } else { 0.0 };
+                for (i, yi) in y.iter().enumerate() {
+                    let want = base - 2.0 * (0..cols).map(|j| a[j * rows + i] * x[j]).sum::<f64>();
+                    assert!((yi - want).abs() < 1e-12, "{rows}x{cols} row {i}");
+                }
+            }
         }
     }
 }

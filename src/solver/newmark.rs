@@ -19,8 +19,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::kernels::{
-    affine_rowmajor, gemv_colmajor, newmark_correct, newmark_predict, small_lu_factor,
-    small_lu_resolve,
+    gemv_colmajor, lu_factor_colmajor, lu_solve_colmajor, newmark_correct, newmark_predict,
 };
 use nalgebra_sparse::CsrMatrix;
 
@@ -30,7 +29,7 @@ use super::excitation::{
 pub use super::profile::SpeedProfile;
 use crate::model::{BearingKind, DOF_PER_NODE, IntegratorSettings, Model};
 use crate::solver::assembly::{AssemblyError, AssemblyOptions, System};
-use crate::solver::nonlinear::{NlElement, NlEval, NlKind};
+use crate::solver::nonlinear::{BallDirs, NlElement, NlEval, NlKind};
 
 /// A run that could not go on.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -146,7 +145,7 @@ pub struct Integrator {
     elements: Vec<NlElement>,
     /// `K̂⁻¹Pᵀ`, n × 2·elements.
     w: DMatrix<f64>,
-    /// `P K̂⁻¹ Pᵀ`, row-major, (2·elements)².
+    /// `P K̂⁻¹ Pᵀ`, column-major, (2·elements)².
     t_mat: Vec<f64>,
     // State.
     q: DVector<f64>,
@@ -171,12 +170,11 @@ pub struct Integrator {
     vrel: Vec<f64>,
     rho: Vec<f64>,
     delta: Vec<f64>,
+    /// Newton's Jacobian, column-major; its LU factors after a correction.
     jac: Vec<f64>,
-    jac_a: Vec<f64>,
     pivots: Vec<usize>,
-    delta_a: Vec<f64>,
-    active: Vec<usize>,
-    cage: Vec<(f64, f64)>,
+    /// Each element's ball directions at the step's cage angle (empty but for Hertz bearings).
+    balls: Vec<BallDirs>,
     /// The last three converged relative coordinates, newest first.
     history: [Vec<f64>; 3],
     history_len: usize,
@@ -222,7 +220,6 @@ fn nonlinear_elements(model: &Model) -> Vec<NlElement> {
                 NlKind::Hertz {
                     bearing: *h,
                     cage_ratio: h.cage_speed(ri, ro),
-                    pitch_sc: (std::f64::consts::TAU / h.n_balls as f64).sin_cos(),
                     // Damping of a Hertz bearing to ground is in C already.
                     c: if outer.is_some() {
                         b.damping
@@ -335,7 +332,7 @@ impl Integrator {
             gravity,
             tables,
             evals: vec![NlEval::default(); elements.len()],
-            cage: vec![(0.0, 1.0); elements.len()],
+            balls: elements.iter().map(NlElement::ball_dirs).collect(),
             elements,
             w: DMatrix::zeros(n, nr),
             t_mat: vec![0.0; nr * nr],
@@ -359,10 +356,7 @@ impl Integrator {
             rho: vec![0.0; nr],
             delta: vec![0.0; nr],
             jac: vec![0.0; nr * nr],
-            jac_a: vec![0.0; nr * nr],
             pivots: vec![0; nr],
-            delta_a: vec![0.0; nr],
-            active: Vec::with_capacity(nr),
             history: [vec![0.0; nr], vec![0.0; nr], vec![0.0; nr]],
             history_len: 0,
         };
@@ -444,7 +438,7 @@ impl Integrator {
                 }
                 Self::relative_into(&self.elements, &col, &mut rel);
                 for (i, &x) in rel.iter().enumerate() {
-                    self.t_mat[i * nr + j] = x;
+                    self.t_mat[j * nr + i] = x;
                 }
             }
         }
@@ -598,8 +592,10 @@ impl Integrator {
         for v in &mut self.vrel {
             *v = -*v;
         }
-        for (e, sc) in self.elements.iter().zip(self.cage.iter_mut()) {
-            *sc = e.cage_sc(theta1);
+        for (e, balls) in self.elements.iter().zip(self.balls.iter_mut()) {
+            if matches!(e.kind, NlKind::Hertz { .. }) {
+                balls.set_cage(e.cage_sc(theta1));
+            }
         }
         // Initial guess: cubic extrapolation of the last three converged coordinates, which
         // leaves an error of order (ωΔt)³ so that one Newton correction usually converges;
@@ -610,12 +606,14 @@ impl Integrator {
                 self.d[i] = 3.0 * h0[i] - 3.0 * h1[i] + h2[i];
             }
         } else {
-            affine_rowmajor(
+            self.d.copy_from_slice(&self.dlin);
+            gemv_colmajor(
                 &self.t_mat,
+                nr,
                 self.phi.as_slice(),
-                &self.dlin,
-                -1.0,
                 &mut self.d,
+                -1.0,
+                true,
             );
         }
         let tol = self.settings.newton_tol;
@@ -624,16 +622,17 @@ impl Integrator {
         loop {
             self.evaluate(a1);
             // ρ(d) = d − d_lin + T φ(d)
-            affine_rowmajor(
-                &self.t_mat,
-                self.phi.as_slice(),
-                &self.d,
-                1.0,
-                &mut self.rho,
-            );
-            for (r, dl) in self.rho.iter_mut().zip(&self.dlin) {
-                *r -= dl;
+            for ((r, d), dl) in self.rho.iter_mut().zip(&self.d).zip(&self.dlin) {
+                *r = d - dl;
             }
+            gemv_colmajor(
+                &self.t_mat,
+                nr,
+                self.phi.as_slice(),
+                &mut self.rho,
+                1.0,
+                true,
+            );
             // Converged after at least one Newton correction when the residual is below tol
             // relative to the coordinates (with a floor of 1 nm) and so is the increment the
             // next iteration would make, −J⁻¹ρ from the factors already at hand (no new
@@ -683,24 +682,11 @@ impl Integrator {
         Ok(())
     }
 
-    /// Solves `J δ = −ρ` and applies `d += δ`. Columns of elements with zero tangent (a bearing
-    /// out of contact, a joint below Φ0) are unit columns of `J`, so only the active
-    /// coordinates enter the LU: `J_AA δ_A = −ρ_A`, then `δ_I = −ρ_I − J_IA δ_A`.
+    /// Factors `J` and applies the Newton correction `d += δ`, `J δ = −ρ`. The columns of
+    /// elements with zero tangent (a bearing out of contact, a joint below Φ0) are unit
+    /// columns of `J`; the LU takes them as they are.
     fn newton_correction(&mut self) -> bool {
-        let nr = self.d.len();
-        self.active.clear();
-        for (e, ev) in self.evals.iter().enumerate() {
-            if ev.k.iter().flatten().any(|&x| x != 0.0) {
-                self.active.extend([2 * e, 2 * e + 1]);
-            }
-        }
-        let na = self.active.len();
-        for (ia, &i) in self.active.iter().enumerate() {
-            for (ja, &j) in self.active.iter().enumerate() {
-                self.jac_a[ia * na + ja] = self.jac[i * nr + j];
-            }
-        }
-        if !small_lu_factor(&mut self.jac_a[..na * na], &mut self.pivots[..na]) {
+        if !lu_factor_colmajor(&mut self.jac, &mut self.pivots) {
             return false;
         }
         self.solve_with_factors();
@@ -710,47 +696,28 @@ impl Integrator {
         true
     }
 
-    /// `delta = −J⁻¹ ρ` with the LU factors of the last Jacobian (active block, then the unit
-    /// columns of the inactive coordinates).
+    /// `delta = −J⁻¹ ρ` with the LU factors of the last Jacobian.
     fn solve_with_factors(&mut self) {
-        let nr = self.d.len();
-        let na = self.active.len();
-        for (ia, &i) in self.active.iter().enumerate() {
-            self.delta_a[ia] = -self.rho[i];
+        for (x, r) in self.delta.iter_mut().zip(&self.rho) {
+            *x = -r;
         }
-        small_lu_resolve(
-            &self.jac_a[..na * na],
-            &self.pivots[..na],
-            &mut self.delta_a[..na],
-        );
-        self.delta.fill(f64::NAN);
-        for (ia, &i) in self.active.iter().enumerate() {
-            self.delta[i] = self.delta_a[ia];
-        }
-        for i in 0..nr {
-            if self.delta[i].is_nan() {
-                let mut s = -self.rho[i];
-                for (ia, &j) in self.active.iter().enumerate() {
-                    s -= self.jac[i * nr + j] * self.delta_a[ia];
-                }
-                self.delta[i] = s;
-            }
-        }
+        lu_solve_colmajor(&self.jac, &self.pivots, &mut self.delta);
     }
 
-    /// `J = I + T ∂φ/∂d` (row-major), from the elements' 2×2 tangents.
+    /// `J = I + T ∂φ/∂d` (column-major), from the elements' 2×2 tangents.
     fn jacobian(&mut self) {
         let nr = self.d.len();
-        let ne = self.evals.len();
         let (jac, t) = (&mut self.jac[..nr * nr], &self.t_mat[..nr * nr]);
-        for i in 0..nr {
-            for e in 0..ne {
-                let k = &self.evals[e].k;
-                let (t0, t1) = (t[i * nr + 2 * e], t[i * nr + 2 * e + 1]);
-                jac[i * nr + 2 * e] = t0 * k[0][0] + t1 * k[1][0];
-                jac[i * nr + 2 * e + 1] = t0 * k[0][1] + t1 * k[1][1];
+        for (e, ev) in self.evals.iter().enumerate() {
+            let k = &ev.k;
+            let (t0, t1) = (&t[2 * e * nr..][..nr], &t[(2 * e + 1) * nr..][..nr]);
+            let (j0, j1) = jac[2 * e * nr..][..2 * nr].split_at_mut(nr);
+            for i in 0..nr {
+                j0[i] = t0[i] * k[0][0] + t1[i] * k[1][0];
+                j1[i] = t0[i] * k[0][1] + t1[i] * k[1][1];
             }
-            jac[i * nr + i] += 1.0;
+            j0[2 * e] += 1.0;
+            j1[2 * e + 1] += 1.0;
         }
     }
 
@@ -760,7 +727,7 @@ impl Integrator {
             .elements
             .iter()
             .zip(self.evals.iter_mut())
-            .zip(&self.cage)
+            .zip(&self.balls)
             .enumerate()
         {
             let d = [self.d[2 * k], self.d[2 * k + 1]];
@@ -768,7 +735,7 @@ impl Integrator {
                 a1 * d[0] + self.vrel[2 * k],
                 a1 * d[1] + self.vrel[2 * k + 1],
             ];
-            let ev = e.eval(d, dd, *sc, a1);
+            let ev = e.eval(d, dd, sc, a1);
             self.phi[2 * k] = ev.f[0];
             self.phi[2 * k + 1] = ev.f[1];
             *out = ev;
@@ -956,7 +923,6 @@ impl Integrator {
                 self.v.fill(0.0);
                 self.phi.fill(0.0);
                 self.evals.fill(NlEval::default());
-                self.cage.fill((0.0, 1.0));
                 self.initial_acceleration()
             }
         }
@@ -994,8 +960,10 @@ impl Integrator {
         let c_now = &self.c_struct + &(&self.g_ref * self.profile.omega(self.t));
         spmv_add(&c_now, &self.v, &mut f, -1.0);
         let theta = self.profile.theta(self.t);
-        for (e, sc) in self.elements.iter().zip(self.cage.iter_mut()) {
-            *sc = e.cage_sc(theta);
+        for (e, balls) in self.elements.iter().zip(self.balls.iter_mut()) {
+            if matches!(e.kind, NlKind::Hertz { .. }) {
+                balls.set_cage(e.cage_sc(theta));
+            }
         }
         Self::relative_into(&self.elements, &self.q, &mut self.d);
         Self::relative_into(&self.elements, &self.v, &mut self.vrel);

@@ -8,8 +8,59 @@
 //! node b in the equation `M q̈ + C q̇ + K q + f = F`) and its tangent `∂f/∂d + a1 ∂f/∂ḋ`, where
 //! `a1 = γ/(β Δt)` is Newmark's `∂v_{n+1}/∂q_{n+1}`.
 
+use super::kernels::{BALL_LANES, hertz_sum};
 use crate::model::elements::Coeffs2;
 use crate::model::{BoltedJoint, HertzBearing};
+
+/// The directions of a Hertz bearing's balls at the current cage angle, for [`hertz_sum`]:
+/// ball i sits at `cage + i·2π/Nb`. Padded to a multiple of [`BALL_LANES`] with balls that
+/// never touch (zero direction, infinite clearance). Empty for other elements. Set once per
+/// time step ([`BallDirs::set_cage`]), read by every Newton evaluation of that step.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BallDirs {
+    cos_pitch: Vec<f64>,
+    sin_pitch: Vec<f64>,
+    clear: Vec<f64>,
+    c: Vec<f64>,
+    s: Vec<f64>,
+}
+
+impl BallDirs {
+    /// The table of `bearing`'s balls (sized once).
+    pub fn new(bearing: &HertzBearing) -> Self {
+        let nb = bearing.n_balls;
+        let len = nb.div_ceil(BALL_LANES) * BALL_LANES;
+        let pitch = std::f64::consts::TAU / nb as f64;
+        let (mut sin_pitch, mut cos_pitch) = (vec![0.0; len], vec![0.0; len]);
+        for i in 0..nb {
+            (sin_pitch[i], cos_pitch[i]) = (i as f64 * pitch).sin_cos();
+        }
+        let mut clear = vec![f64::INFINITY; len];
+        clear[..nb].fill(bearing.clearance);
+        Self {
+            cos_pitch,
+            sin_pitch,
+            clear,
+            c: vec![0.0; len],
+            s: vec![0.0; len],
+        }
+    }
+
+    /// Turns the table to the cage angle whose sine and cosine are `cage_sc`.
+    pub fn set_cage(&mut self, cage_sc: (f64, f64)) {
+        let (sc, cc) = cage_sc;
+        for (((c, s), &cp), &sp) in self
+            .c
+            .iter_mut()
+            .zip(&mut self.s)
+            .zip(&self.cos_pitch)
+            .zip(&self.sin_pitch)
+        {
+            *c = cc * cp - sc * sp;
+            *s = sc * cp + cc * sp;
+        }
+    }
+}
 
 /// What an element is.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,8 +74,6 @@ pub enum NlKind {
         cage_ratio: f64,
         /// Viscous damping in parallel, N·s/m.
         c: Coeffs2,
-        /// Sine and cosine of the ball pitch 2π/Nb.
-        pitch_sc: (f64, f64),
     },
     /// A linear bearing between two rotors.
     Linear {
@@ -88,25 +137,31 @@ impl NlElement {
         }
     }
 
-    /// Evaluates the element at relative coordinate `d`, rate `dd`, cage angle sine and cosine
-    /// `cage_sc` (from [`NlElement::cage_sc`]) and Newmark's `a1` (1/s).
-    pub fn eval(&self, d: [f64; 2], dd: [f64; 2], cage_sc: (f64, f64), a1: f64) -> NlEval {
+    /// The ball table this element needs in [`NlElement::eval`]: the balls of a Hertz
+    /// bearing, empty for the others.
+    pub fn ball_dirs(&self) -> BallDirs {
         match &self.kind {
-            NlKind::Hertz {
-                bearing,
-                c,
-                pitch_sc,
-                ..
-            } => {
-                let (f, k) = bearing.restoring_force_sc(d[0], d[1], cage_sc, *pitch_sc);
+            NlKind::Hertz { bearing, .. } => BallDirs::new(bearing),
+            _ => BallDirs::default(),
+        }
+    }
+
+    /// Evaluates the element at relative coordinate `d`, rate `dd`, with the balls (of a Hertz
+    /// bearing) at the directions of `balls` (from [`NlElement::ball_dirs`], turned to the
+    /// step's cage angle by [`BallDirs::set_cage`]) and Newmark's `a1` (1/s).
+    pub fn eval(&self, d: [f64; 2], dd: [f64; 2], balls: &BallDirs, a1: f64) -> NlEval {
+        match &self.kind {
+            NlKind::Hertz { bearing, c, .. } => {
+                let [fx, fy, kxx, kxy, kyy] =
+                    hertz_sum(d[0], d[1], bearing.kc, &balls.c, &balls.s, &balls.clear);
                 NlEval {
                     f: [
-                        f[0] + c.xx * dd[0] + c.xy * dd[1],
-                        f[1] + c.yx * dd[0] + c.yy * dd[1],
+                        fx + c.xx * dd[0] + c.xy * dd[1],
+                        fy + c.yx * dd[0] + c.yy * dd[1],
                     ],
                     k: [
-                        [k[0][0] + a1 * c.xx, k[0][1] + a1 * c.xy],
-                        [k[1][0] + a1 * c.yx, k[1][1] + a1 * c.yy],
+                        [kxx + a1 * c.xx, kxy + a1 * c.xy],
+                        [kxy + a1 * c.yx, kyy + a1 * c.yy],
                     ],
                     phi: 0.0,
                 }
@@ -159,6 +214,40 @@ pub fn joint_excess(j: &BoltedJoint, d: [f64; 2]) -> NlEval {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ball_table_sum_is_the_bearing_law_with_and_without_preload() {
+        // 9 balls (three lanes of padding); with clearance, none, and a preload.
+        for clearance in [1e-6, 0.0, -2e-6] {
+            let b = HertzBearing {
+                n_balls: 9,
+                outer_race_radius: 0.03,
+                inner_race_radius: 0.02,
+                kc: 1.3e10,
+                clearance,
+                linearize_at: 1e-5,
+            };
+            let mut balls = BallDirs::new(&b);
+            for (x, y, cage) in [(3e-6, -2e-6, 0.3), (-7e-6, 1e-6, 2.9), (0.0, 0.0, 1.0)] {
+                balls.set_cage(f64::sin_cos(cage));
+                let [fx, fy, kxx, kxy, kyy] =
+                    hertz_sum(x, y, b.kc, &balls.c, &balls.s, &balls.clear);
+                let (f, k) = b.restoring_force(x, y, cage);
+                // Round-off is relative to the balls' own forces, not to their sum (which
+                // cancels at the centre of a preloaded bearing).
+                let reach = x.abs() + y.abs() + clearance.abs();
+                let scale = 9.0 * b.kc * reach.powf(1.5);
+                let kscale = 9.0 * 1.5 * b.kc * reach.sqrt();
+                assert!(
+                    (fx - f[0]).abs() <= 1e-12 * scale && (fy - f[1]).abs() <= 1e-12 * scale,
+                    "clearance {clearance}, ({x}, {y}): ({fx}, {fy}) vs {f:?}"
+                );
+                for (got, want) in [(kxx, k[0][0]), (kxy, k[0][1]), (kyy, k[1][1])] {
+                    assert!((got - want).abs() <= 1e-12 * kscale, "{got} vs {want}");
+                }
+            }
+        }
+    }
 
     fn joint() -> BoltedJoint {
         BoltedJoint {
