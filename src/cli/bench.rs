@@ -550,6 +550,11 @@ fn print_report(report: &BenchReport) -> Result<()> {
             r["export_png_fps_spread"]["max"].as_f64().unwrap_or(0.0),
             r["export_png_fps_spread"]["runs"]
         );
+        if let Ok(p) =
+            serde_json::from_value::<rotorscope::export::FrameProfile>(r["export_profile"].clone())
+        {
+            outln!("  export with PNG, {}", p.summary());
+        }
     }
     Ok(())
 }
@@ -582,6 +587,8 @@ mod render_bench {
         export_png_fps: f64,
         /// Every run's export frames/s.
         export_png_fps_spread: super::Spread,
+        /// Where a frame's time went in the median PNG run.
+        export_profile: rotorscope::export::FrameProfile,
     }
 
     /// Times the headless export of paper-study at `size`: once without writing (render and
@@ -613,6 +620,7 @@ mod render_bench {
         };
         let mut adapter = String::new();
         let (mut bare_fps, mut png_fps) = (Vec::new(), Vec::new());
+        let mut profiles = Vec::new();
         let mut steps_per_frame = 0;
         for _ in 0..repeat.max(1) {
             spec.out_dir = None;
@@ -622,8 +630,12 @@ mod render_bench {
             spec.out_dir = Some(dir.clone());
             let png = export(&model, &spec, &mut |_| {}, &mut |_| {});
             let _ = std::fs::remove_dir_all(&dir);
-            png_fps.push(png?.fps);
+            let png = png?;
+            png_fps.push(png.fps);
+            profiles.push((png.fps, png.profile));
         }
+        profiles.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let export_profile = profiles[profiles.len() / 2].1;
         let (bare, png) = (super::Spread::of(bare_fps), super::Spread::of(png_fps));
         Ok(RenderBench {
             adapter,
@@ -636,6 +648,7 @@ mod render_bench {
             render_readback_fps_spread: bare,
             export_png_fps: png.median,
             export_png_fps_spread: png,
+            export_profile,
         })
     }
 }

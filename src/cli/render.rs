@@ -410,6 +410,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         report.first_frame_seconds,
         report.fps
     );
+    outln!("{}", report.profile.summary());
     match report.crossed_rpm.as_deref() {
         Some([]) => outln!(
             "note: this run-up crosses no critical speed of the linear model (see `rotorscope \

@@ -10,13 +10,13 @@
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
 use crossbeam_channel::{Receiver, Sender, bounded};
 
 use crate::model::Model;
-use crate::render::{Headless, RenderError};
+use crate::render::{Headless, RenderError, RenderTimes};
 use crate::report::frames::FrameLog;
 use crate::report::{AtomicFile, ReportError, write_png};
 use crate::scene::{Drawing, Fed, ModeGhost, Scene, SceneError, SceneOptions};
@@ -131,16 +131,79 @@ pub struct ExportReport {
     /// With a Campbell diagram and a run-up: the critical speeds (rpm) the run-up passes;
     /// `None` without either.
     pub crossed_rpm: Option<Vec<f64>>,
+    /// Where a frame's time went.
+    pub profile: FrameProfile,
+}
+
+/// Where an export's frames spent their time: mean milliseconds per frame over the frames
+/// after the first (which compiles the pipelines). The main thread's stages run one after
+/// another, so they add up to at most the wall time per frame; the PNG writers run beside it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FrameProfile {
+    /// Frames the means are over.
+    pub frames: u64,
+    /// Waiting for the simulation thread's next frame (its integration steps), ms.
+    pub simulate_ms: f64,
+    /// Building the drawing from the scene: shafts, orbits, spectrum, panels, ms.
+    pub scene_ms: f64,
+    /// egui: the text's layout and tessellation, ms.
+    pub ui_ms: f64,
+    /// Vertex data, command recording and submission, ms.
+    pub encode_ms: f64,
+    /// Waiting for the device to execute: on a software adapter, the rasteriser, ms.
+    pub raster_ms: f64,
+    /// Mapping the readback buffer, removing the row padding, ms.
+    pub readback_ms: f64,
+    /// Handing the frame to the writers (waiting while they are behind), and the frame log, ms.
+    pub handoff_ms: f64,
+    /// PNG encoding and writing of one frame on a writer thread (two run at once), ms; `None`
+    /// when no PNG was written.
+    pub png_ms: Option<f64>,
+}
+
+impl FrameProfile {
+    /// The main thread's stages, in order, with their names (ms).
+    pub fn stages(&self) -> [(&'static str, f64); 7] {
+        [
+            ("simulate", self.simulate_ms),
+            ("scene", self.scene_ms),
+            ("ui", self.ui_ms),
+            ("encode", self.encode_ms),
+            ("raster", self.raster_ms),
+            ("readback", self.readback_ms),
+            ("hand-off", self.handoff_ms),
+        ]
+    }
+
+    /// One line for the console: "per frame (ms, mean of N): simulate 0.4, scene 1.2, …".
+    pub fn summary(&self) -> String {
+        let stages: Vec<String> = self
+            .stages()
+            .iter()
+            .map(|(name, ms)| format!("{name} {ms:.2}"))
+            .collect();
+        let png = match self.png_ms {
+            Some(ms) => format!("; PNG {ms:.2} on a writer thread (two run beside the rest)"),
+            None => String::new(),
+        };
+        format!(
+            "per frame (ms, mean of {} frames after the first): {}{png}",
+            self.frames,
+            stages.join(", ")
+        )
+    }
 }
 
 /// A frame for a PNG writer: where it goes and its RGBA bytes.
 type Job = (PathBuf, Arc<Vec<u8>>);
 
-/// The PNG writers: their job queue, their results, their threads.
+/// The PNG writers: their job queue, their results, their threads, their busy time.
 type Writers = (
     Sender<Job>,
     Receiver<Result<(), ExportError>>,
     Vec<std::thread::JoinHandle<()>>,
+    // Nanoseconds spent encoding and writing, summed over the writers.
+    Arc<AtomicU64>,
 );
 
 /// The GIF writer: its frame queue (`None` ends the file) and its thread.
@@ -154,16 +217,21 @@ type GifWriter = (
 fn writers(n: usize, size: [u32; 2]) -> Result<Writers, ExportError> {
     let (tx, rx) = bounded::<Job>(2 * n);
     let (etx, erx) = bounded::<Result<(), ExportError>>(1024);
+    let busy = Arc::new(AtomicU64::new(0));
     let mut handles = Vec::new();
     for i in 0..n {
         let rx = rx.clone();
         let etx = etx.clone();
+        let busy = busy.clone();
         let h = std::thread::Builder::new()
             .name(format!("rotorscope-png-{i}"))
             .spawn(move || {
                 // The queue closing (the sender dropped) ends the writer.
                 while let Ok((path, data)) = rx.recv() {
+                    let t = Instant::now();
                     let r = write_png(&path, &data, size).map_err(ExportError::from);
+                    let ns = u64::try_from(t.elapsed().as_nanos()).unwrap_or(u64::MAX);
+                    busy.fetch_add(ns, Ordering::Relaxed);
                     if etx.send(r).is_err() {
                         return;
                     }
@@ -175,7 +243,7 @@ fn writers(n: usize, size: [u32; 2]) -> Result<Writers, ExportError> {
             })?;
         handles.push(h);
     }
-    Ok((tx, erx, handles))
+    Ok((tx, erx, handles, busy))
 }
 
 /// Starts the MP4 writer of `path`: frames of `size` px arrive on its queue and are encoded
@@ -279,7 +347,7 @@ impl Outputs {
     /// stops the export; so does a writer that ended early (`Ok(false)`: its error is
     /// collected by [`Outputs::finish`]).
     fn write(&mut self, n: u64, data: Arc<Vec<u8>>) -> Result<bool, ExportError> {
-        if let (Some(dir), Some((tx, _, _))) = (&self.out_dir, &self.png) {
+        if let (Some(dir), Some((tx, ..))) = (&self.out_dir, &self.png) {
             let path = dir.join(format!("frame_{n:05}.png"));
             if tx.send((path, data.clone())).is_err() {
                 return Ok(false);
@@ -295,7 +363,7 @@ impl Outputs {
         {
             return Ok(false);
         }
-        if let Some((_, errors, _)) = &self.png {
+        if let Some((_, errors, ..)) = &self.png {
             while let Ok(r) = errors.try_recv() {
                 r?;
             }
@@ -306,7 +374,7 @@ impl Outputs {
     /// Lets the writers finish what was handed to them; the first error wins (`failure`'s,
     /// then the writers' in the order they report).
     fn finish(mut self, mut failure: Option<ExportError>) -> Result<(), ExportError> {
-        if let Some((tx, errors, threads)) = self.png.take() {
+        if let Some((tx, errors, threads, _)) = self.png.take() {
             drop(tx);
             for h in threads {
                 if h.join().is_err() && failure.is_none() {
@@ -547,12 +615,18 @@ pub fn export(
     let mut t_second = None;
     let mut failure = None;
     let mut interrupted = false;
+    // Stage times of the frames after the first (s): simulate, scene, hand-off.
+    let mut stage = [0.0f64; 3];
+    let mut render_from = RenderTimes::default();
     loop {
         if spec.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
             interrupted = true;
             break;
         }
-        match source.next(&mut scene) {
+        let t_next = Instant::now();
+        let fed = source.next(&mut scene);
+        let simulated = t_next.elapsed().as_secs_f64();
+        match fed {
             Fed::Frame(index) if index < settle_frames => {
                 if index % 64 == 0 {
                     progress(Progress::Settling(index, settle_frames));
@@ -560,11 +634,14 @@ pub fn export(
             }
             Fed::Frame(_) => {
                 t_first.get_or_insert_with(Instant::now);
+                let t_scene = Instant::now();
                 scene.drawing(&mut drawing, &info);
+                let built = t_scene.elapsed().as_secs_f64();
                 if let Err(e) = hl.render(&drawing, &mut rgba) {
                     failure = Some(e.into());
                     break;
                 }
+                let t_handoff = Instant::now();
                 written += 1;
                 if let Some(l) = &mut log
                     && let Err(e) = l.row(written, &scene.facts(&drawing))
@@ -582,6 +659,11 @@ pub fn export(
                 }
                 if written == 1 {
                     t_second = Some(Instant::now());
+                    render_from = hl.times;
+                } else {
+                    stage[0] += simulated;
+                    stage[1] += built;
+                    stage[2] += t_handoff.elapsed().as_secs_f64();
                 }
                 progress(Progress::Written(written));
             }
@@ -607,7 +689,17 @@ pub fn export(
             failure = Some(e.into());
         }
     }
+    let png_busy = match (&outputs.out_dir, &outputs.png) {
+        (Some(_), Some((.., busy))) => Some(busy.clone()),
+        _ => None,
+    };
     outputs.finish(failure)?;
+    let profile = frame_profile(
+        &hl.times.since(&render_from),
+        stage,
+        png_busy.map(|b| b.load(Ordering::Relaxed)),
+        written,
+    );
     let t0 = t_first.unwrap_or(t_start);
     let t1 = t_second.unwrap_or(t0);
     let seconds = t0.elapsed().as_secs_f64();
@@ -627,7 +719,34 @@ pub fn export(
         settle_seconds: (t0 - t_start).as_secs_f64(),
         interrupted,
         crossed_rpm: crossed,
+        profile,
     })
+}
+
+/// The means per frame of an export's stage times: `render` and `stage` (simulate, scene,
+/// hand-off, s) over the frames after the first, the PNG writers' `png_ns` over all
+/// `written` frames.
+fn frame_profile(
+    render: &RenderTimes,
+    stage: [f64; 3],
+    png_ns: Option<u64>,
+    written: u64,
+) -> FrameProfile {
+    let n = render.frames;
+    let ms = |s: f64| if n > 0 { 1e3 * s / n as f64 } else { 0.0 };
+    FrameProfile {
+        frames: n,
+        simulate_ms: ms(stage[0]),
+        scene_ms: ms(stage[1]),
+        ui_ms: ms(render.ui_s),
+        encode_ms: ms(render.encode_s),
+        raster_ms: ms(render.raster_s),
+        readback_ms: ms(render.readback_s),
+        handoff_ms: ms(stage[2]),
+        png_ms: png_ns
+            .filter(|_| written > 0)
+            .map(|ns| ns as f64 * 1e-6 / written as f64),
+    }
 }
 
 #[cfg(test)]

@@ -3,6 +3,8 @@
 //! [`Drawing`] into it with its own egui context for the text — what the export renders
 //! with, and what the viewer's screenshots and its offscreen twin use.
 
+use std::time::Instant;
+
 use crossbeam_channel::bounded;
 
 use super::gpu::{Gpu, GpuError};
@@ -24,6 +26,35 @@ pub enum RenderError {
     /// Bad request.
     #[error("{0}")]
     Invalid(String),
+}
+
+/// Where the offscreen frames' time went, summed over the frames rendered (s): the stages of
+/// [`Headless::render`] in order.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct RenderTimes {
+    /// Frames rendered.
+    pub frames: u64,
+    /// egui: laying out the text and tessellating it, s.
+    pub ui_s: f64,
+    /// Building the vertex data, recording the commands and submitting them, s.
+    pub encode_s: f64,
+    /// Waiting for the device to execute them: on a software adapter, the rasteriser, s.
+    pub raster_s: f64,
+    /// Mapping the readback buffer, removing the row padding (and swizzling BGRA), s.
+    pub readback_s: f64,
+}
+
+impl RenderTimes {
+    /// The times of `self` not in `earlier` (a snapshot taken before).
+    pub fn since(&self, earlier: &RenderTimes) -> RenderTimes {
+        RenderTimes {
+            frames: self.frames - earlier.frames,
+            ui_s: self.ui_s - earlier.ui_s,
+            encode_s: self.encode_s - earlier.encode_s,
+            raster_s: self.raster_s - earlier.raster_s,
+            readback_s: self.readback_s - earlier.readback_s,
+        }
+    }
 }
 
 /// An offscreen colour target and its readback buffer.
@@ -125,15 +156,18 @@ impl Offscreen {
     }
 
     /// Maps the readback buffer and copies the unpadded rows into `out` as RGBA.
-    pub fn read(&self, device: &wgpu::Device, out: &mut Vec<u8>) -> Result<(), RenderError> {
+    /// Returns the seconds spent waiting for the device (the work submitted before it).
+    pub fn read(&self, device: &wgpu::Device, out: &mut Vec<u8>) -> Result<f64, RenderError> {
         let slice = self.buffer.slice(..);
         let (tx, rx) = bounded(1);
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
+        let wait = Instant::now();
         device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let waited = wait.elapsed().as_secs_f64();
         rx.recv()
             .map_err(|e| RenderError::Readback(e.to_string()))?
             .map_err(|e| RenderError::Readback(e.to_string()))?;
@@ -157,7 +191,7 @@ impl Offscreen {
             }
         }
         self.buffer.unmap();
-        Ok(())
+        Ok(waited)
     }
 }
 
@@ -171,6 +205,8 @@ pub struct Headless {
     pub camera: Camera,
     target: Offscreen,
     ctx: egui::Context,
+    /// Where the frames' time went so far.
+    pub times: RenderTimes,
 }
 
 impl Headless {
@@ -192,6 +228,7 @@ impl Headless {
             camera: Camera::default(),
             target,
             ctx,
+            times: RenderTimes::default(),
         })
     }
 
@@ -202,6 +239,7 @@ impl Headless {
 
     /// Renders `drawing` and reads it back into `rgba` (`w·h·4` bytes, rows top to bottom).
     pub fn render(&mut self, drawing: &Drawing, rgba: &mut Vec<u8>) -> Result<(), RenderError> {
+        let t0 = Instant::now();
         let [w, h] = self.target.size();
         // Text scales with the picture: 1 px per point at 720 rows.
         let ppp = text_scale([w, h]);
@@ -230,6 +268,7 @@ impl Headless {
             renderer.paint_text(ui.painter(), drawing, &layout, &camera, ppp);
         });
         let prims = self.ctx.tessellate(out.shapes, out.pixels_per_point);
+        let t1 = Instant::now();
         let device = &self.gpu.device;
         let queue = &self.gpu.queue;
         let mut encoder = device.create_command_encoder(&Default::default());
@@ -252,7 +291,15 @@ impl Headless {
         );
         self.target.copy(&mut encoder);
         queue.submit([encoder.finish()]);
-        self.target.read(device, rgba)
+        let t2 = Instant::now();
+        let waited = self.target.read(device, rgba)?;
+        let read = t2.elapsed().as_secs_f64();
+        self.times.frames += 1;
+        self.times.ui_s += (t1 - t0).as_secs_f64();
+        self.times.encode_s += (t2 - t1).as_secs_f64();
+        self.times.raster_s += waited;
+        self.times.readback_s += read - waited;
+        Ok(())
     }
 }
 

@@ -246,7 +246,27 @@ fn the_mp4_export_decodes_back_to_its_frames() {
         cancel: None,
         mode: None,
     };
-    export(&model, &spec, &mut |_| {}, &mut |_| {}).unwrap();
+    let report = export(&model, &spec, &mut |_| {}, &mut |_| {}).unwrap();
+    // The frame profile accounts for the main thread's time without counting any twice:
+    // its stages over frames 2..12 fit in the wall time after the first frame.
+    let p = report.profile;
+    assert_eq!(p.frames, 11);
+    let stages = p.stages();
+    assert!(
+        stages.iter().all(|(_, ms)| ms.is_finite() && *ms >= 0.0),
+        "{p:?}"
+    );
+    let main_s: f64 = stages.iter().map(|(_, ms)| ms).sum::<f64>() * 1e-3 * p.frames as f64;
+    let steady_s = report.seconds - report.first_frame_seconds;
+    assert!(
+        main_s <= steady_s + 1e-4,
+        "{main_s} s of stages in {steady_s} s: {p:?}"
+    );
+    assert!(p.raster_ms + p.encode_ms > 0.0, "{p:?}");
+    assert!(
+        p.png_ms.is_some_and(|ms| ms > 0.0),
+        "PNGs were written: {p:?}"
+    );
     let names: Vec<String> = std::fs::read_dir(&dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
