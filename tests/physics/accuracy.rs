@@ -17,12 +17,18 @@ use rotorscope::solver::assembly::{AssemblyOptions, System};
 use rotorscope::solver::newmark::Integrator;
 
 /// Runs `model` at constant `rpm` for `duration` s with the time-step check over the last
-/// second: the record and the check.
-fn checked_run(model: &Model, rpm: f64, duration: f64, stride: usize) -> (Record, DtReport) {
+/// `window` s: the record and the check.
+fn checked_run(
+    model: &Model,
+    rpm: f64,
+    duration: f64,
+    stride: usize,
+    window: f64,
+) -> (Record, DtReport) {
     let mut spec = RunSpec::constant(model, rpm);
     spec.duration = duration;
     spec.stride = stride;
-    let p = plan(model, &spec.profile, duration, stride, 1.0).unwrap();
+    let p = plan(model, &spec.profile, duration, stride, window).unwrap();
     let mut integ = Integrator::new(model, spec.profile).unwrap();
     let mut record = Record::default();
     let never = AtomicBool::new(false);
@@ -86,14 +92,33 @@ fn unbalance_response(model: &Model, omega: f64, s_freq: f64) -> DVector<Complex
 
 #[test]
 fn on_a_linear_rotor_the_estimate_is_the_known_newmark_error() {
-    let model = damped_linear_rotor();
-    let rpm = 4000.0;
+    assert_estimate_is_the_known_newmark_error(&damped_linear_rotor(), 4000.0);
+}
+
+/// The single-degree-of-freedom case: a Jeffcott rotor (a 12 kg disk on a shaft of 2.5e-4 kg)
+/// with mass-proportional damping, `m ẍ + α m ẋ + k x = m e Ω² cos Ωt` in x and in y, run at
+/// 0.9 of its natural frequency, where the period error moves the amplitude most.
+#[test]
+fn on_a_single_degree_of_freedom_oscillator_the_estimate_is_the_known_newmark_error() {
+    let src = crate::common::JEFFCOTT.replace(
+        "material = { E = 2.1e11, nu = 0.3, rho = 1.0 }",
+        "material = { E = 2.1e11, nu = 0.3, rho = 1.0 }\ndamping = { alpha = 20.0, beta = 0.0 }",
+    );
+    let model = parse("jeffcott.toml", &src).unwrap();
+    let rpm = 0.9 * crate::common::jeffcott_hz(12.0, 0.02) * 60.0;
+    assert_estimate_is_the_known_newmark_error(&model, rpm);
+}
+
+/// Runs `model` (linear, damped, with unbalance) at `rpm` for 3 s with the check over the last
+/// second, and checks that the run is Newmark's discrete steady state and that the estimate of
+/// every displacement channel is its known error (the warping of the frequency) within 10%.
+fn assert_estimate_is_the_known_newmark_error(model: &Model, rpm: f64) {
     let omega = rpm * std::f64::consts::TAU / 60.0;
     let dt = model.integrator.dt;
-    let (record, report) = checked_run(&model, rpm, 3.0, 1);
+    let (record, report) = checked_run(model, rpm, 3.0, 1, 1.0);
     assert_eq!(report.verdict, Verdict::Trusted, "{:?}", report.verdict);
-    let exact = unbalance_response(&model, omega, omega);
-    let warped = unbalance_response(&model, omega, 2.0 / dt * (omega * dt / 2.0).tan());
+    let exact = unbalance_response(model, omega, omega);
+    let warped = unbalance_response(model, omega, 2.0 / dt * (omega * dt / 2.0).tan());
     let t = record.column("t_s").unwrap();
     let mut checked = 0;
     for r in &model.rotors {
@@ -137,33 +162,51 @@ fn on_a_linear_rotor_the_estimate_is_the_known_newmark_error() {
             }
         }
     }
-    assert!(checked >= 4, "{checked} channels checked");
+    assert!(checked >= 2, "{checked} channels checked");
 }
 
-/// paper-study at `rpm`, 2 s from rest: the run at the paper's dt with its check, and the
-/// same at dt/16 (recorded at the same times).
+/// paper-study at `rpm`, 2 s from rest: the run at the paper's dt with its check over the
+/// last second, and the same at dt/16 (recorded at the same times).
 fn paper_runs(rpm: f64) -> &'static (Model, Record, DtReport, Record) {
     static R1530: OnceLock<(Model, Record, DtReport, Record)> = OnceLock::new();
     static R3000: OnceLock<(Model, Record, DtReport, Record)> = OnceLock::new();
     let cell = if rpm < 2000.0 { &R1530 } else { &R3000 };
-    cell.get_or_init(|| {
-        let model = presets::load("paper-study", &[]).unwrap();
-        let (record, report) = checked_run(&model, rpm, 2.0, 1);
-        let mut fine = model.clone();
-        fine.integrator.dt /= 16.0;
-        let mut spec = RunSpec::constant(&fine, rpm);
-        spec.duration = 2.0;
-        spec.stride = 16;
-        let (reference, err) = simulate(&fine, &spec, |_, _| {});
-        assert!(err.is_none());
-        (model, record, report, reference)
-    })
+    cell.get_or_init(|| paper_pair(rpm, 2.0, 1.0))
+}
+
+/// paper-study at 3000 rpm over its start-up, 0.5 s from rest, checked over t = 0.2–0.5 s,
+/// and the same at dt/16: before the response at this speed becomes sensitive to the step.
+fn paper_start_up_3000() -> &'static (Model, Record, DtReport, Record) {
+    static R: OnceLock<(Model, Record, DtReport, Record)> = OnceLock::new();
+    R.get_or_init(|| paper_pair(3000.0, START_UP_S, START_UP_WINDOW_S))
+}
+
+/// The start-up run at 3000 rpm, s, and the window checked at its end, s.
+const START_UP_S: f64 = 0.5;
+const START_UP_WINDOW_S: f64 = 0.3;
+
+fn paper_pair(rpm: f64, duration: f64, window: f64) -> (Model, Record, DtReport, Record) {
+    let model = presets::load("paper-study", &[]).unwrap();
+    let (record, report) = checked_run(&model, rpm, duration, 1, window);
+    let mut fine = model.clone();
+    fine.integrator.dt /= 16.0;
+    let mut spec = RunSpec::constant(&fine, rpm);
+    spec.duration = duration;
+    spec.stride = 16;
+    let (reference, err) = simulate(&fine, &spec, |_, _| {});
+    assert!(err.is_none());
+    (model, record, report, reference)
 }
 
 /// The worst relative difference of the significant channels of `kind` over the last
-/// second, as the check defines it (each channel against its own peak; channels with a peak
-/// under 1% of the kind's largest left out).
+/// second (of a 2 s run), as the check defines it (each channel against its own peak;
+/// channels with a peak under 1% of the kind's largest left out).
 fn worst_difference(a: &Record, reference: &Record, kind: ChannelKind) -> f64 {
+    worst_difference_from(a, reference, kind, 1.0)
+}
+
+/// [`worst_difference`] over `t ≥ from` s.
+fn worst_difference_from(a: &Record, reference: &Record, kind: ChannelKind, from: f64) -> f64 {
     let t = reference.column("t_s").unwrap();
     let mut per = Vec::new();
     for c in &reference.columns {
@@ -173,7 +216,7 @@ fn worst_difference(a: &Record, reference: &Record, kind: ChannelKind) -> f64 {
         let x = a.column(&c.name).unwrap();
         let (mut d, mut p) = (0.0_f64, 0.0_f64);
         for k in 0..t.len() {
-            if t[k] >= 1.0 - 1e-9 {
+            if t[k] >= from - 1e-9 {
                 d = d.max((x[k] - c.values[k]).abs());
                 p = p.max(c.values[k].abs());
             }
@@ -234,6 +277,61 @@ fn at_3000_rpm_where_the_response_is_not_smooth_in_the_step_no_figure_is_given()
     )
     .unwrap_err();
     assert!(err.to_string().contains("not smooth"), "{err}");
+}
+
+/// At 3000 rpm the paper's model is smooth in the step over its start-up: there the estimate
+/// predicts the difference to dt/16 as at 1530 rpm (these are the figures the issue quotes:
+/// about 0.6% for displacements and 4% for bearing forces at the paper's dt), while the
+/// later response (above) is not, and gets no figure.
+#[test]
+fn at_3000_rpm_over_the_start_up_the_estimate_predicts_the_difference_to_a_sixteenth_of_the_step() {
+    let (_, record, report, reference) = paper_start_up_3000();
+    assert_eq!(report.verdict, Verdict::Trusted, "{:?}", report.verdict);
+    let from = START_UP_S - START_UP_WINDOW_S;
+    for kind in [ChannelKind::Displacement, ChannelKind::BearingForce] {
+        let actual = worst_difference_from(record, reference, kind, from);
+        let est = report.kinds.iter().find(|k| k.kind == kind).unwrap();
+        let ratio = est.relative / actual;
+        assert!(
+            (1.0 / 1.5..1.5).contains(&ratio),
+            "{}: estimated {:.3}%, against dt/16 {:.3}%",
+            kind.label(),
+            100.0 * est.relative,
+            100.0 * actual
+        );
+        if kind == ChannelKind::BearingForce {
+            assert!(est.relative > 0.02, "{}", est.relative);
+        }
+    }
+}
+
+/// `--accuracy 0.5%` at 3000 rpm over the start-up picks a step whose run differs from the
+/// dt/16 run by less than 0.5% in every displacement and force channel, over the whole run.
+#[test]
+fn accuracy_half_a_percent_at_3000_rpm_over_the_start_up_meets_its_target() {
+    let (model, _, _, reference) = paper_start_up_3000();
+    let mut spec = RunSpec::constant(model, 3000.0);
+    spec.duration = START_UP_S;
+    spec.stride = 1;
+    let never = AtomicBool::new(false);
+    let choice = choose_dt(model, &spec, 0.005, &never).unwrap();
+    assert!((choice.dt_s * choice.stride as f64 - model.integrator.dt).abs() < 1e-15);
+    assert!(choice.stride > 1 && choice.error_at_chosen_dt <= 0.005);
+    let mut chosen = model.clone();
+    chosen.integrator.dt = choice.dt_s;
+    spec.stride = choice.stride;
+    let (run, err) = simulate(&chosen, &spec, |_, _| {});
+    assert!(err.is_none());
+    for kind in [ChannelKind::Displacement, ChannelKind::BearingForce] {
+        let actual = worst_difference_from(&run, reference, kind, 0.0);
+        assert!(
+            actual < 0.005,
+            "{} at dt = {:e}: {:.3}% from dt/16",
+            kind.label(),
+            choice.dt_s,
+            100.0 * actual
+        );
+    }
 }
 
 #[test]
