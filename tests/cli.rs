@@ -1345,3 +1345,23 @@ fn a_down_sweep_and_both_directions_are_written() {
     }
     assert!(dir.join("both.png").exists() && dir.join("up/sweep.csv").exists());
 }
+
+/// `bench --viewer` needs a display to open the viewer on; without one it says so, and how to
+/// run it under Xvfb, before it measures anything.
+#[test]
+fn bench_viewer_without_a_display_says_how_to_run_it() {
+    let out = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+        .args(["bench", "--viewer", "--no-render", "--seconds", "60"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .expect("run rotorscope");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("--viewer: no display") && err.contains("xvfb-run"),
+        "{err}"
+    );
+    // Refused up front: the 60 s step benchmark never ran.
+    assert!(String::from_utf8_lossy(&out.stdout).is_empty());
+}

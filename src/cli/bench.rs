@@ -43,6 +43,11 @@ pub struct BenchArgs {
     /// second) on 1 worker and on every core: cases per minute and the time per case.
     #[arg(long)]
     study: bool,
+    /// Also time the viewer: `rotorscope view --size 1280x720 --bench SECONDS` in its own
+    /// process, `--repeat` times, on the display this runs under (under `xvfb-run` on a
+    /// machine without one); frames/s and the simulation's real-time factor.
+    #[arg(long)]
+    viewer: bool,
 }
 
 impl BenchArgs {
@@ -83,6 +88,83 @@ struct BenchReport {
     check_dt: Vec<CheckBench>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     study: Vec<StudyBench>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    viewer: Option<ViewerBench>,
+}
+
+/// The viewer's frame rate, from `view --bench` runs.
+#[derive(Serialize)]
+struct ViewerBench {
+    adapter: String,
+    width: u32,
+    height: u32,
+    seconds_per_run: f64,
+    /// Frames per second: the median run, with every run's spread.
+    fps: f64,
+    fps_spread: Spread,
+    /// The simulation's pace against real time (1 = kept up): the median run.
+    real_time_factor: f64,
+    real_time_factor_spread: Spread,
+}
+
+/// Fails unless this process has a display to open the viewer on.
+fn require_display() -> Result<()> {
+    let has_display = ["DISPLAY", "WAYLAND_DISPLAY"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some_and(|x| !x.is_empty()));
+    if !has_display {
+        bail!(
+            "--viewer: no display (DISPLAY and WAYLAND_DISPLAY are unset); on a machine without \
+             one run it under Xvfb: xvfb-run -a -s '-screen 0 1920x1200x24' rotorscope bench \
+             --viewer"
+        );
+    }
+    Ok(())
+}
+
+/// Runs `rotorscope view --size 1280x720 --bench seconds --json` `repeat` times on this
+/// process's display.
+fn bench_viewer(seconds: f64, repeat: usize) -> Result<ViewerBench> {
+    let exe = std::env::current_exe()?;
+    let (mut fps, mut pace) = (Vec::new(), Vec::new());
+    let mut adapter = String::new();
+    for run in 0..repeat.max(1) {
+        let out = std::process::Command::new(&exe)
+            .args(["view", "--size", "1280x720", "--json", "--bench"])
+            .arg(format!("{seconds}"))
+            .stdin(std::process::Stdio::null())
+            .output()?;
+        let text = String::from_utf8_lossy(&out.stdout);
+        if !out.status.success() {
+            bail!(
+                "--viewer: run {} of `rotorscope view --bench` failed ({}): {}",
+                run + 1,
+                out.status,
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
+        }
+        let start = text.find('{').unwrap_or(0);
+        let v: serde_json::Value = serde_json::from_str(&text[start..]).map_err(|e| {
+            anyhow::anyhow!("--viewer: `rotorscope view --bench --json` printed no report: {e}")
+        })?;
+        let (Some(f), Some(r)) = (v["fps"].as_f64(), v["real_time_factor"].as_f64()) else {
+            bail!("--viewer: the viewer's report has no fps or real_time_factor: {v}");
+        };
+        fps.push(f);
+        pace.push(r);
+        adapter = v["adapter"].as_str().unwrap_or("?").to_string();
+    }
+    let (fps, pace) = (Spread::of(fps), Spread::of(pace));
+    Ok(ViewerBench {
+        adapter,
+        width: 1280,
+        height: 720,
+        seconds_per_run: seconds,
+        fps: fps.median,
+        fps_spread: fps,
+        real_time_factor: pace.median,
+        real_time_factor_spread: pace,
+    })
 }
 
 /// The study `bench --study` runs: 2 × 6 cases of a 43-speed sweep.
@@ -381,6 +463,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if args.repeat == 0 {
         bail!("--repeat 0: give 1 or more runs");
     }
+    if args.viewer {
+        require_display()?;
+    }
     let model = presets::load(presets::DEFAULT, &[])?;
     let rpm = 3000.0;
     let mut integ =
@@ -431,10 +516,16 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     } else {
         Vec::new()
     };
+    let viewer = if args.viewer {
+        Some(bench_viewer(seconds, args.repeat)?)
+    } else {
+        None
+    };
     let report = BenchReport {
         render,
         check_dt,
         study,
+        viewer,
         rotorscope_version: env!("CARGO_PKG_VERSION"),
         machine: machine(),
         threads: 1,
@@ -527,6 +618,23 @@ fn print_report(report: &BenchReport) -> Result<()> {
             s.case_seconds_median,
             s.case_seconds_min,
             s.case_seconds_max
+        );
+    }
+    if let Some(v) = &report.viewer {
+        outln!(
+            "viewer ({}, {}x{}, {} runs of {} s): {:.1} frames/s ({:.1} to {:.1}), the simulation \
+             at {:.2}x real time ({:.2} to {:.2})",
+            v.adapter,
+            v.width,
+            v.height,
+            v.fps_spread.runs,
+            v.seconds_per_run,
+            v.fps,
+            v.fps_spread.min,
+            v.fps_spread.max,
+            v.real_time_factor,
+            v.real_time_factor_spread.min,
+            v.real_time_factor_spread.max
         );
     }
     if let Some(r) = &report.render {
