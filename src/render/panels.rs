@@ -495,11 +495,93 @@ impl Pen<'_> {
         Pos2::new(x / self.ppp, y / self.ppp)
     }
 
-    /// Small text at `(x, y)` px.
-    fn small(&self, (x, y): (f32, f32), align: Align2, text: impl ToString, color: Color32) {
-        self.painter
+    /// Small text at `(x, y)` px; returns where it went, px.
+    fn small(
+        &self,
+        (x, y): (f32, f32),
+        align: Align2,
+        text: impl ToString,
+        color: Color32,
+    ) -> [f32; 4] {
+        let r = self
+            .painter
             .text(self.pt(x, y), align, text, self.small.clone(), color);
+        [
+            r.min.x * self.ppp,
+            r.min.y * self.ppp,
+            r.max.x * self.ppp,
+            r.max.y * self.ppp,
+        ]
     }
+
+    /// The size of `text` in the small font, px.
+    fn small_size(&self, text: &str) -> [f32; 2] {
+        let g = self
+            .painter
+            .layout_no_wrap(text.to_string(), self.small.clone(), TEXT);
+        [g.size().x * self.ppp, g.size().y * self.ppp]
+    }
+}
+
+/// Where a label of `size` px beside the point `at` px goes: the first of above-right,
+/// below-right, above-left, below-left (`gap` px from the point; to the right first, so
+/// that a number does not drift toward the dot on its left) that stays inside `bounds`
+/// (`[x0, y0, x1, y1]` px) and overlaps none of `taken`; if none does, the first inside
+/// `bounds`, else above-right. Returns the anchor and alignment to paint it with, and its box.
+fn place_beside(
+    at: [f32; 2],
+    size: [f32; 2],
+    gap: [f32; 2],
+    bounds: [f32; 4],
+    taken: &[[f32; 4]],
+) -> ((f32, f32), Align2, [f32; 4]) {
+    let [x, y] = at;
+    let [w, h] = size;
+    let [gx, gy] = gap;
+    let candidates = [
+        (
+            (x + gx, y - gy),
+            Align2::LEFT_BOTTOM,
+            [x + gx, y - gy - h, x + gx + w, y - gy],
+        ),
+        (
+            (x + gx, y + gy),
+            Align2::LEFT_TOP,
+            [x + gx, y + gy, x + gx + w, y + gy + h],
+        ),
+        (
+            (x - gx, y - gy),
+            Align2::RIGHT_BOTTOM,
+            [x - gx - w, y - gy - h, x - gx, y - gy],
+        ),
+        (
+            (x - gx, y + gy),
+            Align2::RIGHT_TOP,
+            [x - gx - w, y + gy, x - gx, y + gy + h],
+        ),
+    ];
+    first_clear(&candidates, bounds, taken)
+}
+
+/// The first of `candidates` (anchor, alignment, box px) inside `bounds` and clear of
+/// `taken`; else the first inside `bounds`; else the first.
+fn first_clear(
+    candidates: &[((f32, f32), Align2, [f32; 4])],
+    bounds: [f32; 4],
+    taken: &[[f32; 4]],
+) -> ((f32, f32), Align2, [f32; 4]) {
+    let inside = |b: &[f32; 4]| {
+        b[0] >= bounds[0] && b[1] >= bounds[1] && b[2] <= bounds[2] && b[3] <= bounds[3]
+    };
+    let overlaps =
+        |a: &[f32; 4], b: &[f32; 4]| a[0] < b[2] && b[0] < a[2] && a[1] < b[3] && b[1] < a[3];
+    candidates
+        .iter()
+        .find(|c| inside(&c.2) && !taken.iter().any(|t| overlaps(&c.2, t)))
+        .or_else(|| candidates.iter().find(|c| inside(&c.2)))
+        .or(candidates.first())
+        .copied()
+        .unwrap_or(((0.0, 0.0), Align2::LEFT_TOP, [0.0; 4]))
 }
 
 /// Paints the frame's text with egui (`ppp`: pixels per egui point).
@@ -658,24 +740,42 @@ fn campbell_text(pen: &Pen, c: &CampbellPanel, r: Rect, scale: f32) {
         );
     }
     pen.small((x0 + 4.0, y0 + 2.0), Align2::LEFT_TOP, "Hz", DIM);
+    // The critical speeds' dots, then the lines' labels (below the line's end, or above it
+    // where a dot is in the way), then the dots' numbers: nothing covers what came before.
+    let mut taken: Vec<[f32; 4]> = c
+        .criticals
+        .iter()
+        .filter(|x| x.number.is_some())
+        .map(|x| {
+            let q = campbell_px(c, p, [x.rpm, x.hz]);
+            [q[0] - 5.0, q[1] - 5.0, q[0] + 5.0, q[1] + 5.0]
+        })
+        .collect();
     for l in &c.lines {
-        let q = campbell_px(c, p, l.to);
-        pen.small(
-            (q[0] - 3.0, q[1] + 2.0),
-            Align2::RIGHT_TOP,
-            &l.label,
-            srgb(line_color(l.rotor)),
+        let [x, y] = campbell_px(c, p, l.to);
+        let [w, h] = pen.small_size(&l.label);
+        let below = [x - 3.0 - w, y + 2.0, x - 3.0, y + 2.0 + h];
+        let above = [x - 3.0 - w, y - 2.0 - h, x - 3.0, y - 2.0];
+        let (at, align, rect) = first_clear(
+            &[
+                ((x - 3.0, y + 2.0), Align2::RIGHT_TOP, below),
+                ((x - 3.0, y - 2.0), Align2::RIGHT_BOTTOM, above),
+            ],
+            [x0, y0, x1, y1],
+            &taken,
         );
+        pen.small(at, align, &l.label, srgb(line_color(l.rotor)));
+        taken.push(rect);
     }
+    // A critical speed's number goes beside its dot where it stays in the plot and clear of
+    // the lines' labels and the other numbers (near the right edge: to the dot's left).
     for x in &c.criticals {
         if let Some(n) = x.number {
             let q = campbell_px(c, p, [x.rpm, x.hz]);
-            pen.small(
-                (q[0] + 6.0, q[1] - 4.0),
-                Align2::LEFT_BOTTOM,
-                n,
-                srgb(CRITICAL),
-            );
+            let text = n.to_string();
+            let (at, align, rect) = place_beside(q, pen.small_size(&text), [6.0, 4.0], p, &taken);
+            pen.small(at, align, &text, srgb(CRITICAL));
+            taken.push(rect);
         }
     }
 }
@@ -860,5 +960,61 @@ fn excitation_labels(pen: &Pen, s: &SpectrumPanel, y0: f32, fx: &dyn Fn(f32) -> 
             &mk.label,
             srgb(marker_color(&mk.label)),
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::place_beside;
+
+    const PLOT: [f32; 4] = [0.0, 0.0, 200.0, 100.0];
+
+    #[test]
+    fn a_number_goes_above_right_of_its_dot_where_there_is_room() {
+        let (_, _, r) = place_beside([50.0, 50.0], [8.0, 12.0], [6.0, 4.0], PLOT, &[]);
+        assert_eq!(r, [56.0, 34.0, 64.0, 46.0]);
+    }
+
+    #[test]
+    fn near_the_right_edge_a_number_goes_to_the_left_of_its_dot() {
+        // The paper-study picture: the second critical at the panel's right end.
+        let (_, _, r) = place_beside([195.0, 50.0], [8.0, 12.0], [6.0, 4.0], PLOT, &[]);
+        assert!(r[2] <= 195.0 && r[0] >= PLOT[0], "{r:?}");
+    }
+
+    #[test]
+    fn a_number_keeps_clear_of_a_lines_label() {
+        // "1x HP" right-aligned at the right edge, just above-left and above-right of the dot.
+        let label = [150.0, 30.0, 197.0, 47.0];
+        let (_, _, r) = place_beside([180.0, 50.0], [8.0, 12.0], [6.0, 4.0], PLOT, &[label]);
+        let clear = r[2] <= label[0] || r[0] >= label[2] || r[3] <= label[1] || r[1] >= label[3];
+        assert!(clear, "{r:?} overlaps {label:?}");
+        assert!(
+            r[0] >= 0.0 && r[2] <= 200.0 && r[1] >= 0.0 && r[3] <= 100.0,
+            "{r:?}"
+        );
+    }
+
+    #[test]
+    fn a_lines_label_moves_above_its_end_when_a_critical_dot_is_below() {
+        use egui::Align2;
+        // "1x HP" (40 × 12 px) at the end (197, 20) of its line; a dot just below the end.
+        let (x, y, w, h) = (197.0, 20.0, 40.0, 12.0);
+        let below = [x - 3.0 - w, y + 2.0, x - 3.0, y + 2.0 + h];
+        let above = [x - 3.0 - w, y - 2.0 - h, x - 3.0, y - 2.0];
+        let dot = [180.0, 21.0, 190.0, 31.0];
+        let cands = [
+            ((x - 3.0, y + 2.0), Align2::RIGHT_TOP, below),
+            ((x - 3.0, y - 2.0), Align2::RIGHT_BOTTOM, above),
+        ];
+        assert_eq!(super::first_clear(&cands, PLOT, &[dot]).2, above);
+        assert_eq!(super::first_clear(&cands, PLOT, &[]).2, below);
+    }
+
+    #[test]
+    fn with_no_clear_place_a_number_still_stays_inside_the_plot() {
+        let everywhere = [0.0, 0.0, 200.0, 100.0];
+        let (_, _, r) = place_beside([195.0, 50.0], [8.0, 12.0], [6.0, 4.0], PLOT, &[everywhere]);
+        assert!(r[2] <= 200.0 && r[0] >= 0.0, "{r:?}");
     }
 }
