@@ -176,6 +176,7 @@ fn lu_factor_n<const N: usize>(a: &mut [f64], pivots: &mut [usize]) -> bool {
 fn lu_solve_n<const N: usize>(a: &[f64], pivots: &[usize], b: &mut [f64]) {
     let (a, pivots, b) = (&a[..N * N], &pivots[..N], &mut b[..N]);
     for (k, &p) in pivots.iter().enumerate() {
+        // `p < N` always; the `min` only lets the compiler drop the bounds check.
         b.swap(k, p.min(N - 1));
     }
     for k in 0..N {

@@ -365,6 +365,16 @@ impl Integrator {
         Ok(me)
     }
 
+    /// Turns every Hertz bearing's ball table to its cage angle at reference rotor angle
+    /// `theta` (rad).
+    fn set_cages(&mut self, theta: f64) {
+        for (e, balls) in self.elements.iter().zip(self.balls.iter_mut()) {
+            if matches!(e.kind, NlKind::Hertz { .. }) {
+                balls.set_cage(e.cage_sc(theta));
+            }
+        }
+    }
+
     /// `P x` for the relative coordinates: `out[2e+r] = x[a_r] − x[b_r]`.
     fn relative_into(elements: &[NlElement], x: &DVector<f64>, out: &mut [f64]) {
         for (e, o) in elements.iter().zip(out.chunks_exact_mut(2)) {
@@ -592,11 +602,7 @@ impl Integrator {
         for v in &mut self.vrel {
             *v = -*v;
         }
-        for (e, balls) in self.elements.iter().zip(self.balls.iter_mut()) {
-            if matches!(e.kind, NlKind::Hertz { .. }) {
-                balls.set_cage(e.cage_sc(theta1));
-            }
-        }
+        self.set_cages(theta1);
         // Initial guess: cubic extrapolation of the last three converged coordinates, which
         // leaves an error of order (ωΔt)³ so that one Newton correction usually converges;
         // before there is a history, the linear predictor corrected by the last forces.
@@ -959,12 +965,7 @@ impl Integrator {
         spmv_add(&self.k, &self.q, &mut f, -1.0);
         let c_now = &self.c_struct + &(&self.g_ref * self.profile.omega(self.t));
         spmv_add(&c_now, &self.v, &mut f, -1.0);
-        let theta = self.profile.theta(self.t);
-        for (e, balls) in self.elements.iter().zip(self.balls.iter_mut()) {
-            if matches!(e.kind, NlKind::Hertz { .. }) {
-                balls.set_cage(e.cage_sc(theta));
-            }
-        }
+        self.set_cages(self.profile.theta(self.t));
         Self::relative_into(&self.elements, &self.q, &mut self.d);
         Self::relative_into(&self.elements, &self.v, &mut self.vrel);
         // With a1 = 0 the element rate is the velocity itself.

@@ -233,9 +233,23 @@ fn worst_difference_from(a: &Record, reference: &Record, kind: ChannelKind, from
 #[test]
 fn at_1530_rpm_the_estimate_predicts_the_difference_to_a_sixteenth_of_the_step() {
     let (_, record, report, reference) = paper_runs(1530.0);
+    // The paper's step is not free: the bearing forces are off by several percent.
+    assert_estimate_predicts_the_difference(record, report, reference, 1.0, 0.01);
+}
+
+/// The estimate of displacements and bearing forces over `t ≥ from` s is within a factor of
+/// 1.5 of the difference of `record` to `reference` (dt/16), and the bearing forces' is above
+/// `force_floor`.
+fn assert_estimate_predicts_the_difference(
+    record: &Record,
+    report: &DtReport,
+    reference: &Record,
+    from: f64,
+    force_floor: f64,
+) {
     assert_eq!(report.verdict, Verdict::Trusted, "{:?}", report.verdict);
     for kind in [ChannelKind::Displacement, ChannelKind::BearingForce] {
-        let actual = worst_difference(record, reference, kind);
+        let actual = worst_difference_from(record, reference, kind, from);
         let est = report.kinds.iter().find(|k| k.kind == kind).unwrap();
         let ratio = est.relative / actual;
         assert!(
@@ -245,9 +259,8 @@ fn at_1530_rpm_the_estimate_predicts_the_difference_to_a_sixteenth_of_the_step()
             100.0 * est.relative,
             100.0 * actual
         );
-        // The paper's step is not free: the bearing forces are off by several percent.
         if kind == ChannelKind::BearingForce {
-            assert!(est.relative > 0.01, "{}", est.relative);
+            assert!(est.relative > force_floor, "{}", est.relative);
         }
     }
 }
@@ -286,23 +299,8 @@ fn at_3000_rpm_where_the_response_is_not_smooth_in_the_step_no_figure_is_given()
 #[test]
 fn at_3000_rpm_over_the_start_up_the_estimate_predicts_the_difference_to_a_sixteenth_of_the_step() {
     let (_, record, report, reference) = paper_start_up_3000();
-    assert_eq!(report.verdict, Verdict::Trusted, "{:?}", report.verdict);
     let from = START_UP_S - START_UP_WINDOW_S;
-    for kind in [ChannelKind::Displacement, ChannelKind::BearingForce] {
-        let actual = worst_difference_from(record, reference, kind, from);
-        let est = report.kinds.iter().find(|k| k.kind == kind).unwrap();
-        let ratio = est.relative / actual;
-        assert!(
-            (1.0 / 1.5..1.5).contains(&ratio),
-            "{}: estimated {:.3}%, against dt/16 {:.3}%",
-            kind.label(),
-            100.0 * est.relative,
-            100.0 * actual
-        );
-        if kind == ChannelKind::BearingForce {
-            assert!(est.relative > 0.02, "{}", est.relative);
-        }
-    }
+    assert_estimate_predicts_the_difference(record, report, reference, from, 0.02);
 }
 
 /// `--accuracy 0.5%` at 3000 rpm over the start-up picks a step whose run differs from the
@@ -310,35 +308,27 @@ fn at_3000_rpm_over_the_start_up_the_estimate_predicts_the_difference_to_a_sixte
 #[test]
 fn accuracy_half_a_percent_at_3000_rpm_over_the_start_up_meets_its_target() {
     let (model, _, _, reference) = paper_start_up_3000();
-    let mut spec = RunSpec::constant(model, 3000.0);
-    spec.duration = START_UP_S;
-    spec.stride = 1;
-    let never = AtomicBool::new(false);
-    let choice = choose_dt(model, &spec, 0.005, &never).unwrap();
-    assert!((choice.dt_s * choice.stride as f64 - model.integrator.dt).abs() < 1e-15);
-    assert!(choice.stride > 1 && choice.error_at_chosen_dt <= 0.005);
-    let mut chosen = model.clone();
-    chosen.integrator.dt = choice.dt_s;
-    spec.stride = choice.stride;
-    let (run, err) = simulate(&chosen, &spec, |_, _| {});
-    assert!(err.is_none());
-    for kind in [ChannelKind::Displacement, ChannelKind::BearingForce] {
-        let actual = worst_difference_from(&run, reference, kind, 0.0);
-        assert!(
-            actual < 0.005,
-            "{} at dt = {:e}: {:.3}% from dt/16",
-            kind.label(),
-            choice.dt_s,
-            100.0 * actual
-        );
-    }
+    assert_half_a_percent_choice_meets_its_target(model, reference, 3000.0, START_UP_S, 0.0);
 }
 
 #[test]
 fn accuracy_half_a_percent_at_1530_rpm_meets_its_target() {
     let (model, _, _, reference) = paper_runs(1530.0);
-    let mut spec = RunSpec::constant(model, 1530.0);
-    spec.duration = 2.0;
+    assert_half_a_percent_choice_meets_its_target(model, reference, 1530.0, 2.0, 1.0);
+}
+
+/// `choose_dt` for 0.5% on `model` at `rpm` for `duration` s keeps the output interval, and
+/// the run at the step it picks is within 0.5% of `reference` (dt/16) over `t ≥ from` s in
+/// every displacement and force channel.
+fn assert_half_a_percent_choice_meets_its_target(
+    model: &Model,
+    reference: &Record,
+    rpm: f64,
+    duration: f64,
+    from: f64,
+) {
+    let mut spec = RunSpec::constant(model, rpm);
+    spec.duration = duration;
     spec.stride = 1;
     let never = AtomicBool::new(false);
     let choice = choose_dt(model, &spec, 0.005, &never).unwrap();
@@ -351,7 +341,7 @@ fn accuracy_half_a_percent_at_1530_rpm_meets_its_target() {
     let (run, err) = simulate(&chosen, &spec, |_, _| {});
     assert!(err.is_none());
     for kind in [ChannelKind::Displacement, ChannelKind::BearingForce] {
-        let actual = worst_difference(&run, reference, kind);
+        let actual = worst_difference_from(&run, reference, kind, from);
         assert!(
             actual < 0.005,
             "{} at dt = {:e}: {:.3}% from dt/16",
