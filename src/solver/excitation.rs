@@ -81,15 +81,27 @@ pub(crate) fn add_unbalance(
     t: f64,
     f: &mut DVector<f64>,
 ) {
+    let th = profile.theta(t);
+    add_unbalance_turned(profile, unbalance, t, f, |ratio| (ratio * th).sin_cos());
+}
+
+/// [`add_unbalance`] with each rotor's `(sin, cos)` of its angle, by speed ratio, from
+/// `sin_cos` (the integrator turns them step by step at constant speed).
+pub(crate) fn add_unbalance_turned(
+    profile: &SpeedProfile,
+    unbalance: &[Unbalance],
+    t: f64,
+    f: &mut DVector<f64>,
+    sin_cos: impl Fn(f64) -> (f64, f64),
+) {
     let w = profile.omega(t);
     let al = profile.alpha(t);
-    let th = profile.theta(t);
-    // Disks are grouped by rotor: each rotor's angle costs one sin_cos.
+    // Disks are grouped by rotor: each rotor's angle is looked up once.
     let mut last = (f64::NAN, 0.0, 1.0);
     for u in unbalance {
         let (wr, ar) = (u.ratio * w, u.ratio * al);
         if u.ratio != last.0 {
-            let (s, c) = (u.ratio * th).sin_cos();
+            let (s, c) = sin_cos(u.ratio);
             last = (u.ratio, s, c);
         }
         let (s0, c0) = (last.1, last.2);

@@ -7,3 +7,4 @@ pub mod kernels;
 pub mod newmark;
 pub mod nonlinear;
 pub mod profile;
+pub mod turning;

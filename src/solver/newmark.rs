@@ -24,9 +24,10 @@ use super::kernels::{
 use nalgebra_sparse::CsrMatrix;
 
 use super::excitation::{
-    Unbalance, add_forcing, add_unbalance, gravity_load, spmv_add, unbalances,
+    Unbalance, add_forcing, add_unbalance_turned, gravity_load, spmv_add, unbalances,
 };
 pub use super::profile::SpeedProfile;
+use super::turning::Turning;
 use crate::model::{BearingKind, DOF_PER_NODE, IntegratorSettings, Model};
 use crate::solver::assembly::{AssemblyError, AssemblyOptions, System};
 use crate::solver::nonlinear::{BallDirs, NlElement, NlEval, NlKind};
@@ -175,6 +176,8 @@ pub struct Integrator {
     pivots: Vec<usize>,
     /// Each element's ball directions at the step's cage angle (empty but for Hertz bearings).
     balls: Vec<BallDirs>,
+    /// Sines and cosines of the rotors' and cages' angles, turned step by step.
+    turning: Turning,
     /// The last three converged relative coordinates, newest first.
     history: [Vec<f64>; 3],
     history_len: usize,
@@ -300,6 +303,13 @@ impl Integrator {
             .collect();
 
         let unbalance = unbalances(model);
+        let turning = Turning::new(
+            unbalance
+                .iter()
+                .map(|u| u.ratio)
+                .chain(elements.iter().filter_map(NlElement::cage_ratio))
+                .collect::<Vec<_>>(),
+        );
         let gravity = gravity_load(model, &sys.m);
 
         let mut me = Self {
@@ -333,6 +343,7 @@ impl Integrator {
             tables,
             evals: vec![NlEval::default(); elements.len()],
             balls: elements.iter().map(NlElement::ball_dirs).collect(),
+            turning,
             elements,
             w: DMatrix::zeros(n, nr),
             t_mat: vec![0.0; nr * nr],
@@ -363,6 +374,16 @@ impl Integrator {
         me.factor(profile.omega(0.0))?;
         me.initial_acceleration()?;
         Ok(me)
+    }
+
+    /// Turns every Hertz bearing's ball table to its cage angle at the step's reference angle
+    /// `theta` (rad), from [`Turning`] (which [`Turning::advance`] has moved there).
+    fn set_cages_turned(&mut self, theta: f64) {
+        for (e, balls) in self.elements.iter().zip(self.balls.iter_mut()) {
+            if let Some(r) = e.cage_ratio() {
+                balls.set_cage(self.turning.sin_cos(r, theta));
+            }
+        }
     }
 
     /// Turns every Hertz bearing's ball table to its cage angle at reference rotor angle
@@ -466,6 +487,7 @@ impl Integrator {
     }
 
     fn initial_acceleration(&mut self) -> Result<(), SolverError> {
+        self.turning.reset(&self.profile, self.dt);
         // M a0 = F(0) − K q − C q̇ − f_nl(q) at rest: only F(0) remains.
         let mut f = DVector::zeros(self.n);
         add_forcing(&self.profile, &self.unbalance, &self.gravity, 0.0, &mut f);
@@ -518,7 +540,13 @@ impl Integrator {
                 self.r[d] = 0.0;
             }
         }
-        add_unbalance(&self.profile, &self.unbalance, t1, &mut self.r);
+        let theta1 = self.profile.theta(t1);
+        self.turning.advance(theta1);
+        let turning = &self.turning;
+        add_unbalance_turned(&self.profile, &self.unbalance, t1, &mut self.r, |r| {
+            turning.sin_cos(r, theta1)
+        });
+        self.set_cages_turned(theta1);
         for b in &mut self.blocks {
             let len = b.len;
             b.rhs[..len].copy_from_slice(&self.z1.as_slice()[b.offset..b.offset + len]);
@@ -538,10 +566,9 @@ impl Integrator {
                 false,
             );
         }
-        let theta1 = self.profile.theta(t1);
         let dw = omega1 - self.omega_factored;
         if dw == 0.0 {
-            self.solve_nonlinear(t1, theta1)?;
+            self.solve_nonlinear(t1)?;
         } else {
             // Gyroscopic speed correction −Δω G_ref v_{n+1}, iterated to convergence: each pass
             // adds K̂⁻¹ of its change to q_lin (a contraction of order Δω·Δt).
@@ -564,7 +591,7 @@ impl Integrator {
                 }
                 Self::apply_blocks(&self.blocks, &self.r, &mut self.tmp);
                 self.qlin += &self.tmp;
-                self.solve_nonlinear(t1, theta1)?;
+                self.solve_nonlinear(t1)?;
                 let change = self.tmp.amax();
                 if change <= self.settings.newton_tol * (self.q_new.amax() + NEWTON_LENGTH_FLOOR)
                     || pass + 1 == GYRO_PASSES
@@ -588,7 +615,7 @@ impl Integrator {
     }
 
     /// Newton on the elements' relative coordinates; writes `q_new = q_lin − W φ(d)`.
-    fn solve_nonlinear(&mut self, t1: f64, theta1: f64) -> Result<(), SolverError> {
+    fn solve_nonlinear(&mut self, t1: f64) -> Result<(), SolverError> {
         let nr = self.d.len();
         if nr == 0 {
             self.q_new.copy_from(&self.qlin);
@@ -602,7 +629,6 @@ impl Integrator {
         for v in &mut self.vrel {
             *v = -*v;
         }
-        self.set_cages(theta1);
         // Initial guess: cubic extrapolation of the last three converged coordinates, which
         // leaves an error of order (ωΔt)³ so that one Newton correction usually converges;
         // before there is a history, the linear predictor corrected by the last forces.
@@ -951,6 +977,7 @@ impl Integrator {
     /// Recomputes the acceleration from the equations of motion at the current time and
     /// state (and the elements' forces and cage angles with it); forgets the Newton history.
     fn update_acceleration(&mut self) -> Result<(), SolverError> {
+        self.turning.reset(&self.profile, self.dt);
         if !self.tables.is_empty() {
             self.update_tables(self.profile.omega(self.t));
         }

@@ -137,6 +137,14 @@ impl NlElement {
         }
     }
 
+    /// The cage's angle per reference rotor angle of a Hertz bearing; `None` for the others.
+    pub fn cage_ratio(&self) -> Option<f64> {
+        match &self.kind {
+            NlKind::Hertz { cage_ratio, .. } => Some(*cage_ratio),
+            _ => None,
+        }
+    }
+
     /// The ball table this element needs in [`NlElement::eval`]: the balls of a Hertz
     /// bearing, empty for the others.
     pub fn ball_dirs(&self) -> BallDirs {

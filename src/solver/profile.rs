@@ -123,6 +123,17 @@ impl SpeedProfile {
         }
     }
 
+    /// The reference speed, rad/s, when it is the same at every time (a constant-speed
+    /// profile); `None` for ramps and run-ups.
+    pub fn constant_omega(&self) -> Option<f64> {
+        match *self {
+            SpeedProfile::Constant { .. } | SpeedProfile::ConstantFrom { .. } => {
+                Some(self.omega(0.0))
+            }
+            _ => None,
+        }
+    }
+
     /// The largest speed it reaches, rpm.
     pub fn max_rpm(&self) -> f64 {
         match *self {

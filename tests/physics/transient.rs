@@ -462,7 +462,18 @@ fn a_run_up_passes_the_speed_range_and_refactors_consistently() {
     };
     let (a, _) = simulate(&model, &spec_c, |_, _| {});
     let (b, _) = simulate(&model, &spec_r, |_, _| {});
-    assert_eq!(a.column("HP:3_x_m"), b.column("HP:3_x_m"));
+    // Not to the last bit: at constant speed the unbalance and cage angles are turned by a
+    // fixed rotation per step (`solver::turning`), under a run-up evaluated directly, which
+    // differs by round-off (1e-14 in a sine). A gyroscopic matrix off by even 0.1% of the
+    // speed would move the response by far more than 1e-9 of its peak.
+    let (xa, xb) = (a.column("HP:3_x_m").unwrap(), b.column("HP:3_x_m").unwrap());
+    assert_eq!(xa.len(), xb.len());
+    let peak = xa.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let worst = xa
+        .iter()
+        .zip(xb)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    assert!(peak > 0.0 && worst <= 1e-9 * peak, "{worst:e} of {peak:e}");
     // A real run-up: the speed column ramps linearly, and the run completes.
     let spec = RunSpec {
         profile: SpeedProfile::RunUp {
