@@ -866,21 +866,41 @@ where
     let level = |v: f64| {
         ((20.0 * (v.max(1e-300) / zmax).log10() + m.range_db) / m.range_db).clamp(0.0, 1.0)
     };
+    // Each column is one rectangle in the floor colour (most cells of a cascade lie 80 dB
+    // below its peak) with the cells above the floor on top, neighbours of the same colour
+    // merged: the same picture as a rectangle per cell, in about a tenth of the elements
+    // (the paper's sweep: 256 000 cells, 17 000 rectangles), so the SVG stays small and
+    // its rasterisation fast. A column without cells (a failed speed) stays blank.
+    let floor = viridis(0.0);
     for (i, col) in m.z.iter().enumerate() {
         let x = m.x[i];
-        c.draw_series(
-            col.iter()
-                .enumerate()
-                .filter(|(j, _)| *j < m.y.len())
-                .map(|(j, v)| {
-                    let y = m.y[j];
-                    Rectangle::new(
-                        [(x - dx / 2.0, y - dy / 2.0), (x + dx / 2.0, y + dy / 2.0)],
-                        viridis(level(*v)).filled(),
-                    )
-                }),
-        )
-        .map_err(e)?;
+        let n = col.len().min(m.y.len());
+        if n == 0 {
+            continue;
+        }
+        let cell = |j0: usize, j1: usize, colour: RGBColor| {
+            Rectangle::new(
+                [
+                    (x - dx / 2.0, m.y[j0] - dy / 2.0),
+                    (x + dx / 2.0, m.y[j1] + dy / 2.0),
+                ],
+                colour.filled(),
+            )
+        };
+        let mut rects = vec![cell(0, n - 1, floor)];
+        let mut j = 0;
+        while j < n {
+            let colour = viridis(level(col[j]));
+            let mut k = j + 1;
+            while k < n && viridis(level(col[k])) == colour {
+                k += 1;
+            }
+            if colour != floor {
+                rects.push(cell(j, k - 1, colour));
+            }
+            j = k;
+        }
+        c.draw_series(rects).map_err(e)?;
     }
     // Order lines: white, 1× dashed and 2× dotted, each named where it leaves the frame.
     let plot = c.plotting_area().strip_coord_spec();
@@ -1057,6 +1077,43 @@ mod tick_tests {
             with_exponent("secant bending stiffness, N·m/rad", 6),
             "secant bending stiffness ×10⁶, N·m/rad"
         );
+    }
+
+    /// A colour map draws a column's floor as one rectangle and merges neighbours of one
+    /// colour: a 120 × 300 map with one bright run of 11 cells is 119 floor rectangles (the
+    /// empty column stays blank) and one bright one, besides the colour bar's steps.
+    #[test]
+    fn a_colour_map_merges_its_floor_and_runs_of_one_colour() {
+        let dir = std::env::temp_dir().join(format!("rotorscope-map-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (nx, ny) = (120, 300);
+        let mut z = vec![vec![1e-12; ny]; nx];
+        for v in &mut z[7][100..111] {
+            *v = 1.0;
+        }
+        z[50].clear();
+        let map = ColorMap {
+            title: "merge".into(),
+            x_label: "speed, rpm".into(),
+            y_label: "frequency, Hz".into(),
+            z_label: "amplitude, dB".into(),
+            x: (0..nx).map(|i| 1000.0 + 10.0 * i as f64).collect(),
+            y: (0..ny).map(|j| j as f64).collect(),
+            z,
+            range_db: 80.0,
+            overlay: Vec::new(),
+        };
+        color_map(&dir.join("map"), &map, (800, 500)).unwrap();
+        let svg = std::fs::read_to_string(dir.join("map.svg"))
+            .unwrap()
+            .to_lowercase();
+        let fills = |hex: &str| svg.matches(&format!("fill=\"{hex}\"")).count();
+        let (floor, top) = (viridis(0.0), viridis(1.0));
+        let hex = |c: RGBColor| format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2);
+        // The colour bar has one step of each end colour.
+        assert_eq!(fills(&hex(floor)), 119 + 1, "floor rectangles");
+        assert_eq!(fills(&hex(top)), 1 + 1, "bright rectangles");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     /// A figure of values near 9.6e6 (a joint's stiffness): every tick label in the SVG is at
