@@ -351,3 +351,55 @@ fn the_viewer_animates_a_mode_alone() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--mode 0: give a mode number"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `view --bench 1 --json` reports where its frames went: every stage of a redraw, the
+/// rasteriser apart from the hand-over to X, and stages that add up to the measured frame
+/// period (1000 / fps ms) — the table docs/performance.md quotes.
+#[test]
+fn the_viewer_bench_reports_where_a_frame_goes() {
+    let d = display();
+    let out = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+        .args(["view", "--size", "640x400", "--bench", "1", "--json"])
+        .env("DISPLAY", &d.name)
+        .env("XDG_RUNTIME_DIR", runtime_dir())
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "viewer failed:\n{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_str(&stdout[stdout.find('{').unwrap()..]).unwrap();
+    let fps = v["fps"].as_f64().unwrap();
+    let p = &v["profile"];
+    assert!(p["frames"].as_u64().unwrap() > 5, "{p}");
+    let stages = [
+        "drain",
+        "scene",
+        "ui",
+        "tessellate",
+        "acquire",
+        "encode",
+        "raster",
+        "present",
+        "between",
+    ];
+    let mut total = 0.0;
+    for s in stages {
+        let ms = p[format!("{s}_ms")]
+            .as_f64()
+            .unwrap_or_else(|| panic!("no {s}_ms in {p}"));
+        assert!(ms.is_finite() && ms >= 0.0, "{s}: {ms}");
+        total += ms;
+    }
+    // Under --bench the redraw waits for the device before presenting: the software
+    // rasteriser's time shows in its own row.
+    assert!(p["raster_ms"].as_f64().unwrap() > 0.0, "{p}");
+    let period = 1000.0 / fps;
+    assert!(
+        (total - period).abs() <= 0.1 * period,
+        "stages add up to {total:.2} ms, the frame period is {period:.2} ms: {p}"
+    );
+}

@@ -105,6 +105,37 @@ struct ViewerBench {
     /// The simulation's pace against real time (1 = kept up): the median run.
     real_time_factor: f64,
     real_time_factor_spread: Spread,
+    /// Where the median run's frames went (`view --bench`'s profile).
+    profile: Option<serde_json::Value>,
+}
+
+/// The viewer's stages (as `view --bench --json` names them, without `_ms`), in order.
+const VIEWER_STAGES: [&str; 9] = [
+    "drain",
+    "scene",
+    "ui",
+    "tessellate",
+    "acquire",
+    "encode",
+    "raster",
+    "present",
+    "between",
+];
+
+/// "per frame (ms, mean of N frames): drain 0.10, …" from the viewer's JSON profile.
+fn viewer_profile_line(p: &serde_json::Value) -> String {
+    let stages: Vec<String> = VIEWER_STAGES
+        .iter()
+        .map(|name| match p[format!("{name}_ms")].as_f64() {
+            Some(ms) => format!("{name} {ms:.2}"),
+            None => format!("{name} ?"),
+        })
+        .collect();
+    format!(
+        "per frame (ms, mean of {} frames): {}",
+        p["frames"].as_u64().unwrap_or(0),
+        stages.join(", ")
+    )
 }
 
 /// Fails unless this process has a display to open the viewer on.
@@ -127,6 +158,7 @@ fn require_display() -> Result<()> {
 fn bench_viewer(seconds: f64, repeat: usize) -> Result<ViewerBench> {
     let exe = std::env::current_exe()?;
     let (mut fps, mut pace) = (Vec::new(), Vec::new());
+    let mut profiles = Vec::new();
     let mut adapter = String::new();
     for run in 0..repeat.max(1) {
         let out = std::process::Command::new(&exe)
@@ -152,9 +184,16 @@ fn bench_viewer(seconds: f64, repeat: usize) -> Result<ViewerBench> {
         };
         fps.push(f);
         pace.push(r);
+        profiles.push((f, v["profile"].clone()));
         adapter = v["adapter"].as_str().unwrap_or("?").to_string();
     }
     let (fps, pace) = (Spread::of(fps), Spread::of(pace));
+    // The profile of the run whose frame rate is the median.
+    profiles.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let profile = profiles
+        .get(profiles.len() / 2)
+        .map(|(_, p)| p.clone())
+        .filter(|p| p.is_object());
     Ok(ViewerBench {
         adapter,
         width: 1280,
@@ -164,6 +203,7 @@ fn bench_viewer(seconds: f64, repeat: usize) -> Result<ViewerBench> {
         fps_spread: fps,
         real_time_factor: pace.median,
         real_time_factor_spread: pace,
+        profile,
     })
 }
 
@@ -636,6 +676,9 @@ fn print_report(report: &BenchReport) -> Result<()> {
             v.real_time_factor_spread.min,
             v.real_time_factor_spread.max
         );
+        if let Some(p) = &v.profile {
+            outln!("  viewer, the median run: {}", viewer_profile_line(p));
+        }
     }
     if let Some(r) = &report.render {
         outln!(

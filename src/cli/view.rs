@@ -116,6 +116,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
                 report.real_time_factor,
                 report.dropped
             );
+            outln!("  {}", report.profile.summary());
         }
     } else if let Some(p) = &args.last_frame {
         if let Some(b) = &report.banner {

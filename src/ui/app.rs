@@ -10,6 +10,27 @@ fn campbell_range(rpm: f64) -> f64 {
     (2.0 * rpm).max(2400.0)
 }
 
+/// On a software rasteriser every triangle costs: the controls' widgets (text fields, buttons,
+/// combo boxes) get square corners and egui's anti-aliasing feather strips are left out.
+/// Under Xvfb at 1280×720 that halves egui's triangles (5 664 → 2 276) and takes the frame's
+/// rasterisation from 16.5 to 12.8 ms; the widgets are axis-aligned rectangles, which need
+/// no anti-aliasing, and the text (glyph textures) is unchanged. On a GPU egui keeps its look.
+fn lighten_for_software(ctx: &egui::Context) {
+    ctx.all_styles_mut(|style| {
+        let w = &mut style.visuals.widgets;
+        for v in [
+            &mut w.noninteractive,
+            &mut w.inactive,
+            &mut w.hovered,
+            &mut w.active,
+            &mut w.open,
+        ] {
+            v.corner_radius = egui::CornerRadius::ZERO;
+        }
+    });
+    ctx.tessellation_options_mut(|o| o.feathering = false);
+}
+
 impl App {
     pub(super) fn new(opts: ViewerOptions) -> Result<Self, ViewerError> {
         let scene = Scene::new(&opts.model, opts.scene.clone())?;
@@ -43,6 +64,8 @@ impl App {
             rt_factor: 0.0,
             last_meter: (Instant::now(), 0, 0.0),
             bench_meter: None,
+            clock: Default::default(),
+            drain_s: 0.0,
             report: ViewerReport::default(),
             error: None,
             sim_error: None,
@@ -87,6 +110,9 @@ impl App {
             .map_err(|e| ViewerError::Surface(e.to_string()))?;
         let adapter = gpu::request_adapter(&instance, &backends, Some(&surface))?;
         let (device, queue) = request_device(&adapter)?;
+        if adapter.get_info().device_type == wgpu::DeviceType::Cpu {
+            lighten_for_software(&self.ctx);
+        }
         let size = window.inner_size();
         let caps = surface.get_capabilities(&adapter);
         let format = caps
@@ -306,6 +332,7 @@ impl App {
             && self.bench_meter.is_none()
             && self.started.elapsed() > Duration::from_secs(1)
         {
+            self.clock.restart();
             self.bench_meter = Some(Meter {
                 start: now,
                 frames0: self.frames,
@@ -324,6 +351,7 @@ impl App {
             self.report.real_time_factor = self.rt_factor;
         }
         self.report.frames = self.frames;
+        self.report.profile = self.clock.profile();
         self.report.banner = self.drawing.banner.as_ref().map(|b| b.text.clone());
         self.report.mode_alone = self
             .mode_alone

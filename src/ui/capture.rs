@@ -41,7 +41,9 @@ impl App {
     }
 
     pub(super) fn redraw(&mut self) -> Result<(), ViewerError> {
+        let t = Instant::now();
         self.drain();
+        self.drain_s = t.elapsed().as_secs_f64();
         let Some(mut gfx) = self.gfx.take() else {
             return Ok(());
         };
@@ -70,7 +72,9 @@ impl App {
                 dropped
             ),
         ];
+        let mut lap = Lap::new();
         self.scene.drawing(&mut self.drawing, &info);
+        let scene_s = lap.split();
         gfx.renderer.style.labels = self.opts.teaching;
         let ppp = ctx.pixels_per_point();
         let full = ctx.run_ui(raw, |ui| {
@@ -91,7 +95,9 @@ impl App {
         self.handle_keys();
         gfx.egui_state
             .handle_platform_output(&gfx.window, full.platform_output);
+        let ui_s = lap.split();
         let prims = ctx.tessellate(full.shapes, full.pixels_per_point);
+        let tessellate_s = lap.split();
         let Some(layout) = layout else {
             return Ok(());
         };
@@ -104,6 +110,7 @@ impl App {
             }
             _ => return Ok(()),
         };
+        let acquire_s = lap.split();
         let view = frame.texture.create_view(&Default::default());
         let size = [gfx.config.width, gfx.config.height];
         let mut encoder = gfx.device.create_command_encoder(&Default::default());
@@ -136,7 +143,31 @@ impl App {
         if let (true, Some(off)) = (from_surface, &gfx.capture) {
             off.read(&gfx.device, &mut rgba)?;
         }
+        let encode_s = lap.split();
+        // Under `--bench`, wait for the device before presenting, so that the profile tells
+        // the rasteriser (on a software adapter) from the hand-over to the window system;
+        // otherwise the present waits for it by itself.
+        let raster_s = if self.opts.bench.is_some() {
+            // A failed wait only merges the two rows: the present still waits.
+            let _ = gfx.device.poll(wgpu::PollType::wait_indefinitely());
+            lap.split()
+        } else {
+            0.0
+        };
         gfx.queue.present(frame);
+        let present_s = lap.split();
+        if !capture {
+            self.clock.add([
+                self.drain_s,
+                scene_s,
+                ui_s,
+                tessellate_s,
+                acquire_s,
+                encode_s,
+                raster_s,
+                present_s,
+            ]);
+        }
         if capture {
             self.save_captures(
                 gfx,
@@ -289,5 +320,22 @@ impl App {
             self.report.captured_from_surface = from_surface;
         }
         Ok(())
+    }
+}
+
+/// A stopwatch that reads the time since its last reading.
+struct Lap(Instant);
+
+impl Lap {
+    fn new() -> Self {
+        Self(Instant::now())
+    }
+
+    /// Seconds since the last split (or the start).
+    fn split(&mut self) -> f64 {
+        let now = Instant::now();
+        let s = now.duration_since(self.0).as_secs_f64();
+        self.0 = now;
+        s
     }
 }

@@ -124,6 +124,117 @@ pub struct ViewerReport {
     pub banner: Option<String>,
     /// The mode animated alone at the end, if one was.
     pub mode_alone: Option<String>,
+    /// Where a frame's time went (means over the frames after the first second).
+    pub profile: ViewerProfile,
+}
+
+/// Where the viewer's frames went: the mean per frame of each stage of a redraw, ms, over the
+/// frames after the first second (all frames when the run was shorter).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct ViewerProfile {
+    /// Frames the means are over.
+    pub frames: u64,
+    /// Taking the simulation's new samples into the scene (trails, spectrum window), ms.
+    pub drain_ms: f64,
+    /// Building the drawing from the scene: shafts, orbits, spectrum, panels, ms.
+    pub scene_ms: f64,
+    /// egui: the controls, the picture's text, their layout, ms.
+    pub ui_ms: f64,
+    /// egui's tessellation into triangles, ms.
+    pub tessellate_ms: f64,
+    /// Waiting for the window's next image, ms.
+    pub acquire_ms: f64,
+    /// Meshes, vertex upload, command recording and submission, ms.
+    pub encode_ms: f64,
+    /// Waiting for the device to execute the frame (on a software adapter, the rasteriser);
+    /// measured under `view --bench` only, where the redraw waits for it before presenting
+    /// (0 otherwise: the present then waits), ms.
+    pub raster_ms: f64,
+    /// Presenting the image: handing it to the window system (on a software adapter under
+    /// X, copying the picture to the X server), ms.
+    pub present_ms: f64,
+    /// The rest of the frame period: the event loop, input, waiting for the next redraw, ms.
+    pub between_ms: f64,
+}
+
+impl ViewerProfile {
+    /// The stages in order, with their names (ms).
+    pub fn stages(&self) -> [(&'static str, f64); 9] {
+        [
+            ("drain", self.drain_ms),
+            ("scene", self.scene_ms),
+            ("ui", self.ui_ms),
+            ("tessellate", self.tessellate_ms),
+            ("acquire", self.acquire_ms),
+            ("encode", self.encode_ms),
+            ("raster", self.raster_ms),
+            ("present", self.present_ms),
+            ("between", self.between_ms),
+        ]
+    }
+
+    /// One line for the console: "per frame (ms, mean of N frames): drain 0.1, …".
+    pub fn summary(&self) -> String {
+        let stages: Vec<String> = self
+            .stages()
+            .iter()
+            .map(|(name, ms)| format!("{name} {ms:.2}"))
+            .collect();
+        format!(
+            "per frame (ms, mean of {} frames): {}",
+            self.frames,
+            stages.join(", ")
+        )
+    }
+}
+
+/// Running sums of the redraw stages (s), for [`ViewerProfile`].
+#[derive(Debug, Clone, Copy, Default)]
+struct StageClock {
+    frames: u64,
+    /// Seconds per stage, in the order of [`ViewerProfile::stages`] (without `between`).
+    sums: [f64; 8],
+    since: Option<Instant>,
+}
+
+impl StageClock {
+    /// Starts over (the bench's warm-up is over).
+    fn restart(&mut self) {
+        *self = Self {
+            since: Some(Instant::now()),
+            ..Self::default()
+        };
+    }
+
+    /// Adds one frame's stage times (s).
+    fn add(&mut self, stages: [f64; 8]) {
+        self.since.get_or_insert_with(Instant::now);
+        self.frames += 1;
+        for (s, x) in self.sums.iter_mut().zip(stages) {
+            *s += x;
+        }
+    }
+
+    fn profile(&self) -> ViewerProfile {
+        let n = self.frames.max(1) as f64;
+        let ms = |i: usize| 1e3 * self.sums[i] / n;
+        let period = self
+            .since
+            .map_or(0.0, |t| 1e3 * t.elapsed().as_secs_f64() / n);
+        let busy: f64 = (0..8).map(ms).sum();
+        ViewerProfile {
+            frames: self.frames,
+            drain_ms: ms(0),
+            scene_ms: ms(1),
+            ui_ms: ms(2),
+            tessellate_ms: ms(3),
+            acquire_ms: ms(4),
+            encode_ms: ms(5),
+            raster_ms: ms(6),
+            present_ms: ms(7),
+            between_ms: (period - busy).max(0.0),
+        }
+    }
 }
 
 struct Gfx {
@@ -164,6 +275,10 @@ struct App {
     rt_factor: f64,
     last_meter: (Instant, u64, f64),
     bench_meter: Option<Meter>,
+    /// The redraw stages' times.
+    clock: StageClock,
+    /// Seconds the last drain took (it runs before the redraw proper).
+    drain_s: f64,
     report: ViewerReport,
     error: Option<ViewerError>,
     sim_error: Option<String>,
