@@ -3,8 +3,9 @@
 //!
 //! The simulation thread streams frames losslessly (it waits for the export, so an export is
 //! deterministic); the main thread feeds them to the [`Scene`] ([`Scene::feed`]), renders and
-//! reads back ([`Headless`]); PNG encoding runs on writer threads in parallel (fast
-//! compression) and the GIF on its own thread. Every file is written by [`crate::report`]'s
+//! reads back ([`Headless`]), two frames deep: frame k is read back and handed on after frame
+//! k + 1 is submitted, so that the device draws while the next frame is built; PNG encoding
+//! runs on writer threads in parallel (fast compression) and the GIF on its own thread. Every file is written by [`crate::report`]'s
 //! atomic writer, so a failed run leaves whole frames only.
 
 use std::io::Write;
@@ -148,9 +149,11 @@ pub struct FrameProfile {
     pub scene_ms: f64,
     /// egui: the text's layout and tessellation, ms.
     pub ui_ms: f64,
-    /// Vertex data, command recording and submission, ms.
+    /// Vertex data and command recording, ms.
     pub encode_ms: f64,
-    /// Waiting for the device to execute: on a software adapter, the rasteriser, ms.
+    /// Waiting for the device to draw the frame (on a software adapter, the rasteriser): in
+    /// the submission (lavapipe executes it before returning) and in the readback, where a
+    /// GPU has drawn it while the next frame was built, ms.
     pub raster_ms: f64,
     /// Mapping the readback buffer, removing the row padding, ms.
     pub readback_ms: f64,
@@ -187,7 +190,7 @@ impl FrameProfile {
             None => String::new(),
         };
         format!(
-            "per frame (ms, mean of {} frames after the first): {}{png}",
+            "per frame (ms, mean of {} frames between the first and the last): {}{png}",
             self.frames,
             stages.join(", ")
         )
@@ -614,10 +617,44 @@ pub fn export(
     let mut t_first = None;
     let mut t_second = None;
     let mut failure = None;
+    let mut solver_failure = None;
     let mut interrupted = false;
-    // Stage times of the frames after the first (s): simulate, scene, hand-off.
+    // Stage times of the frames in the profile window (s): simulate, scene, hand-off.
     let mut stage = [0.0f64; 3];
     let mut render_from = RenderTimes::default();
+    // The frame submitted and not read yet: its facts for the frame log and its simulate and
+    // scene times (s). Frame k is read while the device draws frame k + 1.
+    let mut pending: Option<Pending> = None;
+    // False once a writer failed or ended: nothing more is handed to them.
+    let mut writers_ok = true;
+    let mut hand_off = |p: Pending,
+                        hl: &mut Headless,
+                        rgba: &mut Vec<u8>,
+                        log: &mut Option<FrameLog>,
+                        outputs: &mut Outputs,
+                        progress: &mut dyn FnMut(Progress),
+                        profiled: bool|
+     -> Result<bool, ExportError> {
+        hl.read_oldest(rgba)?;
+        let t_handoff = Instant::now();
+        written += 1;
+        if let (Some(l), Some(f)) = (log.as_mut(), &p.facts) {
+            l.row(written, f)?;
+        }
+        if !outputs.write(written, Arc::new(std::mem::take(rgba)))? {
+            return Ok(false);
+        }
+        if written == 1 {
+            t_second = Some(Instant::now());
+            render_from = hl.times;
+        } else if profiled {
+            stage[0] += p.simulated;
+            stage[1] += p.built;
+            stage[2] += t_handoff.elapsed().as_secs_f64();
+        }
+        progress(Progress::Written(written));
+        Ok(true)
+    };
     loop {
         if spec.cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
             interrupted = true;
@@ -636,43 +673,69 @@ pub fn export(
                 t_first.get_or_insert_with(Instant::now);
                 let t_scene = Instant::now();
                 scene.drawing(&mut drawing, &info);
+                let facts = log.as_ref().map(|_| scene.facts(&drawing));
                 let built = t_scene.elapsed().as_secs_f64();
-                if let Err(e) = hl.render(&drawing, &mut rgba) {
+                if let Err(e) = hl.submit(&drawing) {
                     failure = Some(e.into());
                     break;
                 }
-                let t_handoff = Instant::now();
-                written += 1;
-                if let Some(l) = &mut log
-                    && let Err(e) = l.row(written, &scene.facts(&drawing))
-                {
-                    failure = Some(e.into());
-                    break;
-                }
-                match outputs.write(written, Arc::new(std::mem::take(&mut rgba))) {
-                    Ok(true) => {}
-                    Ok(false) => break,
-                    Err(e) => {
-                        failure = Some(e);
-                        break;
+                // The frame before this one is read while the device draws this one.
+                if let Some(p) = pending.take() {
+                    match hand_off(
+                        p,
+                        &mut hl,
+                        &mut rgba,
+                        &mut log,
+                        &mut outputs,
+                        progress,
+                        true,
+                    ) {
+                        Ok(true) => {}
+                        Ok(false) => {
+                            writers_ok = false;
+                            break;
+                        }
+                        Err(e) => {
+                            writers_ok = false;
+                            failure = Some(e);
+                            break;
+                        }
                     }
                 }
-                if written == 1 {
-                    t_second = Some(Instant::now());
-                    render_from = hl.times;
-                } else {
-                    stage[0] += simulated;
-                    stage[1] += built;
-                    stage[2] += t_handoff.elapsed().as_secs_f64();
-                }
-                progress(Progress::Written(written));
+                pending = Some(Pending {
+                    facts,
+                    simulated,
+                    built,
+                });
             }
             Fed::Empty | Fed::Finished(_) => break,
             Fed::Failed(e) => {
-                failure = Some(ExportError::Solver { written, source: e });
+                solver_failure = Some(e);
                 break;
             }
         }
+    }
+    // The profile's window: from the first frame's hand-off to here, where as many frames
+    // were read as were recorded (frames 2 to N − 1 of N; the last one's read follows).
+    let render_to = hl.times;
+    // The last frame drawn is still to be read and written, whatever stopped the loop (a
+    // failed step or frame after it does not lose it), unless the writers are gone.
+    if let Some(p) = pending.take()
+        && writers_ok
+        && let Err(e) = hand_off(
+            p,
+            &mut hl,
+            &mut rgba,
+            &mut log,
+            &mut outputs,
+            progress,
+            false,
+        )
+    {
+        failure.get_or_insert(e);
+    }
+    if let Some(e) = solver_failure {
+        failure.get_or_insert(ExportError::Solver { written, source: e });
     }
     if let Some(l) = log {
         let why = match (&failure, interrupted) {
@@ -695,7 +758,7 @@ pub fn export(
     };
     outputs.finish(failure)?;
     let profile = frame_profile(
-        &hl.times.since(&render_from),
+        &render_to.since(&render_from),
         stage,
         png_busy.map(|b| b.load(Ordering::Relaxed)),
         written,
@@ -723,8 +786,18 @@ pub fn export(
     })
 }
 
+/// A frame submitted to the device and not read back yet.
+struct Pending {
+    /// What the frame log says of it.
+    facts: Option<crate::scene::FrameFacts>,
+    /// Waiting for its simulation frame, s.
+    simulated: f64,
+    /// Building its drawing, s.
+    built: f64,
+}
+
 /// The means per frame of an export's stage times: `render` and `stage` (simulate, scene,
-/// hand-off, s) over the frames after the first, the PNG writers' `png_ns` over all
+/// hand-off, s) over the profile window's frames, the PNG writers' `png_ns` over all
 /// `written` frames.
 fn frame_profile(
     render: &RenderTimes,
@@ -740,7 +813,7 @@ fn frame_profile(
         scene_ms: ms(stage[1]),
         ui_ms: ms(render.ui_s),
         encode_ms: ms(render.encode_s),
-        raster_ms: ms(render.raster_s),
+        raster_ms: ms(render.submit_s + render.raster_s),
         readback_ms: ms(render.readback_s),
         handoff_ms: ms(stage[2]),
         png_ms: png_ns

@@ -2,7 +2,13 @@
 //! copy, unpadded on the way out), and a [`Headless`] renderer that draws a
 //! [`Drawing`] into it with its own egui context for the text — what the export renders
 //! with, and what the viewer's screenshots and its offscreen twin use.
+//!
+//! [`Headless`] has two targets, so that a frame can be submitted while the one before is
+//! still being drawn ([`Headless::submit`], then [`Headless::read_oldest`]): the export builds
+//! and records frame k while the device (a software rasteriser's threads, or a GPU) draws
+//! frame k − 1.
 
+use std::collections::VecDeque;
 use std::time::Instant;
 
 use crossbeam_channel::bounded;
@@ -32,27 +38,38 @@ pub enum RenderError {
 /// [`Headless::render`] in order.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct RenderTimes {
-    /// Frames rendered.
+    /// Frames submitted.
     pub frames: u64,
+    /// Frames read back.
+    pub reads: u64,
     /// egui: laying out the text and tessellating it, s.
     pub ui_s: f64,
-    /// Building the vertex data, recording the commands and submitting them, s.
+    /// Building the vertex data and recording the commands, s.
     pub encode_s: f64,
-    /// Waiting for the device to execute them: on a software adapter, the rasteriser, s.
+    /// Submitting them: a software adapter (lavapipe) executes a submission before it
+    /// returns, so the rasteriser's time shows here, s.
+    pub submit_s: f64,
+    /// Waiting for the device to have executed them (on a software adapter, the rasteriser):
+    /// with a frame submitted behind the one read, the part of its drawing that the work on
+    /// the next frame did not cover, s.
     pub raster_s: f64,
     /// Mapping the readback buffer, removing the row padding (and swizzling BGRA), s.
     pub readback_s: f64,
 }
 
 impl RenderTimes {
-    /// The times of `self` not in `earlier` (a snapshot taken before).
+    /// The times of `self` not in `earlier` (a snapshot taken before; a later one gives
+    /// zeros).
     pub fn since(&self, earlier: &RenderTimes) -> RenderTimes {
+        let d = |a: f64, b: f64| (a - b).max(0.0);
         RenderTimes {
-            frames: self.frames - earlier.frames,
-            ui_s: self.ui_s - earlier.ui_s,
-            encode_s: self.encode_s - earlier.encode_s,
-            raster_s: self.raster_s - earlier.raster_s,
-            readback_s: self.readback_s - earlier.readback_s,
+            frames: self.frames.saturating_sub(earlier.frames),
+            reads: self.reads.saturating_sub(earlier.reads),
+            ui_s: d(self.ui_s, earlier.ui_s),
+            encode_s: d(self.encode_s, earlier.encode_s),
+            submit_s: d(self.submit_s, earlier.submit_s),
+            raster_s: d(self.raster_s, earlier.raster_s),
+            readback_s: d(self.readback_s, earlier.readback_s),
         }
     }
 }
@@ -158,6 +175,17 @@ impl Offscreen {
     /// Maps the readback buffer and copies the unpadded rows into `out` as RGBA.
     /// Returns the seconds spent waiting for the device (the work submitted before it).
     pub fn read(&self, device: &wgpu::Device, out: &mut Vec<u8>) -> Result<f64, RenderError> {
+        self.read_after(device, None, out)
+    }
+
+    /// [`Offscreen::read`] waiting only for `submission` (the one that drew and copied this
+    /// target; `None`: everything submitted so far), so that later work keeps the device busy.
+    pub fn read_after(
+        &self,
+        device: &wgpu::Device,
+        submission: Option<wgpu::SubmissionIndex>,
+        out: &mut Vec<u8>,
+    ) -> Result<f64, RenderError> {
         let slice = self.buffer.slice(..);
         let (tx, rx) = bounded(1);
         slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -165,7 +193,10 @@ impl Offscreen {
         });
         let wait = Instant::now();
         device
-            .poll(wgpu::PollType::wait_indefinitely())
+            .poll(wgpu::PollType::Wait {
+                submission_index: submission,
+                timeout: None,
+            })
             .map_err(|e| RenderError::Readback(e.to_string()))?;
         let waited = wait.elapsed().as_secs_f64();
         rx.recv()
@@ -203,7 +234,12 @@ pub struct Headless {
     pub renderer: Renderer,
     /// The camera.
     pub camera: Camera,
-    target: Offscreen,
+    /// Two targets: one being drawn while the other is recorded or read.
+    targets: [Offscreen; 2],
+    /// The target the next frame goes to.
+    next: usize,
+    /// Frames submitted and not read yet, oldest first: their target and submission.
+    in_flight: VecDeque<(usize, wgpu::SubmissionIndex)>,
     ctx: egui::Context,
     /// Where the frames' time went so far.
     pub times: RenderTimes,
@@ -220,13 +256,18 @@ impl Headless {
         }
         let gpu = Gpu::headless()?;
         let renderer = Renderer::new(&gpu.device, FORMAT);
-        let target = Offscreen::new(&gpu.device, size);
+        let targets = [
+            Offscreen::new(&gpu.device, size),
+            Offscreen::new(&gpu.device, size),
+        ];
         let ctx = egui::Context::default();
         Ok(Self {
             gpu,
             renderer,
             camera: Camera::default(),
-            target,
+            targets,
+            next: 0,
+            in_flight: VecDeque::with_capacity(2),
             ctx,
             times: RenderTimes::default(),
         })
@@ -234,13 +275,56 @@ impl Headless {
 
     /// Size, px.
     pub fn size(&self) -> [u32; 2] {
-        self.target.size()
+        self.targets[0].size()
     }
 
-    /// Renders `drawing` and reads it back into `rgba` (`w·h·4` bytes, rows top to bottom).
+    /// Frames submitted and not read yet (0 to 2).
+    pub fn in_flight(&self) -> usize {
+        self.in_flight.len()
+    }
+
+    /// Renders `drawing` and reads it back into `rgba` (`w·h·4` bytes, rows top to bottom):
+    /// [`Headless::submit`] then [`Headless::read_oldest`], with nothing else in flight.
     pub fn render(&mut self, drawing: &Drawing, rgba: &mut Vec<u8>) -> Result<(), RenderError> {
+        if !self.in_flight.is_empty() {
+            return Err(RenderError::Invalid(format!(
+                "{} submitted frame(s) not read yet: read them before rendering another",
+                self.in_flight.len()
+            )));
+        }
+        self.submit(drawing)?;
+        self.read_oldest(rgba)?;
+        Ok(())
+    }
+
+    /// Reads the oldest frame in flight into `rgba` (waiting for the device to have drawn it,
+    /// not for later frames); `false` when none is in flight.
+    pub fn read_oldest(&mut self, rgba: &mut Vec<u8>) -> Result<bool, RenderError> {
+        let Some((slot, submission)) = self.in_flight.pop_front() else {
+            return Ok(false);
+        };
+        let t = Instant::now();
+        let waited = self.targets[slot].read_after(&self.gpu.device, Some(submission), rgba)?;
+        let read = t.elapsed().as_secs_f64();
+        self.times.reads += 1;
+        self.times.raster_s += waited;
+        self.times.readback_s += read - waited;
+        Ok(true)
+    }
+
+    /// Records and submits the drawing of `drawing` into the next target, returning without
+    /// waiting for the device; [`Headless::read_oldest`] reads it. At most two frames are in
+    /// flight: a third is refused.
+    pub fn submit(&mut self, drawing: &Drawing) -> Result<(), RenderError> {
+        if self.in_flight.len() >= 2 {
+            return Err(RenderError::Invalid(
+                "two frames are in flight: read one before submitting another".into(),
+            ));
+        }
+        let slot = self.next;
+        self.next = 1 - slot;
         let t0 = Instant::now();
-        let [w, h] = self.target.size();
+        let [w, h] = self.targets[slot].size();
         // Text scales with the picture: 1 px per point at 720 rows.
         let ppp = text_scale([w, h]);
         let layout = Layout::for_drawing(Rect::new(0.0, 0.0, w as f32, h as f32), drawing, ppp);
@@ -277,7 +361,7 @@ impl Headless {
             queue,
             &mut encoder,
             Target {
-                view: &self.target.view,
+                view: &self.targets[slot].view,
                 size: [w, h],
             },
             &layout,
@@ -289,16 +373,14 @@ impl Headless {
                 pixels_per_point: out.pixels_per_point,
             },
         );
-        self.target.copy(&mut encoder);
-        queue.submit([encoder.finish()]);
+        self.targets[slot].copy(&mut encoder);
         let t2 = Instant::now();
-        let waited = self.target.read(device, rgba)?;
-        let read = t2.elapsed().as_secs_f64();
+        let submission = queue.submit([encoder.finish()]);
+        self.in_flight.push_back((slot, submission));
         self.times.frames += 1;
         self.times.ui_s += (t1 - t0).as_secs_f64();
         self.times.encode_s += (t2 - t1).as_secs_f64();
-        self.times.raster_s += waited;
-        self.times.readback_s += read - waited;
+        self.times.submit_s += t2.elapsed().as_secs_f64();
         Ok(())
     }
 }

@@ -248,9 +248,11 @@ fn the_mp4_export_decodes_back_to_its_frames() {
     };
     let report = export(&model, &spec, &mut |_| {}, &mut |_| {}).unwrap();
     // The frame profile accounts for the main thread's time without counting any twice:
-    // its stages over frames 2..12 fit in the wall time after the first frame.
+    // its stages fit in the wall time after the first frame. Frame k is read while frame
+    // k + 1 is drawn, so the window from the first frame's hand-off to the last frame's read
+    // holds 10 frames of every stage (recorded: 3..12, read: 2..11).
     let p = report.profile;
-    assert_eq!(p.frames, 11);
+    assert_eq!(p.frames, 10);
     let stages = p.stages();
     assert!(
         stages.iter().all(|(_, ms)| ms.is_finite() && *ms >= 0.0),
