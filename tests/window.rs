@@ -15,6 +15,18 @@ struct Display {
     server: Option<Child>,
 }
 
+impl Display {
+    /// The binary, to run on this display (with a private runtime directory, never on
+    /// Wayland).
+    fn viewer(&self) -> Command {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_rotorscope"));
+        c.env("DISPLAY", &self.name)
+            .env("XDG_RUNTIME_DIR", runtime_dir())
+            .env_remove("WAYLAND_DISPLAY");
+        c
+    }
+}
+
 impl Drop for Display {
     fn drop(&mut self) {
         if let Some(s) = &mut self.server {
@@ -108,7 +120,8 @@ fn the_viewer_window_shows_the_rotor_like_the_headless_renderer() {
     let dir = std::env::temp_dir().join(format!("rotorscope-window-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let last = dir.join("last.png");
-    let out = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+    let out = d
+        .viewer()
         .args([
             "view",
             "--size",
@@ -118,9 +131,6 @@ fn the_viewer_window_shows_the_rotor_like_the_headless_renderer() {
             "--last-frame",
         ])
         .arg(&last)
-        .env("DISPLAY", &d.name)
-        .env("XDG_RUNTIME_DIR", runtime_dir())
-        .env_remove("WAYLAND_DISPLAY")
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -183,11 +193,9 @@ fn without_a_display_the_viewer_says_so_and_points_at_render() {
 fn ctrl_c_closes_the_viewer_cleanly_and_exits_130() {
     use std::io::{BufRead, BufReader};
     let d = display();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+    let mut child = d
+        .viewer()
         .args(["view", "--size", "640x400"])
-        .env("DISPLAY", &d.name)
-        .env("XDG_RUNTIME_DIR", runtime_dir())
-        .env_remove("WAYLAND_DISPLAY")
         .stderr(std::process::Stdio::piped())
         .stdout(std::process::Stdio::null())
         .spawn()
@@ -256,7 +264,8 @@ fn at_a_critical_speed_the_viewer_shows_the_banner_and_the_campbell_panel() {
     let dir = std::env::temp_dir().join(format!("rotorscope-crossing-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let last = dir.join("last.png");
-    let out = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+    let out = d
+        .viewer()
         .args([
             "view",
             "--rpm",
@@ -268,9 +277,6 @@ fn at_a_critical_speed_the_viewer_shows_the_banner_and_the_campbell_panel() {
             "--last-frame",
         ])
         .arg(&last)
-        .env("DISPLAY", &d.name)
-        .env("XDG_RUNTIME_DIR", runtime_dir())
-        .env_remove("WAYLAND_DISPLAY")
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -315,7 +321,8 @@ fn the_viewer_animates_a_mode_alone() {
     let dir = std::env::temp_dir().join(format!("rotorscope-mode-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let last = dir.join("last.png");
-    let out = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+    let out = d
+        .viewer()
         .args([
             "view",
             "--mode",
@@ -327,9 +334,6 @@ fn the_viewer_animates_a_mode_alone() {
             "--last-frame",
         ])
         .arg(&last)
-        .env("DISPLAY", &d.name)
-        .env("XDG_RUNTIME_DIR", runtime_dir())
-        .env_remove("WAYLAND_DISPLAY")
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -358,11 +362,9 @@ fn the_viewer_animates_a_mode_alone() {
 #[test]
 fn the_viewer_bench_reports_where_a_frame_goes() {
     let d = display();
-    let out = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+    let out = d
+        .viewer()
         .args(["view", "--size", "640x400", "--bench", "1", "--json"])
-        .env("DISPLAY", &d.name)
-        .env("XDG_RUNTIME_DIR", runtime_dir())
-        .env_remove("WAYLAND_DISPLAY")
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);

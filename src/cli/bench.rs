@@ -109,33 +109,11 @@ struct ViewerBench {
     profile: Option<serde_json::Value>,
 }
 
-/// The viewer's stages (as `view --bench --json` names them, without `_ms`), in order.
-const VIEWER_STAGES: [&str; 9] = [
-    "drain",
-    "scene",
-    "ui",
-    "tessellate",
-    "acquire",
-    "encode",
-    "raster",
-    "present",
-    "between",
-];
-
-/// "per frame (ms, mean of N frames): drain 0.10, …" from the viewer's JSON profile.
-fn viewer_profile_line(p: &serde_json::Value) -> String {
-    let stages: Vec<String> = VIEWER_STAGES
-        .iter()
-        .map(|name| match p[format!("{name}_ms")].as_f64() {
-            Some(ms) => format!("{name} {ms:.2}"),
-            None => format!("{name} ?"),
-        })
-        .collect();
-    format!(
-        "per frame (ms, mean of {} frames): {}",
-        p["frames"].as_u64().unwrap_or(0),
-        stages.join(", ")
-    )
+/// The value of the run whose frame rate is the median of `runs` (frames/s, value).
+fn median_run<T>(mut runs: Vec<(f64, T)>) -> Option<T> {
+    runs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mid = runs.len() / 2;
+    runs.into_iter().nth(mid).map(|(_, v)| v)
 }
 
 /// Fails unless this process has a display to open the viewer on.
@@ -188,12 +166,7 @@ fn bench_viewer(seconds: f64, repeat: usize) -> Result<ViewerBench> {
         adapter = v["adapter"].as_str().unwrap_or("?").to_string();
     }
     let (fps, pace) = (Spread::of(fps), Spread::of(pace));
-    // The profile of the run whose frame rate is the median.
-    profiles.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let profile = profiles
-        .get(profiles.len() / 2)
-        .map(|(_, p)| p.clone())
-        .filter(|p| p.is_object());
+    let profile = median_run(profiles).filter(|p| p.is_object());
     Ok(ViewerBench {
         adapter,
         width: 1280,
@@ -676,8 +649,14 @@ fn print_report(report: &BenchReport) -> Result<()> {
             v.real_time_factor_spread.min,
             v.real_time_factor_spread.max
         );
-        if let Some(p) = &v.profile {
-            outln!("  viewer, the median run: {}", viewer_profile_line(p));
+        // Only a build with the viewer runs one (`view` is that feature's).
+        #[cfg(feature = "gui")]
+        if let Some(Ok(p)) = v
+            .profile
+            .clone()
+            .map(serde_json::from_value::<rotorscope::ui::ViewerProfile>)
+        {
+            outln!("  viewer, the median run: {}", p.summary());
         }
     }
     if let Some(r) = &report.render {
@@ -785,8 +764,7 @@ mod render_bench {
             png_fps.push(png.fps);
             profiles.push((png.fps, png.profile));
         }
-        profiles.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let export_profile = profiles[profiles.len() / 2].1;
+        let export_profile = super::median_run(profiles).unwrap_or_default();
         let (bare, png) = (super::Spread::of(bare_fps), super::Spread::of(png_fps));
         Ok(RenderBench {
             adapter,

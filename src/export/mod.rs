@@ -17,7 +17,7 @@ use std::time::Instant;
 use crossbeam_channel::{Receiver, Sender, bounded};
 
 use crate::model::Model;
-use crate::render::{Headless, RenderError, RenderTimes};
+use crate::render::{Headless, RenderError, RenderTimes, stage_list};
 use crate::report::frames::FrameLog;
 use crate::report::{AtomicFile, ReportError, write_png};
 use crate::scene::{Drawing, Fed, ModeGhost, Scene, SceneError, SceneOptions};
@@ -180,11 +180,6 @@ impl FrameProfile {
 
     /// One line for the console: "per frame (ms, mean of N): simulate 0.4, scene 1.2, …".
     pub fn summary(&self) -> String {
-        let stages: Vec<String> = self
-            .stages()
-            .iter()
-            .map(|(name, ms)| format!("{name} {ms:.2}"))
-            .collect();
         let png = match self.png_ms {
             Some(ms) => format!("; PNG {ms:.2} on a writer thread (two run beside the rest)"),
             None => String::new(),
@@ -192,7 +187,7 @@ impl FrameProfile {
         format!(
             "per frame (ms, mean of {} frames between the first and the last): {}{png}",
             self.frames,
-            stages.join(", ")
+            stage_list(&self.stages())
         )
     }
 }
@@ -679,9 +674,14 @@ pub fn export(
                     failure = Some(e.into());
                     break;
                 }
+                let this = Pending {
+                    facts,
+                    simulated,
+                    built,
+                };
                 // The frame before this one is read while the device draws this one.
-                if let Some(p) = pending.take() {
-                    match hand_off(
+                if let Some(p) = pending.replace(this) {
+                    let r = hand_off(
                         p,
                         &mut hl,
                         &mut rgba,
@@ -689,24 +689,13 @@ pub fn export(
                         &mut outputs,
                         progress,
                         true,
-                    ) {
-                        Ok(true) => {}
-                        Ok(false) => {
-                            writers_ok = false;
-                            break;
-                        }
-                        Err(e) => {
-                            writers_ok = false;
-                            failure = Some(e);
-                            break;
-                        }
+                    );
+                    if !matches!(r, Ok(true)) {
+                        writers_ok = false;
+                        failure = r.err();
+                        break;
                     }
                 }
-                pending = Some(Pending {
-                    facts,
-                    simulated,
-                    built,
-                });
             }
             Fed::Empty | Fed::Finished(_) => break,
             Fed::Failed(e) => {

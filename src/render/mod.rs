@@ -21,7 +21,9 @@ use wgpu::util::DeviceExt;
 use crate::scene::Drawing;
 use mesh::{Mesh2, Mesh3, Vertex2, Vertex3};
 
-pub use offscreen::{FORMAT, Headless, Offscreen, RenderError, RenderTimes, text_scale};
+pub use offscreen::{
+    FORMAT, Headless, Offscreen, RenderError, RenderTimes, stage_list, text_scale,
+};
 pub use panels::Layout;
 
 /// The 3D scene's shader.

@@ -74,6 +74,16 @@ impl RenderTimes {
     }
 }
 
+/// "simulate 0.40, scene 1.20, …": a frame profile's stages (ms) on one line, for the
+/// export's and the viewer's summaries.
+pub fn stage_list(stages: &[(&str, f64)]) -> String {
+    let parts: Vec<String> = stages
+        .iter()
+        .map(|(name, ms)| format!("{name} {ms:.2}"))
+        .collect();
+    parts.join(", ")
+}
+
 /// An offscreen colour target and its readback buffer.
 pub struct Offscreen {
     texture: wgpu::Texture,
@@ -276,11 +286,6 @@ impl Headless {
     /// Size, px.
     pub fn size(&self) -> [u32; 2] {
         self.targets[0].size()
-    }
-
-    /// Frames submitted and not read yet (0 to 2).
-    pub fn in_flight(&self) -> usize {
-        self.in_flight.len()
     }
 
     /// Renders `drawing` and reads it back into `rgba` (`w·h·4` bytes, rows top to bottom):

@@ -887,18 +887,14 @@ where
                 colour.filled(),
             )
         };
+        let colours: Vec<RGBColor> = col[..n].iter().map(|v| viridis(level(*v))).collect();
         let mut rects = vec![cell(0, n - 1, floor)];
         let mut j = 0;
-        while j < n {
-            let colour = viridis(level(col[j]));
-            let mut k = j + 1;
-            while k < n && viridis(level(col[k])) == colour {
-                k += 1;
+        for run in colours.chunk_by(|a, b| a == b) {
+            if run[0] != floor {
+                rects.push(cell(j, j + run.len() - 1, run[0]));
             }
-            if colour != floor {
-                rects.push(cell(j, k - 1, colour));
-            }
-            j = k;
+            j += run.len();
         }
         c.draw_series(rects).map_err(e)?;
     }

@@ -376,22 +376,13 @@ impl Integrator {
         Ok(me)
     }
 
-    /// Turns every Hertz bearing's ball table to its cage angle at the step's reference angle
-    /// `theta` (rad), from [`Turning`] (which [`Turning::advance`] has moved there).
-    fn set_cages_turned(&mut self, theta: f64) {
+    /// Turns every Hertz bearing's ball table to its cage angle at reference rotor angle
+    /// `theta` (rad), from [`Turning`]: the step's turned values once [`Turning::advance`]
+    /// has moved there, evaluated directly just after a reset.
+    fn set_cages(&mut self, theta: f64) {
         for (e, balls) in self.elements.iter().zip(self.balls.iter_mut()) {
             if let Some(r) = e.cage_ratio() {
                 balls.set_cage(self.turning.sin_cos(r, theta));
-            }
-        }
-    }
-
-    /// Turns every Hertz bearing's ball table to its cage angle at reference rotor angle
-    /// `theta` (rad).
-    fn set_cages(&mut self, theta: f64) {
-        for (e, balls) in self.elements.iter().zip(self.balls.iter_mut()) {
-            if matches!(e.kind, NlKind::Hertz { .. }) {
-                balls.set_cage(e.cage_sc(theta));
             }
         }
     }
@@ -546,7 +537,7 @@ impl Integrator {
         add_unbalance_turned(&self.profile, &self.unbalance, t1, &mut self.r, |r| {
             turning.sin_cos(r, theta1)
         });
-        self.set_cages_turned(theta1);
+        self.set_cages(theta1);
         for b in &mut self.blocks {
             let len = b.len;
             b.rhs[..len].copy_from_slice(&self.z1.as_slice()[b.offset..b.offset + len]);

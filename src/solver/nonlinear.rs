@@ -128,15 +128,6 @@ impl NlElement {
         (d, dd)
     }
 
-    /// Sine and cosine of the cage angle at reference rotor angle `theta_ref` (rad); (0, 1) for
-    /// elements without a cage.
-    pub fn cage_sc(&self, theta_ref: f64) -> (f64, f64) {
-        match &self.kind {
-            NlKind::Hertz { cage_ratio, .. } => (cage_ratio * theta_ref).sin_cos(),
-            _ => (0.0, 1.0),
-        }
-    }
-
     /// The cage's angle per reference rotor angle of a Hertz bearing; `None` for the others.
     pub fn cage_ratio(&self) -> Option<f64> {
         match &self.kind {

@@ -72,12 +72,12 @@ impl Turning {
         }
     }
 
-    /// `(sin, cos)` of `ratio · θ` at the last step; `ratio` must be one of the table's
-    /// (otherwise it is evaluated from `theta`, rad).
+    /// `(sin, cos)` of `ratio · θ` at the last step, `theta` (rad); evaluated from `theta`
+    /// when there has been no step since [`Turning::reset`] or `ratio` is not in the table.
     pub fn sin_cos(&self, ratio: f64, theta: f64) -> (f64, f64) {
         match self.ratios.iter().position(|&r| r == ratio) {
-            Some(i) => self.sc[i],
-            None => (ratio * theta).sin_cos(),
+            Some(i) if self.since > 0 => self.sc[i],
+            _ => (ratio * theta).sin_cos(),
         }
     }
 }

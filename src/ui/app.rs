@@ -65,7 +65,6 @@ impl App {
             last_meter: (Instant::now(), 0, 0.0),
             bench_meter: None,
             clock: Default::default(),
-            drain_s: 0.0,
             report: ViewerReport::default(),
             error: None,
             sim_error: None,

@@ -41,18 +41,19 @@ impl App {
     }
 
     pub(super) fn redraw(&mut self) -> Result<(), ViewerError> {
-        let t = Instant::now();
+        let lap = Lap::new();
         self.drain();
-        self.drain_s = t.elapsed().as_secs_f64();
         let Some(mut gfx) = self.gfx.take() else {
             return Ok(());
         };
-        let result = self.redraw_with(&mut gfx);
+        let result = self.redraw_with(&mut gfx, lap);
         self.gfx = Some(gfx);
         result
     }
 
-    pub(super) fn redraw_with(&mut self, gfx: &mut Gfx) -> Result<(), ViewerError> {
+    /// Draws a frame; `lap` was started before the simulation's samples were drained.
+    pub(super) fn redraw_with(&mut self, gfx: &mut Gfx, mut lap: Lap) -> Result<(), ViewerError> {
+        let drain_s = lap.split();
         let raw = gfx.egui_state.take_egui_input(&gfx.window);
         let ctx = self.ctx.clone();
         let mut scene_rect = egui::Rect::NOTHING;
@@ -72,7 +73,8 @@ impl App {
                 dropped
             ),
         ];
-        let mut lap = Lap::new();
+        // The input and the overlay's lines above go to no stage (the profile's `between`).
+        lap.split();
         self.scene.drawing(&mut self.drawing, &info);
         let scene_s = lap.split();
         gfx.renderer.style.labels = self.opts.teaching;
@@ -158,7 +160,7 @@ impl App {
         let present_s = lap.split();
         if !capture {
             self.clock.add([
-                self.drain_s,
+                drain_s,
                 scene_s,
                 ui_s,
                 tessellate_s,
@@ -324,7 +326,7 @@ impl App {
 }
 
 /// A stopwatch that reads the time since its last reading.
-struct Lap(Instant);
+pub(super) struct Lap(Instant);
 
 impl Lap {
     fn new() -> Self {

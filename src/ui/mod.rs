@@ -130,7 +130,7 @@ pub struct ViewerReport {
 
 /// Where the viewer's frames went: the mean per frame of each stage of a redraw, ms, over the
 /// frames after the first second (all frames when the run was shorter).
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ViewerProfile {
     /// Frames the means are over.
     pub frames: u64,
@@ -175,15 +175,10 @@ impl ViewerProfile {
 
     /// One line for the console: "per frame (ms, mean of N frames): drain 0.1, …".
     pub fn summary(&self) -> String {
-        let stages: Vec<String> = self
-            .stages()
-            .iter()
-            .map(|(name, ms)| format!("{name} {ms:.2}"))
-            .collect();
         format!(
             "per frame (ms, mean of {} frames): {}",
             self.frames,
-            stages.join(", ")
+            crate::render::stage_list(&self.stages())
         )
     }
 }
@@ -277,8 +272,6 @@ struct App {
     bench_meter: Option<Meter>,
     /// The redraw stages' times.
     clock: StageClock,
-    /// Seconds the last drain took (it runs before the redraw proper).
-    drain_s: f64,
     report: ViewerReport,
     error: Option<ViewerError>,
     sim_error: Option<String>,
