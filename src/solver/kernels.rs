@@ -66,6 +66,91 @@ fn gemv_strip<const S: usize>(
     }
 }
 
+/// `y = P [z1; z2]` for one block whose propagator `P = [K̂⁻¹M | K̂⁻¹C]` commutes with a
+/// quarter turn about the shaft axis (an isotropic rotor: every `(x, y)` and `(α, β)` pair
+/// turns together). Such a `P` is a complex matrix acting on the pairs as complex numbers,
+/// `x + i y`, so half of it is stored: `cols` holds its `len` complex columns (`len` =
+/// `z1.len()`, `m = len / 2` complex rows), each as `[re(0..m) | im(0..m)]`, half the memory of
+/// the real `len × 2·len` matrix for the same multiply-adds. `xr`, `xi` (`len`) and `yr`, `yi`
+/// (`m`) are work buffers; `y` (`len`) is overwritten, its pairs interleaved as in `z1`.
+#[multiversion(targets("x86_64+avx2+fma"))]
+#[allow(clippy::too_many_arguments)]
+pub fn complex_propagate(
+    cols: &[f64],
+    z1: &[f64],
+    z2: &[f64],
+    xr: &mut [f64],
+    xi: &mut [f64],
+    yr: &mut [f64],
+    yi: &mut [f64],
+    y: &mut [f64],
+) {
+    let len = z1.len();
+    let m = len / 2;
+    debug_assert_eq!(cols.len(), len * len);
+    let (z2, xr, xi, yr, yi, y) = (
+        &z2[..len],
+        &mut xr[..len],
+        &mut xi[..len],
+        &mut yr[..m],
+        &mut yi[..m],
+        &mut y[..len],
+    );
+    for j in 0..m {
+        xr[j] = z1[2 * j];
+        xi[j] = z1[2 * j + 1];
+        xr[m + j] = z2[2 * j];
+        xi[m + j] = z2[2 * j + 1];
+    }
+    let mut r0 = 0;
+    while r0 + 8 <= m {
+        complex_strip::<8>(cols, m, r0, xr, xi, yr, yi);
+        r0 += 8;
+    }
+    while r0 + 4 <= m {
+        complex_strip::<4>(cols, m, r0, xr, xi, yr, yi);
+        r0 += 4;
+    }
+    while r0 < m {
+        complex_strip::<1>(cols, m, r0, xr, xi, yr, yi);
+        r0 += 1;
+    }
+    for i in 0..m {
+        y[2 * i] = yr[i];
+        y[2 * i + 1] = yi[i];
+    }
+}
+
+/// Complex rows `r0..r0 + S` of [`complex_propagate`]: the real and imaginary parts of each
+/// product go to separate accumulators (four independent chains per lane, enough to hide the
+/// multiply-add latency), each column element is loaded once.
+#[inline(always)]
+fn complex_strip<const S: usize>(
+    cols: &[f64],
+    m: usize,
+    r0: usize,
+    xr: &[f64],
+    xi: &[f64],
+    yr: &mut [f64],
+    yi: &mut [f64],
+) {
+    let (mut rr, mut ri, mut ir, mut ii) = ([0.0; S], [0.0; S], [0.0; S], [0.0; S]);
+    for (col, (&xrj, &xij)) in cols.chunks_exact(2 * m).zip(xr.iter().zip(xi)) {
+        let (re, im) = (&col[r0..r0 + S], &col[m + r0..m + r0 + S]);
+        for k in 0..S {
+            rr[k] = re[k].mul_add(xrj, rr[k]);
+            ri[k] = (-im[k]).mul_add(xij, ri[k]);
+            ir[k] = im[k].mul_add(xrj, ir[k]);
+            ii[k] = re[k].mul_add(xij, ii[k]);
+        }
+    }
+    let (yr, yi) = (&mut yr[r0..r0 + S], &mut yi[r0..r0 + S]);
+    for k in 0..S {
+        yr[k] = rr[k] + ri[k];
+        yi[k] = ir[k] + ii[k];
+    }
+}
+
 /// `z1 = a0 q + a2 v + a3 a`, `z2 = a1 q + a4 v + a5 a`.
 #[multiversion(targets("x86_64+avx2+fma"))]
 pub fn newmark_predict(
@@ -344,6 +429,49 @@ mod tests {
                     "n = {n}, x[{i}] = {} not {}",
                     b[i],
                     x[i]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_complex_propagator_is_the_real_product_of_an_isotropic_block() {
+        // A real `len × 2·len` matrix that commutes with the quarter turn, built from random
+        // complex entries; every strip width (8, 4, 1) is exercised by m = 13 and m = 1.
+        for m in [13, 1, 24] {
+            let len = 2 * m;
+            let entry = |i: usize, j: usize| -> (f64, f64) {
+                let k = (i * 7919 + j * 104_729) as f64;
+                ((k * 0.37).sin(), (k * 0.53).cos())
+            };
+            // Real matrix, column-major, len rows, 2·len columns.
+            let mut real = vec![0.0; len * 2 * len];
+            let mut cols = vec![0.0; len * len];
+            for j in 0..len {
+                for i in 0..m {
+                    let (re, im) = entry(i, j);
+                    real[(2 * j) * len + 2 * i] = re;
+                    real[(2 * j) * len + 2 * i + 1] = im;
+                    real[(2 * j + 1) * len + 2 * i] = -im;
+                    real[(2 * j + 1) * len + 2 * i + 1] = re;
+                    cols[j * len + i] = re;
+                    cols[j * len + m + i] = im;
+                }
+            }
+            let z1: Vec<f64> = (0..len).map(|i| (i as f64 * 1.3).cos()).collect();
+            let z2: Vec<f64> = (0..len).map(|i| (i as f64 * 0.7).sin() - 0.2).collect();
+            let x: Vec<f64> = z1.iter().chain(&z2).copied().collect();
+            let mut want = vec![0.0; len];
+            gemv_colmajor(&real, len, &x, &mut want, 1.0, false);
+            let (mut xr, mut xi) = (vec![0.0; len], vec![0.0; len]);
+            let (mut yr, mut yi, mut y) = (vec![0.0; m], vec![0.0; m], vec![f64::NAN; len]);
+            complex_propagate(&cols, &z1, &z2, &mut xr, &mut xi, &mut yr, &mut yi, &mut y);
+            for i in 0..len {
+                assert!(
+                    (y[i] - want[i]).abs() < 1e-12,
+                    "m = {m}, row {i}: {} not {}",
+                    y[i],
+                    want[i]
                 );
             }
         }

@@ -11,7 +11,10 @@
 //! 3. `q`, `q̇`, `q̈` follow from Newmark's formulas.
 //!
 //! `K̂` is block-diagonal by rotor and support (everything between blocks is in the condensed
-//! set), and its blocks are inverted once. In a run-up the gyroscopic term follows the speed: the difference
+//! set), and its blocks are inverted once. An isotropic block (its `M`, `K`, `C_eff` unchanged
+//! by a quarter turn about the shaft, as for every rotor of the paper) propagates as a complex
+//! matrix on the `x + i y` and `α + i β` pairs: half the memory per step for the same
+//! arithmetic. In a run-up the gyroscopic term follows the speed: the difference
 //! `(ω − ω_f) G q̇_{n+1}` from the speed `ω_f` at which `K̂` was factored is iterated to
 //! convergence inside the step, and `K̂` is refactored when ω has moved by more than 2%.
 //! Every buffer is sized in [`Integrator::new`]; [`Integrator::step`] does not allocate.
@@ -19,7 +22,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::kernels::{
-    gemv_colmajor, lu_factor_colmajor, lu_solve_colmajor, newmark_correct, newmark_predict,
+    complex_propagate, gemv_colmajor, lu_factor_colmajor, lu_solve_colmajor, newmark_correct,
+    newmark_predict,
 };
 use nalgebra_sparse::CsrMatrix;
 
@@ -94,13 +98,91 @@ struct Block {
     offset: usize,
     len: usize,
     inv: DMatrix<f64>,
-    /// `[K̂⁻¹M | K̂⁻¹C_eff | K̂⁻¹ columns at the forced DOF | K̂⁻¹ gravity]` on this block, so
-    /// that `q_lin = prop · [z1; z2; F at forced DOF; 1]` is one dense product.
-    prop: DMatrix<f64>,
+    /// `q_lin = [K̂⁻¹M | K̂⁻¹C_eff | K̂⁻¹ columns at the forced DOF | K̂⁻¹ gravity] · [z1; z2; F at
+    /// forced DOF; 1]` on this block.
+    prop: Propagator,
     /// Global DOF with time-varying forcing (unbalance) in this block.
     forced: Vec<usize>,
-    /// Right-hand side buffer of `prop`.
+    /// Right-hand side buffer of the real columns (all of them, or the forced and gravity ones).
     rhs: Vec<f64>,
+}
+
+/// How a block's propagator is stored.
+#[derive(Debug, Clone)]
+enum Propagator {
+    /// All of it as one dense real `len × (2·len + forced + 1)` matrix.
+    Dense(DMatrix<f64>),
+    /// An isotropic block (its `M`, `K` and `C_eff` commute with a quarter turn about the
+    /// shaft): `[K̂⁻¹M | K̂⁻¹C_eff]` as `len` complex columns (see
+    /// [`complex_propagate`]), half the memory a step streams; the forced and gravity columns
+    /// stay real in `tail`.
+    Complex {
+        cols: Vec<f64>,
+        tail: DMatrix<f64>,
+        /// Work of [`complex_propagate`]: `len`, `len`, `len / 2`, `len / 2`.
+        xr: Vec<f64>,
+        xi: Vec<f64>,
+        yr: Vec<f64>,
+        yi: Vec<f64>,
+    },
+}
+
+impl Block {
+    /// `q_lin` of this block (`out`, `len`) from the block's `z1`, `z2` and the forcing `r`
+    /// (global).
+    fn propagate(&mut self, z1: &[f64], z2: &[f64], r: &[f64], out: &mut [f64]) {
+        let len = self.len;
+        let (z1, z2) = (&z1[self.offset..][..len], &z2[self.offset..][..len]);
+        let tail = match &self.prop {
+            Propagator::Dense(_) => {
+                self.rhs[..len].copy_from_slice(z1);
+                self.rhs[len..2 * len].copy_from_slice(z2);
+                2 * len
+            }
+            Propagator::Complex { .. } => 0,
+        };
+        for (x, &d) in self.rhs[tail..].iter_mut().zip(&self.forced) {
+            *x = r[d];
+        }
+        if let Some(g) = self.rhs.last_mut() {
+            *g = 1.0;
+        }
+        match &mut self.prop {
+            Propagator::Dense(prop) => {
+                gemv_colmajor(prop.as_slice(), len, &self.rhs, out, 1.0, false);
+            }
+            Propagator::Complex {
+                cols,
+                tail,
+                xr,
+                xi,
+                yr,
+                yi,
+            } => {
+                complex_propagate(cols, z1, z2, xr, xi, yr, yi, out);
+                gemv_colmajor(tail.as_slice(), len, &self.rhs, out, 1.0, true);
+            }
+        }
+    }
+}
+
+/// Whether the `len × len` block of `x` at `off` commutes with a quarter turn about the shaft
+/// axis, which turns each DOF pair `(2i, 2i + 1)` (`x, y` or `α, β`) as `(a, b) → (−b, a)`:
+/// `X[2i+1][2j+1] = X[2i][2j]` and `X[2i][2j+1] = −X[2i+1][2j]`, to 1e-13 of the block's largest
+/// entry. True of every rotor with isotropic supports; false of anisotropic bearings.
+fn turns_with_the_shaft(x: &DMatrix<f64>, off: usize, len: usize) -> bool {
+    if !len.is_multiple_of(2) || !off.is_multiple_of(2) {
+        return false;
+    }
+    let b = x.view((off, off), (len, len));
+    let tol = 1e-13 * b.amax();
+    (0..len / 2).all(|i| {
+        (0..len / 2).all(|j| {
+            let (r, c) = (2 * i, 2 * j);
+            (b[(r + 1, c + 1)] - b[(r, c)]).abs() <= tol
+                && (b[(r, c + 1)] + b[(r + 1, c)]).abs() <= tol
+        })
+    })
 }
 
 /// Displacements larger than this (m) are taken as divergence.
@@ -184,6 +266,9 @@ pub struct Integrator {
     /// Speed-dependent linear bearings: element index, table, journal speed per reference
     /// speed.
     tables: Vec<(usize, crate::model::table::SpeedTable, f64)>,
+    /// Keep every block's propagator real and dense even where it could be complex (to compare
+    /// the two in tests).
+    dense_only: bool,
 }
 
 /// What each global DOF is, kept from the model for the error messages of a step.
@@ -325,6 +410,7 @@ impl Integrator {
             c_eff: sys.c.clone(),
             omega_factored: f64::NAN,
             blocks: Vec::new(),
+            dense_only: false,
             block_dofs: sys
                 .rotor_dofs
                 .iter()
@@ -404,6 +490,7 @@ impl Integrator {
             DMatrix::from(&self.k) + DMatrix::from(&self.m) * a0 + DMatrix::from(&self.c_eff) * a1;
         self.blocks.clear();
         let m_dense = DMatrix::from(&self.m);
+        let k_dense = DMatrix::from(&self.k);
         let c_dense = DMatrix::from(&self.c_eff);
         for (ri, &(off, len)) in self.block_dofs.iter().enumerate() {
             let blk = khat.view((off, off), (len, len)).clone_owned();
@@ -421,18 +508,58 @@ impl Integrator {
             let pm = &inv * m_dense.view((off, off), (len, len));
             let pc = &inv * c_dense.view((off, off), (len, len));
             let grav = &inv * self.gravity.rows(off, len);
-            let width = 2 * len + forced.len() + 1;
-            let prop = DMatrix::<f64>::from_fn(len, width, |i, j| {
-                if j < len {
-                    pm[(i, j)]
-                } else if j < 2 * len {
-                    pc[(i, j - len)]
-                } else if j < 2 * len + forced.len() {
-                    inv[(i, forced[j - 2 * len] - off)]
+            let tail = DMatrix::<f64>::from_fn(len, forced.len() + 1, |i, j| {
+                if j < forced.len() {
+                    inv[(i, forced[j] - off)]
                 } else {
                     grav[i]
                 }
             });
+            let isotropic = !self.dense_only
+                && [&m_dense, &k_dense, &c_dense]
+                    .iter()
+                    .all(|x| turns_with_the_shaft(x, off, len));
+            let (prop, width) = if isotropic {
+                // Complex entry (i, j) (j < len/2: of K̂⁻¹M, else of K̂⁻¹C) is the 2×2 block
+                // [[re, −im], [im, re]] at rows 2i, columns 2j; the computed inverse has that form
+                // only to round-off, so each block is replaced by the nearest one of that form
+                // (the mean of its two representations).
+                let m = len / 2;
+                let mut cols = vec![0.0; len * len];
+                for (j, col) in cols.chunks_exact_mut(len).enumerate() {
+                    let (p, c) = if j < m {
+                        (&pm, 2 * j)
+                    } else {
+                        (&pc, 2 * (j - m))
+                    };
+                    for i in 0..m {
+                        let r = 2 * i;
+                        col[i] = 0.5 * (p[(r, c)] + p[(r + 1, c + 1)]);
+                        col[m + i] = 0.5 * (p[(r + 1, c)] - p[(r, c + 1)]);
+                    }
+                }
+                let prop = Propagator::Complex {
+                    cols,
+                    tail,
+                    xr: vec![0.0; len],
+                    xi: vec![0.0; len],
+                    yr: vec![0.0; m],
+                    yi: vec![0.0; m],
+                };
+                (prop, forced.len() + 1)
+            } else {
+                let width = 2 * len + forced.len() + 1;
+                let prop = DMatrix::<f64>::from_fn(len, width, |i, j| {
+                    if j < len {
+                        pm[(i, j)]
+                    } else if j < 2 * len {
+                        pc[(i, j - len)]
+                    } else {
+                        tail[(i, j - 2 * len)]
+                    }
+                });
+                (Propagator::Dense(prop), width)
+            };
             self.blocks.push(Block {
                 offset: off,
                 len,
@@ -539,22 +666,12 @@ impl Integrator {
         });
         self.set_cages(theta1);
         for b in &mut self.blocks {
-            let len = b.len;
-            b.rhs[..len].copy_from_slice(&self.z1.as_slice()[b.offset..b.offset + len]);
-            b.rhs[len..2 * len].copy_from_slice(&self.z2.as_slice()[b.offset..b.offset + len]);
-            for (x, &d) in b.rhs[2 * len..].iter_mut().zip(&b.forced) {
-                *x = self.r[d];
-            }
-            if let Some(g) = b.rhs.last_mut() {
-                *g = 1.0;
-            }
-            gemv_colmajor(
-                b.prop.as_slice(),
-                len,
-                &b.rhs,
-                &mut self.qlin.as_mut_slice()[b.offset..b.offset + len],
-                1.0,
-                false,
+            let out = &mut self.qlin.as_mut_slice()[b.offset..b.offset + b.len];
+            b.propagate(
+                self.z1.as_slice(),
+                self.z2.as_slice(),
+                self.r.as_slice(),
+                out,
             );
         }
         let dw = omega1 - self.omega_factored;
@@ -1013,4 +1130,59 @@ impl Integrator {
 
 fn amax(a: &[f64]) -> f64 {
     a.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+#[cfg(test)]
+mod tests {
+    // Test code: a failed unwrap is a failed test.
+    #![allow(clippy::unwrap_used)]
+
+    use super::{Integrator, Propagator, SpeedProfile};
+    use crate::model::presets;
+
+    fn kinds(integ: &Integrator) -> Vec<&'static str> {
+        integ
+            .blocks
+            .iter()
+            .map(|b| match b.prop {
+                Propagator::Dense(_) => "dense",
+                Propagator::Complex { .. } => "complex",
+            })
+            .collect()
+    }
+
+    #[test]
+    fn isotropic_blocks_propagate_as_complex_matrices_and_others_stay_real() {
+        let profile = SpeedProfile::Constant { rpm: 3000.0 };
+        let paper = Integrator::new(&presets::load("paper-study", &[]).unwrap(), profile);
+        assert_eq!(kinds(&paper.unwrap()), ["complex", "complex"]);
+        // Pedestals stiffer in one direction than the other: their blocks are not isotropic.
+        let ped = Integrator::new(&presets::load("friswell-pedestals", &[]).unwrap(), profile);
+        assert_eq!(kinds(&ped.unwrap()), ["complex", "dense", "dense"]);
+    }
+
+    #[test]
+    fn the_complex_propagator_follows_the_dense_one_to_round_off() {
+        // 0.1 s of paper-study at 3000 rpm (all bearings and the joint in contact and out),
+        // once with the complex propagators and once with the real dense ones. A wrong sign or
+        // a swapped pair in the complex form would show at the size of the response itself.
+        let model = presets::load("paper-study", &[]).unwrap();
+        let profile = SpeedProfile::Constant { rpm: 3000.0 };
+        let mut cplx = Integrator::new(&model, profile).unwrap();
+        let mut dense = Integrator::new(&model, profile).unwrap();
+        dense.dense_only = true;
+        let omega = dense.profile.omega(0.0);
+        dense.factor(omega).unwrap();
+        assert_eq!(kinds(&cplx), ["complex", "complex"]);
+        assert_eq!(kinds(&dense), ["dense", "dense"]);
+        let (mut peak, mut diff) = (0.0f64, 0.0f64);
+        for _ in 0..1600 {
+            cplx.step().unwrap();
+            dense.step().unwrap();
+            peak = peak.max(dense.q().amax());
+            diff = diff.max((cplx.q() - dense.q()).amax());
+        }
+        assert!(peak > 1e-6, "the rotor moved: {peak:e} m");
+        assert!(diff <= 1e-9 * peak, "differ by {diff:e} m of {peak:e} m");
+    }
 }
