@@ -185,10 +185,11 @@ pub fn newmark_correct(c: [f64; 5], q_new: &[f64], q: &mut [f64], v: &mut [f64],
 }
 
 /// Factors the column-major `n × n` matrix `a` in place by LU with partial pivoting (whole rows
-/// are swapped; `pivots[k]` is the row swapped with row k at step k). For the small Newton
-/// system (ten unknowns for the paper), where a general library LU costs more than the rest of
-/// the time step; the common sizes are compiled for their size (loops of known length).
-/// Returns false if `a` is singular.
+/// are swapped; `pivots[k]` is the row swapped with row k at step k). The diagonal keeps the
+/// reciprocals of U's pivots, so that a solve multiplies instead of dividing (a chain of ten
+/// divisions was most of a solve's latency). For the small Newton system (ten unknowns for the
+/// paper), where a general library LU costs more than the rest of the time step; the common
+/// sizes are compiled for their size (loops of known length). Returns false if `a` is singular.
 #[multiversion(targets("x86_64+avx2+fma"))]
 pub fn lu_factor_colmajor(a: &mut [f64], pivots: &mut [usize]) -> bool {
     match pivots.len() {
@@ -240,12 +241,13 @@ fn lu_factor_n<const N: usize>(a: &mut [f64], pivots: &mut [usize]) -> bool {
                 a.swap(j * N + k, j * N + piv);
             }
         }
-        let d = a[k * N + k];
+        let rd = 1.0 / a[k * N + k];
         for i in 0..N {
             let x = a[k * N + i];
-            l[i] = if i > k { x / d } else { 0.0 };
+            l[i] = if i > k { x * rd } else { 0.0 };
             a[k * N + i] = if i > k { l[i] } else { x };
         }
+        a[k * N + k] = rd;
         for j in k + 1..N {
             let ukj = a[j * N + k];
             let col = &mut a[j * N..(j + 1) * N];
@@ -271,7 +273,7 @@ fn lu_solve_n<const N: usize>(a: &[f64], pivots: &[usize], b: &mut [f64]) {
         }
     }
     for k in (0..N).rev() {
-        b[k] /= a[k * N + k];
+        b[k] *= a[k * N + k];
         let bk = b[k];
         for i in 0..k {
             b[i] = (-a[k * N + i]).mul_add(bk, b[i]);
@@ -305,9 +307,10 @@ fn lu_factor_any(a: &mut [f64], pivots: &mut [usize]) -> bool {
         }
         let (left, right) = a.split_at_mut((k + 1) * n);
         let colk = &mut left[k * n..];
-        let d = colk[k];
+        let rd = 1.0 / colk[k];
+        colk[k] = rd;
         for l in &mut colk[k + 1..] {
-            *l /= d;
+            *l *= rd;
         }
         let lower = &colk[k + 1..];
         for colj in right.chunks_exact_mut(n) {
@@ -336,7 +339,7 @@ fn lu_solve_any(a: &[f64], pivots: &[usize], b: &mut [f64]) {
     }
     for (k, col) in a.chunks_exact(n).enumerate().rev() {
         let (head, last) = b[..k + 1].split_at_mut(k);
-        last[0] /= col[k];
+        last[0] *= col[k];
         let bk = last[0];
         for (x, &u) in head.iter_mut().zip(&col[..k]) {
             *x = (-u).mul_add(bk, *x);
