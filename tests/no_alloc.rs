@@ -87,6 +87,53 @@ fn recording_with_the_time_step_check_allocates_nothing_per_step() {
     );
 }
 
+/// Steps and refactorisations of a run-up of `preset` from `from` to `to` rpm over 0.2 s
+/// (after 100 steps): `(allocations, refactorisations)`.
+fn allocations_in_a_run_up(preset: &str, from: f64, to: f64) -> (u64, usize) {
+    let model = presets::load(preset, &[]).unwrap();
+    let profile = SpeedProfile::RunUp {
+        from_rpm: from,
+        to_rpm: to,
+        duration: 0.2,
+    };
+    let mut integ = Integrator::new(&model, profile).unwrap();
+    for _ in 0..100 {
+        integ.step().unwrap();
+    }
+    let steps = (0.2 / integ.dt()) as usize;
+    let mut refactors = 0;
+    let mut result = Ok(());
+    let info = allocation_counter::measure(|| {
+        for _ in 0..steps {
+            let before = integ.factored_speed();
+            if let Err(e) = integ.step() {
+                result = Err(e);
+                break;
+            }
+            refactors += usize::from(integ.factored_speed() != before);
+        }
+    });
+    result.unwrap();
+    (info.count_total, refactors)
+}
+
+#[test]
+fn run_ups_refactor_without_allocating() {
+    // 1000 → 6000 rpm refactors K̂ at every 2% of speed: about 90 times. The rotor blocks are
+    // complex (isotropic) for paper-study; friswell-pedestals has dense support blocks too.
+    for (preset, from, to) in [
+        ("paper-study", 1000.0, 6000.0),
+        ("friswell-pedestals", 500.0, 5000.0),
+    ] {
+        let (allocs, refactors) = allocations_in_a_run_up(preset, from, to);
+        assert!(refactors > 50, "{preset}: {refactors} refactorisations");
+        assert_eq!(
+            allocs, 0,
+            "{preset}: {allocs} allocations in {refactors} refactorisations"
+        );
+    }
+}
+
 #[test]
 fn steps_with_speed_dependent_bearings_do_not_allocate() {
     let src = presets::find("friswell-5-9-1")
@@ -98,8 +145,7 @@ fn steps_with_speed_dependent_bearings_do_not_allocate() {
             1,
         );
     let model = rotorscope::model::scenario::parse("t.toml", &src).unwrap();
-    // Constant speed: the table is still evaluated at every step (a run-up refactors K̂ as
-    // the speed moves, which allocates, tables or not).
+    // Constant speed: the table is still evaluated at every step.
     let mut integ = Integrator::new(&model, SpeedProfile::Constant { rpm: 3000.0 }).unwrap();
     for _ in 0..200 {
         integ.step().unwrap();

@@ -2,6 +2,7 @@
 //! profile and the forcing, and Newmark time integration.
 
 pub mod assembly;
+pub mod dense;
 pub mod excitation;
 pub mod kernels;
 pub mod newmark;

@@ -17,7 +17,8 @@
 //! arithmetic. In a run-up the gyroscopic term follows the speed: the difference
 //! `(ω − ω_f) G q̇_{n+1}` from the speed `ω_f` at which `K̂` was factored is iterated to
 //! convergence inside the step, and `K̂` is refactored when ω has moved by more than 2%.
-//! Every buffer is sized in [`Integrator::new`]; [`Integrator::step`] does not allocate.
+//! Every buffer is sized in [`Integrator::new`]; [`Integrator::step`] does not allocate, not
+//! even when a run-up refactors `K̂` (the inverse is computed into the blocks' own buffers).
 
 use nalgebra::{DMatrix, DVector};
 
@@ -27,6 +28,7 @@ use super::kernels::{
 };
 use nalgebra_sparse::CsrMatrix;
 
+use super::dense::invert_into;
 use super::excitation::{
     Unbalance, add_forcing, add_unbalance_turned, gravity_load, spmv_add, unbalances,
 };
@@ -105,6 +107,12 @@ struct Block {
     forced: Vec<usize>,
     /// Right-hand side buffer of the real columns (all of them, or the forced and gravity ones).
     rhs: Vec<f64>,
+    /// Work of a refactorisation, sized with the block: `K̂`'s block (then its LU factors),
+    /// `K̂⁻¹M`, `K̂⁻¹C_eff` (`len × len`) and `K̂⁻¹` gravity (`len`).
+    work: DMatrix<f64>,
+    pm: DMatrix<f64>,
+    pc: DMatrix<f64>,
+    grav: DVector<f64>,
 }
 
 /// How a block's propagator is stored.
@@ -128,6 +136,102 @@ enum Propagator {
 }
 
 impl Block {
+    /// A block of `len` DOF at `off` with every buffer sized (the propagator dense and empty
+    /// until [`Block::fill_propagator`]).
+    fn sized(off: usize, len: usize, unbalance: &[Unbalance]) -> Self {
+        let mut forced: Vec<usize> = unbalance
+            .iter()
+            .flat_map(|u| [u.dof, u.dof + 1])
+            .filter(|d| (off..off + len).contains(d))
+            .collect();
+        forced.sort_unstable();
+        forced.dedup();
+        Self {
+            offset: off,
+            len,
+            inv: DMatrix::zeros(len, len),
+            prop: Propagator::Dense(DMatrix::zeros(len, 2 * len + forced.len() + 1)),
+            rhs: vec![0.0; 2 * len + forced.len() + 1],
+            forced,
+            work: DMatrix::zeros(len, len),
+            pm: DMatrix::zeros(len, len),
+            pc: DMatrix::zeros(len, len),
+            grav: DVector::zeros(len),
+        }
+    }
+
+    /// Writes the propagator from `inv`, `pm`, `pc`, `grav`: complex if `isotropic`, else dense.
+    /// Reuses the buffers of the form it already has.
+    fn fill_propagator(&mut self, isotropic: bool) {
+        let (len, nf) = (self.len, self.forced.len());
+        let m = len / 2;
+        match (&self.prop, isotropic) {
+            (Propagator::Complex { .. }, true) | (Propagator::Dense(_), false) => {}
+            (_, true) => {
+                self.prop = Propagator::Complex {
+                    cols: vec![0.0; len * len],
+                    tail: DMatrix::zeros(len, nf + 1),
+                    xr: vec![0.0; len],
+                    xi: vec![0.0; len],
+                    yr: vec![0.0; m],
+                    yi: vec![0.0; m],
+                };
+                self.rhs = vec![0.0; nf + 1];
+            }
+            (_, false) => {
+                self.prop = Propagator::Dense(DMatrix::zeros(len, 2 * len + nf + 1));
+                self.rhs = vec![0.0; 2 * len + nf + 1];
+            }
+        }
+        // The forced and gravity columns: K̂⁻¹ at the forced DOF, then K̂⁻¹ gravity.
+        let (inv, grav, forced) = (&self.inv, &self.grav, &self.forced);
+        let tail_col = |j: usize, i: usize| {
+            if j < nf {
+                inv[(i, forced[j] - self.offset)]
+            } else {
+                grav[i]
+            }
+        };
+        match &mut self.prop {
+            Propagator::Complex { cols, tail, .. } => {
+                // Complex entry (i, j) (j < len/2: of K̂⁻¹M, else of K̂⁻¹C) is the 2×2 block
+                // [[re, −im], [im, re]] at rows 2i, columns 2j; the computed inverse has that
+                // form only to round-off, so each block is replaced by the nearest one of that
+                // form (the mean of its two representations).
+                for (j, col) in cols.chunks_exact_mut(len).enumerate() {
+                    let (p, c) = if j < m {
+                        (&self.pm, 2 * j)
+                    } else {
+                        (&self.pc, 2 * (j - m))
+                    };
+                    for i in 0..m {
+                        let r = 2 * i;
+                        col[i] = 0.5 * (p[(r, c)] + p[(r + 1, c + 1)]);
+                        col[m + i] = 0.5 * (p[(r + 1, c)] - p[(r, c + 1)]);
+                    }
+                }
+                for j in 0..=nf {
+                    for i in 0..len {
+                        tail[(i, j)] = tail_col(j, i);
+                    }
+                }
+            }
+            Propagator::Dense(prop) => {
+                for j in 0..2 * len + nf + 1 {
+                    for i in 0..len {
+                        prop[(i, j)] = if j < len {
+                            self.pm[(i, j)]
+                        } else if j < 2 * len {
+                            self.pc[(i, j - len)]
+                        } else {
+                            tail_col(j - 2 * len, i)
+                        };
+                    }
+                }
+            }
+        }
+    }
+
     /// `q_lin` of this block (`out`, `len`) from the block's `z1`, `z2` and the forcing `r`
     /// (global).
     fn propagate(&mut self, z1: &[f64], z2: &[f64], r: &[f64], out: &mut [f64]) {
@@ -164,6 +268,25 @@ impl Block {
             }
         }
     }
+}
+
+/// Dense copies of the system matrices and the buffers of a refactorisation, sized when the
+/// integrator is built, so that refactoring `K̂` (a run-up, a sweep's next speed) allocates
+/// nothing.
+#[derive(Debug, Clone)]
+struct FactorWork {
+    m: DMatrix<f64>,
+    k: DMatrix<f64>,
+    c_struct: DMatrix<f64>,
+    /// `Σ_r ratio_r G_r`, dense.
+    g_ref: DMatrix<f64>,
+    /// `C_struct + ω G_ref` and `K̂` at the speed being factored.
+    c_eff: DMatrix<f64>,
+    khat: DMatrix<f64>,
+    /// A unit load and its response (`n`), and that response's relative coordinates.
+    e: DVector<f64>,
+    col: DVector<f64>,
+    rel: Vec<f64>,
 }
 
 /// Whether the `len × len` block of `x` at `off` commutes with a quarter turn about the shaft
@@ -214,7 +337,8 @@ pub struct Integrator {
     c_struct: CsrMatrix<f64>,
     /// `Σ_r ratio_r G_r`: gyroscopic matrix per unit reference speed.
     g_ref: CsrMatrix<f64>,
-    c_eff: CsrMatrix<f64>,
+    /// Dense matrices and buffers of [`Integrator::factor`].
+    dense: FactorWork,
     omega_factored: f64,
     blocks: Vec<Block>,
     /// First DOF and DOF count of each block of `K̂`: the rotors, then the supports.
@@ -406,8 +530,18 @@ impl Integrator {
             m: sys.m.clone(),
             k: sys.k.clone(),
             c_struct: sys.c.clone(),
+            dense: FactorWork {
+                m: DMatrix::from(&sys.m),
+                k: DMatrix::from(&sys.k),
+                c_struct: DMatrix::from(&sys.c),
+                g_ref: DMatrix::from(&g_ref),
+                c_eff: DMatrix::zeros(n, n),
+                khat: DMatrix::zeros(n, n),
+                e: DVector::zeros(n),
+                col: DVector::zeros(n),
+                rel: vec![0.0; nr],
+            },
             g_ref,
-            c_eff: sys.c.clone(),
             omega_factored: f64::NAN,
             blocks: Vec::new(),
             dense_only: false,
@@ -482,111 +616,70 @@ impl Integrator {
         }
     }
 
-    /// Builds and inverts `K̂` at reference speed `omega` (rad/s), and `W`, `T`.
+    /// Builds and inverts `K̂` at reference speed `omega` (rad/s), and `W`, `T`. Allocates only
+    /// the first time (the blocks' buffers), or if a block changes between the dense and the
+    /// complex form (it does not: both depend on the model only).
     fn factor(&mut self, omega: f64) -> Result<(), SolverError> {
-        self.c_eff = &self.c_struct + &(&self.g_ref * omega);
         let (a0, a1) = (self.c[0], self.c[1]);
-        let khat =
-            DMatrix::from(&self.k) + DMatrix::from(&self.m) * a0 + DMatrix::from(&self.c_eff) * a1;
-        self.blocks.clear();
-        let m_dense = DMatrix::from(&self.m);
-        let k_dense = DMatrix::from(&self.k);
-        let c_dense = DMatrix::from(&self.c_eff);
-        for (ri, &(off, len)) in self.block_dofs.iter().enumerate() {
-            let blk = khat.view((off, off), (len, len)).clone_owned();
-            let inv = blk.try_inverse().ok_or_else(|| SolverError::Singular {
-                rotor: self.block_names[ri].clone(),
-            })?;
-            let mut forced: Vec<usize> = self
-                .unbalance
+        let d = &mut self.dense;
+        // The same sums, element by element, as the sparse `C + ω G` and `K + a0 M + a1 C_eff`.
+        for ((ce, &cs), &g) in d
+            .c_eff
+            .iter_mut()
+            .zip(d.c_struct.iter())
+            .zip(d.g_ref.iter())
+        {
+            *ce = cs + g * omega;
+        }
+        for (((kh, &k), &m), &c) in d.khat.iter_mut().zip(&d.k).zip(&d.m).zip(&d.c_eff) {
+            *kh = k + m * a0 + c * a1;
+        }
+        if self.blocks.len() != self.block_dofs.len() {
+            self.blocks = self
+                .block_dofs
                 .iter()
-                .flat_map(|u| [u.dof, u.dof + 1])
-                .filter(|d| (off..off + len).contains(d))
+                .map(|&(off, len)| Block::sized(off, len, &self.unbalance))
                 .collect();
-            forced.sort_unstable();
-            forced.dedup();
-            let pm = &inv * m_dense.view((off, off), (len, len));
-            let pc = &inv * c_dense.view((off, off), (len, len));
-            let grav = &inv * self.gravity.rows(off, len);
-            let tail = DMatrix::<f64>::from_fn(len, forced.len() + 1, |i, j| {
-                if j < forced.len() {
-                    inv[(i, forced[j] - off)]
-                } else {
-                    grav[i]
+        }
+        for (ri, b) in self.blocks.iter_mut().enumerate() {
+            let (off, len) = (b.offset, b.len);
+            b.work.copy_from(&d.khat.view((off, off), (len, len)));
+            if !invert_into(&mut b.work, &mut b.inv) {
+                return Err(SolverError::Singular {
+                    rotor: self.block_names[ri].clone(),
+                });
+            }
+            // `K̂⁻¹M` and `K̂⁻¹C_eff` column by column (a library product allocates its packing
+            // buffers on every call).
+            for (src, dst) in [(&d.m, &mut b.pm), (&d.c_eff, &mut b.pc)] {
+                for j in 0..len {
+                    let x = &src.as_slice()[(off + j) * self.n + off..][..len];
+                    let y = &mut dst.as_mut_slice()[j * len..][..len];
+                    gemv_colmajor(b.inv.as_slice(), len, x, y, 1.0, false);
                 }
-            });
+            }
+            b.grav.gemv(1.0, &b.inv, &self.gravity.rows(off, len), 0.0);
             let isotropic = !self.dense_only
-                && [&m_dense, &k_dense, &c_dense]
+                && [&d.m, &d.k, &d.c_eff]
                     .iter()
                     .all(|x| turns_with_the_shaft(x, off, len));
-            let (prop, width) = if isotropic {
-                // Complex entry (i, j) (j < len/2: of K̂⁻¹M, else of K̂⁻¹C) is the 2×2 block
-                // [[re, −im], [im, re]] at rows 2i, columns 2j; the computed inverse has that form
-                // only to round-off, so each block is replaced by the nearest one of that form
-                // (the mean of its two representations).
-                let m = len / 2;
-                let mut cols = vec![0.0; len * len];
-                for (j, col) in cols.chunks_exact_mut(len).enumerate() {
-                    let (p, c) = if j < m {
-                        (&pm, 2 * j)
-                    } else {
-                        (&pc, 2 * (j - m))
-                    };
-                    for i in 0..m {
-                        let r = 2 * i;
-                        col[i] = 0.5 * (p[(r, c)] + p[(r + 1, c + 1)]);
-                        col[m + i] = 0.5 * (p[(r + 1, c)] - p[(r, c + 1)]);
-                    }
-                }
-                let prop = Propagator::Complex {
-                    cols,
-                    tail,
-                    xr: vec![0.0; len],
-                    xi: vec![0.0; len],
-                    yr: vec![0.0; m],
-                    yi: vec![0.0; m],
-                };
-                (prop, forced.len() + 1)
-            } else {
-                let width = 2 * len + forced.len() + 1;
-                let prop = DMatrix::<f64>::from_fn(len, width, |i, j| {
-                    if j < len {
-                        pm[(i, j)]
-                    } else if j < 2 * len {
-                        pc[(i, j - len)]
-                    } else {
-                        tail[(i, j - 2 * len)]
-                    }
-                });
-                (Propagator::Dense(prop), width)
-            };
-            self.blocks.push(Block {
-                offset: off,
-                len,
-                inv,
-                prop,
-                forced,
-                rhs: vec![0.0; width],
-            });
+            b.fill_propagator(isotropic);
         }
         let nr = 2 * self.elements.len();
-        let mut e = DVector::zeros(self.n);
-        let mut col = DVector::zeros(self.n);
-        let mut rel = vec![0.0; nr];
         for (k, el) in self.elements.iter().enumerate() {
             for r in 0..2 {
-                e.fill(0.0);
-                e[el.a[r]] = 1.0;
+                d.e.fill(0.0);
+                d.e[el.a[r]] = 1.0;
                 if let Some(b) = el.b {
-                    e[b[r]] = -1.0;
+                    d.e[b[r]] = -1.0;
                 }
-                Self::apply_blocks(&self.blocks, &e, &mut col);
+                Self::apply_blocks(&self.blocks, &d.e, &mut d.col);
                 let j = 2 * k + r;
-                for (i, &x) in col.iter().enumerate() {
+                for (i, &x) in d.col.iter().enumerate() {
                     self.w[(i, j)] = x;
                 }
-                Self::relative_into(&self.elements, &col, &mut rel);
-                for (i, &x) in rel.iter().enumerate() {
+                Self::relative_into(&self.elements, &d.col, &mut d.rel);
+                for (i, &x) in d.rel.iter().enumerate() {
                     self.t_mat[j * nr + i] = x;
                 }
             }
@@ -949,6 +1042,12 @@ impl Integrator {
     /// Steps taken.
     pub fn steps(&self) -> u64 {
         self.step
+    }
+
+    /// The reference speed at which `K̂` was last factored, rad/s (a run-up refactors it each
+    /// time the speed has moved by 2%).
+    pub fn factored_speed(&self) -> f64 {
+        self.omega_factored
     }
 
     /// Time step, s.
