@@ -96,11 +96,16 @@ pub fn complex_propagate(
         &mut yi[..m],
         &mut y[..len],
     );
-    for j in 0..m {
-        xr[j] = z1[2 * j];
-        xi[j] = z1[2 * j + 1];
-        xr[m + j] = z2[2 * j];
-        xi[m + j] = z2[2 * j + 1];
+    let (xr1, xr2) = xr.split_at_mut(m);
+    let (xi1, xi2) = xi.split_at_mut(m);
+    for ((((p1, p2), (r1, i1)), r2), i2) in z1
+        .chunks_exact(2)
+        .zip(z2.chunks_exact(2))
+        .zip(xr1.iter_mut().zip(xi1.iter_mut()))
+        .zip(xr2.iter_mut())
+        .zip(xi2.iter_mut())
+    {
+        (*r1, *i1, *r2, *i2) = (p1[0], p1[1], p2[0], p2[1]);
     }
     let mut r0 = 0;
     while r0 + 8 <= m {
@@ -115,9 +120,9 @@ pub fn complex_propagate(
         complex_strip::<1>(cols, m, r0, xr, xi, yr, yi);
         r0 += 1;
     }
-    for i in 0..m {
-        y[2 * i] = yr[i];
-        y[2 * i + 1] = yi[i];
+    for ((p, &r), &i) in y.chunks_exact_mut(2).zip(yr.iter()).zip(yi.iter()) {
+        p[0] = r;
+        p[1] = i;
     }
 }
 
@@ -148,6 +153,24 @@ fn complex_strip<const S: usize>(
     for k in 0..S {
         yr[k] = rr[k] + ri[k];
         yi[k] = ir[k] + ii[k];
+    }
+}
+
+/// Turns a bearing's ball-direction table to the cage angle whose sine and cosine are
+/// `(sc, cc)`: `c = cc·cos_pitch − sc·sin_pitch`, `s = sc·cos_pitch + cc·sin_pitch` (plain
+/// products and sums, the same bits on every target).
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub fn turn_table(
+    sc: f64,
+    cc: f64,
+    cos_pitch: &[f64],
+    sin_pitch: &[f64],
+    c: &mut [f64],
+    s: &mut [f64],
+) {
+    for (((c, s), &cp), &sp) in c.iter_mut().zip(s.iter_mut()).zip(cos_pitch).zip(sin_pitch) {
+        *c = cc * cp - sc * sp;
+        *s = sc * cp + cc * sp;
     }
 }
 

@@ -8,7 +8,7 @@
 //! node b in the equation `M q̈ + C q̇ + K q + f = F`) and its tangent `∂f/∂d + a1 ∂f/∂ḋ`, where
 //! `a1 = γ/(β Δt)` is Newmark's `∂v_{n+1}/∂q_{n+1}`.
 
-use super::kernels::{BALL_LANES, hertz_sum};
+use super::kernels::{BALL_LANES, hertz_sum, turn_table};
 use crate::model::elements::Coeffs2;
 use crate::model::{BoltedJoint, HertzBearing};
 
@@ -49,16 +49,14 @@ impl BallDirs {
     /// Turns the table to the cage angle whose sine and cosine are `cage_sc`.
     pub fn set_cage(&mut self, cage_sc: (f64, f64)) {
         let (sc, cc) = cage_sc;
-        for (((c, s), &cp), &sp) in self
-            .c
-            .iter_mut()
-            .zip(&mut self.s)
-            .zip(&self.cos_pitch)
-            .zip(&self.sin_pitch)
-        {
-            *c = cc * cp - sc * sp;
-            *s = sc * cp + cc * sp;
-        }
+        turn_table(
+            sc,
+            cc,
+            &self.cos_pitch,
+            &self.sin_pitch,
+            &mut self.c,
+            &mut self.s,
+        );
     }
 }
 
