@@ -404,6 +404,28 @@ pub fn hertz_sum(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -
     acc.map(|a| (a[0] + a[1]) + (a[2] + a[3]))
 }
 
+/// The force sums of [`hertz_sum`] alone, `[Σ fi cᵢ, Σ fi sᵢ]` (N), computed with the same
+/// operations (so the same bits): for Newton's convergence check, where the tangent is needed
+/// only if it goes on.
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub fn hertz_force(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -> [f64; 2] {
+    let mut acc = [[0.0; BALL_LANES]; 2];
+    for ((c4, s4), g4) in c
+        .chunks_exact(BALL_LANES)
+        .zip(s.chunks_exact(BALL_LANES))
+        .zip(clear.chunks_exact(BALL_LANES))
+    {
+        for l in 0..BALL_LANES {
+            let delta = x.mul_add(c4[l], y * s4[l]) - g4[l];
+            let dp = if delta > 0.0 { delta } else { 0.0 };
+            let fi = kc * dp * dp.sqrt();
+            acc[0][l] = fi.mul_add(c4[l], acc[0][l]);
+            acc[1][l] = fi.mul_add(s4[l], acc[1][l]);
+        }
+    }
+    acc.map(|a| (a[0] + a[1]) + (a[2] + a[3]))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -500,6 +522,21 @@ mod tests {
                     want[i]
                 );
             }
+        }
+    }
+
+    #[test]
+    fn the_force_sums_alone_are_those_of_the_full_sum_to_the_bit() {
+        let n = 12;
+        let c: Vec<f64> = (0..n).map(|i| (i as f64 * 0.52).cos()).collect();
+        let s: Vec<f64> = (0..n).map(|i| (i as f64 * 0.52).sin()).collect();
+        let mut clear = vec![1e-6; n];
+        clear[9..].fill(f64::INFINITY);
+        for (x, y) in [(3e-6, -1e-6), (0.0, 0.0), (-2.5e-6, 4e-6), (1e-7, 1e-7)] {
+            let full = hertz_sum(x, y, 5e8, &c, &s, &clear);
+            let f = hertz_force(x, y, 5e8, &c, &s, &clear);
+            assert_eq!(f[0].to_bits(), full[0].to_bits(), "({x:e}, {y:e})");
+            assert_eq!(f[1].to_bits(), full[1].to_bits(), "({x:e}, {y:e})");
         }
     }
 

@@ -853,7 +853,13 @@ impl Integrator {
         let mut converged = false;
         let mut it = 0;
         loop {
-            self.evaluate(a1);
+            // The first evaluation gives the Jacobian; later ones are first the convergence
+            // check's, forces only, and the tangent is evaluated only if Newton goes on.
+            if it == 0 {
+                self.evaluate(a1);
+            } else {
+                self.evaluate_forces(a1);
+            }
             // ρ(d) = d − d_lin + T φ(d)
             for ((r, d), dl) in self.rho.iter_mut().zip(&self.d).zip(&self.dlin) {
                 *r = d - dl;
@@ -880,6 +886,9 @@ impl Integrator {
             }
             if it == self.settings.max_iterations {
                 break;
+            }
+            if it > 0 {
+                self.evaluate(a1);
             }
             it += 1;
             self.jacobian();
@@ -972,6 +981,32 @@ impl Integrator {
             self.phi[2 * k] = ev.f[0];
             self.phi[2 * k + 1] = ev.f[1];
             *out = ev;
+        }
+    }
+
+    /// The forces of every element at the current `d` into `phi` (and `evals[..].f`), without
+    /// the tangents: `evals[..].k` stays that of the last full evaluation.
+    fn evaluate_forces(&mut self, a1: f64) {
+        for (k, ((e, out), sc)) in self
+            .elements
+            .iter()
+            .zip(self.evals.iter_mut())
+            .zip(&self.balls)
+            .enumerate()
+        {
+            let d = [self.d[2 * k], self.d[2 * k + 1]];
+            let dd = [
+                a1 * d[0] + self.vrel[2 * k],
+                a1 * d[1] + self.vrel[2 * k + 1],
+            ];
+            if let NlKind::Hertz { .. } = e.kind {
+                out.f = e.eval_force(d, dd, sc, a1);
+            } else {
+                // A joint or linear element costs no more whole (and the joint's Φ is kept).
+                *out = e.eval(d, dd, sc, a1);
+            }
+            self.phi[2 * k] = out.f[0];
+            self.phi[2 * k + 1] = out.f[1];
         }
     }
 
@@ -1081,7 +1116,8 @@ impl Integrator {
     }
 
     /// Their last evaluation (forces on the relative coordinate; the force on the inner race
-    /// is minus this), in the order of [`Integrator::elements`].
+    /// is minus this), in the order of [`Integrator::elements`]. A Hertz bearing's tangent `k`
+    /// is that of Newton's last Jacobian (the accepted iterate's forces are evaluated alone).
     pub fn element_states(&self) -> &[NlEval] {
         &self.evals
     }

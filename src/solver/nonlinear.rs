@@ -8,7 +8,7 @@
 //! node b in the equation `M q̈ + C q̇ + K q + f = F`) and its tangent `∂f/∂d + a1 ∂f/∂ḋ`, where
 //! `a1 = γ/(β Δt)` is Newmark's `∂v_{n+1}/∂q_{n+1}`.
 
-use super::kernels::{BALL_LANES, hertz_sum, turn_table};
+use super::kernels::{BALL_LANES, hertz_force, hertz_sum, turn_table};
 use crate::model::elements::Coeffs2;
 use crate::model::{BoltedJoint, HertzBearing};
 
@@ -175,6 +175,24 @@ impl NlElement {
                 phi: 0.0,
             },
             NlKind::Joint { joint } => joint_excess(joint, d),
+        }
+    }
+}
+
+impl NlElement {
+    /// The force of [`NlElement::eval`] alone (the same bits), for Newton's convergence check;
+    /// a Hertz bearing skips its tangent sums, the other elements are cheap and evaluate whole.
+    pub fn eval_force(&self, d: [f64; 2], dd: [f64; 2], balls: &BallDirs, a1: f64) -> [f64; 2] {
+        match &self.kind {
+            NlKind::Hertz { bearing, c, .. } => {
+                let [fx, fy] =
+                    hertz_force(d[0], d[1], bearing.kc, &balls.c, &balls.s, &balls.clear);
+                [
+                    fx + c.xx * dd[0] + c.xy * dd[1],
+                    fy + c.yx * dd[0] + c.yy * dd[1],
+                ]
+            }
+            NlKind::Linear { .. } | NlKind::Joint { .. } => self.eval(d, dd, balls, a1).f,
         }
     }
 }
