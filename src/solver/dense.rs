@@ -85,9 +85,6 @@ pub fn invert_into(a: &mut DMatrix<f64>, out: &mut DMatrix<f64>) -> bool {
 
 #[cfg(test)]
 mod tests {
-    // Test code: a failed unwrap is a failed test.
-    #![allow(clippy::unwrap_used)]
-
     use super::invert_into;
     use nalgebra::DMatrix;
 
@@ -103,7 +100,9 @@ mod tests {
                         + if (i + 1) % n == j { 4.0 } else { 0.0 }
                 }
             });
-            let want = a.clone().try_inverse().unwrap();
+            let Some(want) = a.clone().try_inverse() else {
+                panic!("n = {n}: the test matrix is singular");
+            };
             let (mut work, mut got) = (a.clone(), DMatrix::from_element(n, n, f64::NAN));
             assert!(invert_into(&mut work, &mut got), "n = {n}");
             for (g, w) in got.iter().zip(want.iter()) {

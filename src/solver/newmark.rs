@@ -136,9 +136,9 @@ enum Propagator {
 }
 
 impl Block {
-    /// A block of `len` DOF at `off` with every buffer sized (the propagator dense and empty
-    /// until [`Block::fill_propagator`]).
-    fn sized(off: usize, len: usize, unbalance: &[Unbalance]) -> Self {
+    /// A block of `len` DOF at `off` with every buffer sized, its propagator complex if
+    /// `isotropic`, else dense (filled by [`Block::fill_propagator`]).
+    fn sized(off: usize, len: usize, unbalance: &[Unbalance], isotropic: bool) -> Self {
         let mut forced: Vec<usize> = unbalance
             .iter()
             .flat_map(|u| [u.dof, u.dof + 1])
@@ -146,12 +146,28 @@ impl Block {
             .collect();
         forced.sort_unstable();
         forced.dedup();
+        let nf = forced.len();
+        let (prop, width) = if isotropic {
+            let m = len / 2;
+            let prop = Propagator::Complex {
+                cols: vec![0.0; len * len],
+                tail: DMatrix::zeros(len, nf + 1),
+                xr: vec![0.0; len],
+                xi: vec![0.0; len],
+                yr: vec![0.0; m],
+                yi: vec![0.0; m],
+            };
+            (prop, nf + 1)
+        } else {
+            let width = 2 * len + nf + 1;
+            (Propagator::Dense(DMatrix::zeros(len, width)), width)
+        };
         Self {
             offset: off,
             len,
             inv: DMatrix::zeros(len, len),
-            prop: Propagator::Dense(DMatrix::zeros(len, 2 * len + forced.len() + 1)),
-            rhs: vec![0.0; 2 * len + forced.len() + 1],
+            prop,
+            rhs: vec![0.0; width],
             forced,
             work: DMatrix::zeros(len, len),
             pm: DMatrix::zeros(len, len),
@@ -160,29 +176,11 @@ impl Block {
         }
     }
 
-    /// Writes the propagator from `inv`, `pm`, `pc`, `grav`: complex if `isotropic`, else dense.
-    /// Reuses the buffers of the form it already has.
-    fn fill_propagator(&mut self, isotropic: bool) {
+    /// Writes the propagator from `inv`, `pm`, `pc`, `grav`, in the form the block was sized
+    /// with.
+    fn fill_propagator(&mut self) {
         let (len, nf) = (self.len, self.forced.len());
         let m = len / 2;
-        match (&self.prop, isotropic) {
-            (Propagator::Complex { .. }, true) | (Propagator::Dense(_), false) => {}
-            (_, true) => {
-                self.prop = Propagator::Complex {
-                    cols: vec![0.0; len * len],
-                    tail: DMatrix::zeros(len, nf + 1),
-                    xr: vec![0.0; len],
-                    xi: vec![0.0; len],
-                    yr: vec![0.0; m],
-                    yi: vec![0.0; m],
-                };
-                self.rhs = vec![0.0; nf + 1];
-            }
-            (_, false) => {
-                self.prop = Propagator::Dense(DMatrix::zeros(len, 2 * len + nf + 1));
-                self.rhs = vec![0.0; 2 * len + nf + 1];
-            }
-        }
         // The forced and gravity columns: K̂⁻¹ at the forced DOF, then K̂⁻¹ gravity.
         let (inv, grav, forced) = (&self.inv, &self.grav, &self.forced);
         let tail_col = |j: usize, i: usize| {
@@ -617,8 +615,7 @@ impl Integrator {
     }
 
     /// Builds and inverts `K̂` at reference speed `omega` (rad/s), and `W`, `T`. Allocates only
-    /// the first time (the blocks' buffers), or if a block changes between the dense and the
-    /// complex form (it does not: both depend on the model only).
+    /// the first time (the blocks' buffers).
     fn factor(&mut self, omega: f64) -> Result<(), SolverError> {
         let (a0, a1) = (self.c[0], self.c[1]);
         let d = &mut self.dense;
@@ -635,10 +632,18 @@ impl Integrator {
             *kh = k + m * a0 + c * a1;
         }
         if self.blocks.len() != self.block_dofs.len() {
+            // The form of each block depends on the model only: `C_eff = C + ω G` turns with the
+            // shaft at every speed if `C` and `G` do.
             self.blocks = self
                 .block_dofs
                 .iter()
-                .map(|&(off, len)| Block::sized(off, len, &self.unbalance))
+                .map(|&(off, len)| {
+                    let isotropic = !self.dense_only
+                        && [&d.m, &d.k, &d.c_struct, &d.g_ref]
+                            .iter()
+                            .all(|x| turns_with_the_shaft(x, off, len));
+                    Block::sized(off, len, &self.unbalance, isotropic)
+                })
                 .collect();
         }
         for (ri, b) in self.blocks.iter_mut().enumerate() {
@@ -659,11 +664,7 @@ impl Integrator {
                 }
             }
             b.grav.gemv(1.0, &b.inv, &self.gravity.rows(off, len), 0.0);
-            let isotropic = !self.dense_only
-                && [&d.m, &d.k, &d.c_eff]
-                    .iter()
-                    .all(|x| turns_with_the_shaft(x, off, len));
-            b.fill_propagator(isotropic);
+            b.fill_propagator();
         }
         let nr = 2 * self.elements.len();
         for (k, el) in self.elements.iter().enumerate() {
@@ -855,11 +856,7 @@ impl Integrator {
         loop {
             // The first evaluation gives the Jacobian; later ones are first the convergence
             // check's, forces only, and the tangent is evaluated only if Newton goes on.
-            if it == 0 {
-                self.evaluate(a1);
-            } else {
-                self.evaluate_forces(a1);
-            }
+            self.evaluate(a1, it == 0);
             // ρ(d) = d − d_lin + T φ(d)
             for ((r, d), dl) in self.rho.iter_mut().zip(&self.d).zip(&self.dlin) {
                 *r = d - dl;
@@ -888,7 +885,7 @@ impl Integrator {
                 break;
             }
             if it > 0 {
-                self.evaluate(a1);
+                self.evaluate(a1, true);
             }
             it += 1;
             self.jacobian();
@@ -963,8 +960,9 @@ impl Integrator {
         }
     }
 
-    /// Evaluates every element at the current `d`; fills `phi` and `evals`.
-    fn evaluate(&mut self, a1: f64) {
+    /// Evaluates every element at the current `d`; fills `phi` and `evals` (a Hertz bearing's
+    /// tangent only if `tangent`).
+    fn evaluate(&mut self, a1: f64, tangent: bool) {
         for (k, ((e, out), sc)) in self
             .elements
             .iter()
@@ -977,33 +975,11 @@ impl Integrator {
                 a1 * d[0] + self.vrel[2 * k],
                 a1 * d[1] + self.vrel[2 * k + 1],
             ];
-            let ev = e.eval(d, dd, sc, a1);
-            self.phi[2 * k] = ev.f[0];
-            self.phi[2 * k + 1] = ev.f[1];
-            *out = ev;
-        }
-    }
-
-    /// The forces of every element at the current `d` into `phi` (and `evals[..].f`), without
-    /// the tangents: `evals[..].k` stays that of the last full evaluation.
-    fn evaluate_forces(&mut self, a1: f64) {
-        for (k, ((e, out), sc)) in self
-            .elements
-            .iter()
-            .zip(self.evals.iter_mut())
-            .zip(&self.balls)
-            .enumerate()
-        {
-            let d = [self.d[2 * k], self.d[2 * k + 1]];
-            let dd = [
-                a1 * d[0] + self.vrel[2 * k],
-                a1 * d[1] + self.vrel[2 * k + 1],
-            ];
-            if let NlKind::Hertz { .. } = e.kind {
-                out.f = e.eval_force(d, dd, sc, a1);
-            } else {
+            match e.kind {
+                // Forces alone: the tangent stays that of the last full evaluation.
+                NlKind::Hertz { .. } if !tangent => out.f = e.eval_force(d, dd, sc),
                 // A joint or linear element costs no more whole (and the joint's Φ is kept).
-                *out = e.eval(d, dd, sc, a1);
+                _ => *out = e.eval(d, dd, sc, a1),
             }
             self.phi[2 * k] = out.f[0];
             self.phi[2 * k + 1] = out.f[1];
@@ -1239,7 +1215,7 @@ impl Integrator {
         Self::relative_into(&self.elements, &self.q, &mut self.d);
         Self::relative_into(&self.elements, &self.v, &mut self.vrel);
         // With a1 = 0 the element rate is the velocity itself.
-        self.evaluate(0.0);
+        self.evaluate(0.0, true);
         for (k, e) in self.elements.iter().enumerate() {
             for r in 0..2 {
                 f[e.a[r]] -= self.phi[2 * k + r];
@@ -1269,11 +1245,11 @@ fn amax(a: &[f64]) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    // Test code: a failed unwrap is a failed test.
-    #![allow(clippy::unwrap_used)]
-
     use super::{Integrator, Propagator, SpeedProfile};
     use crate::model::presets;
+
+    /// A failure of the code under test is the test's error.
+    type TestResult = Result<(), Box<dyn std::error::Error>>;
 
     fn kinds(integ: &Integrator) -> Vec<&'static str> {
         integ
@@ -1287,37 +1263,40 @@ mod tests {
     }
 
     #[test]
-    fn isotropic_blocks_propagate_as_complex_matrices_and_others_stay_real() {
+    fn isotropic_blocks_propagate_as_complex_matrices_and_others_stay_real() -> TestResult {
         let profile = SpeedProfile::Constant { rpm: 3000.0 };
-        let paper = Integrator::new(&presets::load("paper-study", &[]).unwrap(), profile);
-        assert_eq!(kinds(&paper.unwrap()), ["complex", "complex"]);
+        let paper = Integrator::new(&presets::load("paper-study", &[])?, profile);
+        assert_eq!(kinds(&paper?), ["complex", "complex"]);
         // Pedestals stiffer in one direction than the other: their blocks are not isotropic.
-        let ped = Integrator::new(&presets::load("friswell-pedestals", &[]).unwrap(), profile);
-        assert_eq!(kinds(&ped.unwrap()), ["complex", "dense", "dense"]);
+        let ped = Integrator::new(&presets::load("friswell-pedestals", &[])?, profile);
+        assert_eq!(kinds(&ped?), ["complex", "dense", "dense"]);
+        Ok(())
     }
 
     #[test]
-    fn the_complex_propagator_follows_the_dense_one_to_round_off() {
+    fn the_complex_propagator_follows_the_dense_one_to_round_off() -> TestResult {
         // 0.1 s of paper-study at 3000 rpm (all bearings and the joint in contact and out),
         // once with the complex propagators and once with the real dense ones. A wrong sign or
         // a swapped pair in the complex form would show at the size of the response itself.
-        let model = presets::load("paper-study", &[]).unwrap();
+        let model = presets::load("paper-study", &[])?;
         let profile = SpeedProfile::Constant { rpm: 3000.0 };
-        let mut cplx = Integrator::new(&model, profile).unwrap();
-        let mut dense = Integrator::new(&model, profile).unwrap();
+        let mut cplx = Integrator::new(&model, profile)?;
+        let mut dense = Integrator::new(&model, profile)?;
         dense.dense_only = true;
+        dense.blocks.clear();
         let omega = dense.profile.omega(0.0);
-        dense.factor(omega).unwrap();
+        dense.factor(omega)?;
         assert_eq!(kinds(&cplx), ["complex", "complex"]);
         assert_eq!(kinds(&dense), ["dense", "dense"]);
         let (mut peak, mut diff) = (0.0f64, 0.0f64);
         for _ in 0..1600 {
-            cplx.step().unwrap();
-            dense.step().unwrap();
+            cplx.step()?;
+            dense.step()?;
             peak = peak.max(dense.q().amax());
             diff = diff.max((cplx.q() - dense.q()).amax());
         }
         assert!(peak > 1e-6, "the rotor moved: {peak:e} m");
         assert!(diff <= 1e-9 * peak, "differ by {diff:e} m of {peak:e} m");
+        Ok(())
     }
 }

@@ -180,9 +180,9 @@ impl NlElement {
 }
 
 impl NlElement {
-    /// The force of [`NlElement::eval`] alone (the same bits), for Newton's convergence check;
-    /// a Hertz bearing skips its tangent sums, the other elements are cheap and evaluate whole.
-    pub fn eval_force(&self, d: [f64; 2], dd: [f64; 2], balls: &BallDirs, a1: f64) -> [f64; 2] {
+    /// The force of [`NlElement::eval`] alone (the same bits), for Newton's convergence check: a
+    /// Hertz bearing skips its tangent sums; the other elements evaluate whole.
+    pub fn eval_force(&self, d: [f64; 2], dd: [f64; 2], balls: &BallDirs) -> [f64; 2] {
         match &self.kind {
             NlKind::Hertz { bearing, c, .. } => {
                 let [fx, fy] =
@@ -192,7 +192,7 @@ impl NlElement {
                     fy + c.yx * dd[0] + c.yy * dd[1],
                 ]
             }
-            NlKind::Linear { .. } | NlKind::Joint { .. } => self.eval(d, dd, balls, a1).f,
+            NlKind::Linear { .. } | NlKind::Joint { .. } => self.eval(d, dd, balls, 0.0).f,
         }
     }
 }
