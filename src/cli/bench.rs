@@ -680,6 +680,7 @@ fn print_report(report: &BenchReport) -> Result<()> {
             r["export_png_fps_spread"]["max"].as_f64().unwrap_or(0.0),
             r["export_png_fps_spread"]["runs"]
         );
+        #[cfg(feature = "render")]
         if let Ok(p) =
             serde_json::from_value::<rotorscope::export::FrameProfile>(r["export_profile"].clone())
         {

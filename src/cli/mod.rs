@@ -415,6 +415,7 @@ pub fn speed_profile(
 }
 
 /// Parses `WIDTHxHEIGHT` (px, 16 to 8192 each).
+#[cfg(feature = "render")]
 pub fn parse_size(s: &str) -> Result<[u32; 2]> {
     let (w, h) = s
         .split_once(['x', 'X'])
