@@ -7,6 +7,8 @@
 
 use multiversion::multiversion;
 
+use super::nonlinear::NlEval;
+
 /// `y = y_in + scale·A x` for a column-major `rows × cols` matrix `a` (`y_in` is `y` when
 /// `accumulate`, else 0). Register-blocked: a strip of 32 or 16 rows of `y` stays in registers while
 /// every column streams past (fused multiply-adds; a strip of 32 rows is eight independent
@@ -370,6 +372,55 @@ fn lu_solve_any(a: &[f64], pivots: &[usize], b: &mut [f64]) {
     }
 }
 
+/// Newton's Jacobian `J = I + T K` (column-major, `nr × nr`, `nr = 2 · tangents.len()`) from
+/// the column-major `T` and each element's 2×2 tangent `K_e` (`NlEval::k`, N/m or N·m/rad):
+/// columns `2e` and `2e + 1` are `T₂ₑ k₀₀ + T₂ₑ₊₁ k₁₀` and `T₂ₑ k₀₁ + T₂ₑ₊₁ k₁₁`, plus the unit
+/// diagonal. Plain products and sums (the same bits on every target); the common sizes are
+/// compiled for their size.
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub fn jacobian_colmajor(t: &[f64], evals: &[NlEval], jac: &mut [f64]) {
+    match evals.len() {
+        1 => jacobian_n::<2>(t, evals, jac),
+        2 => jacobian_n::<4>(t, evals, jac),
+        3 => jacobian_n::<6>(t, evals, jac),
+        4 => jacobian_n::<8>(t, evals, jac),
+        5 => jacobian_n::<10>(t, evals, jac),
+        6 => jacobian_n::<12>(t, evals, jac),
+        _ => jacobian_any(t, evals, jac),
+    }
+}
+
+#[inline(always)]
+fn jacobian_n<const N: usize>(t: &[f64], evals: &[NlEval], jac: &mut [f64]) {
+    let (t, jac) = (&t[..N * N], &mut jac[..N * N]);
+    for (e, k) in evals.iter().map(|ev| &ev.k).enumerate().take(N / 2) {
+        let (t0, t1) = t[2 * e * N..][..2 * N].split_at(N);
+        let (j0, j1) = jac[2 * e * N..][..2 * N].split_at_mut(N);
+        for i in 0..N {
+            j0[i] = t0[i] * k[0][0] + t1[i] * k[1][0];
+            j1[i] = t0[i] * k[0][1] + t1[i] * k[1][1];
+        }
+        j0[2 * e] += 1.0;
+        j1[2 * e + 1] += 1.0;
+    }
+}
+
+/// [`jacobian_colmajor`] for any size.
+#[inline(always)]
+fn jacobian_any(t: &[f64], evals: &[NlEval], jac: &mut [f64]) {
+    let nr = 2 * evals.len();
+    for (e, k) in evals.iter().map(|ev| &ev.k).enumerate() {
+        let (t0, t1) = t[2 * e * nr..][..2 * nr].split_at(nr);
+        let (j0, j1) = jac[2 * e * nr..][..2 * nr].split_at_mut(nr);
+        for i in 0..nr {
+            j0[i] = t0[i] * k[0][0] + t1[i] * k[1][0];
+            j1[i] = t0[i] * k[0][1] + t1[i] * k[1][1];
+        }
+        j0[2 * e] += 1.0;
+        j1[2 * e + 1] += 1.0;
+    }
+}
+
 /// Lanes of [`hertz_sum`]: ball tables are padded to a multiple of this.
 pub const BALL_LANES: usize = 4;
 
@@ -555,6 +606,45 @@ mod tests {
                 for (i, yi) in y.iter().enumerate() {
                     let want = base - 2.0 * (0..cols).map(|j| a[j * rows + i] * x[j]).sum::<f64>();
                     assert!((yi - want).abs() < 1e-12, "{rows}x{cols} row {i}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_jacobian_is_the_identity_plus_t_times_the_block_diagonal_tangent() {
+        // The compiled sizes (1 to 6 elements) and others (7 elements); each entry against
+        // I + T·diag(K_e) summed entry by entry, which must agree to the bit.
+        for elements in 1..=7 {
+            let nr = 2 * elements;
+            let t: Vec<f64> = (0..nr * nr)
+                .map(|i| (i as f64 * 0.71).sin() * 1e-3)
+                .collect();
+            let evals: Vec<NlEval> = (0..elements)
+                .map(|e| NlEval {
+                    k: [
+                        [1e7 * (1.0 + e as f64), -3e5 * e as f64],
+                        [2e5, 5e6 + 1e6 * e as f64],
+                    ],
+                    ..NlEval::default()
+                })
+                .collect();
+            let mut jac = vec![f64::NAN; nr * nr];
+            jacobian_colmajor(&t, &evals, &mut jac);
+            for col in 0..nr {
+                let (e, c) = (col / 2, col % 2);
+                let k = &evals[e].k;
+                for row in 0..nr {
+                    let mut want =
+                        t[2 * e * nr + row] * k[0][c] + t[(2 * e + 1) * nr + row] * k[1][c];
+                    if row == col {
+                        want += 1.0;
+                    }
+                    assert_eq!(
+                        jac[col * nr + row].to_bits(),
+                        want.to_bits(),
+                        "{elements} elements, J[{row}, {col}]"
+                    );
                 }
             }
         }

@@ -23,8 +23,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::kernels::{
-    complex_propagate, gemv_colmajor, lu_factor_colmajor, lu_solve_colmajor, newmark_correct,
-    newmark_predict,
+    complex_propagate, gemv_colmajor, jacobian_colmajor, lu_factor_colmajor, lu_solve_colmajor,
+    newmark_correct, newmark_predict,
 };
 use nalgebra_sparse::CsrMatrix;
 
@@ -945,19 +945,7 @@ impl Integrator {
 
     /// `J = I + T ∂φ/∂d` (column-major), from the elements' 2×2 tangents.
     fn jacobian(&mut self) {
-        let nr = self.d.len();
-        let (jac, t) = (&mut self.jac[..nr * nr], &self.t_mat[..nr * nr]);
-        for (e, ev) in self.evals.iter().enumerate() {
-            let k = &ev.k;
-            let (t0, t1) = (&t[2 * e * nr..][..nr], &t[(2 * e + 1) * nr..][..nr]);
-            let (j0, j1) = jac[2 * e * nr..][..2 * nr].split_at_mut(nr);
-            for i in 0..nr {
-                j0[i] = t0[i] * k[0][0] + t1[i] * k[1][0];
-                j1[i] = t0[i] * k[0][1] + t1[i] * k[1][1];
-            }
-            j0[2 * e] += 1.0;
-            j1[2 * e + 1] += 1.0;
-        }
+        jacobian_colmajor(&self.t_mat, &self.evals, &mut self.jac);
     }
 
     /// Evaluates every element at the current `d`; fills `phi` and `evals` (a Hertz bearing's
