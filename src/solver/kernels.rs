@@ -24,6 +24,18 @@ pub fn gemv_colmajor(
 ) {
     debug_assert_eq!(a.len(), rows * x.len());
     debug_assert_eq!(y.len(), rows);
+    // Newton's `T φ` (10 × 10 for the paper) at its size: loops of known length, no strips.
+    if rows == x.len() {
+        match rows {
+            2 => return gemv_square::<2>(a, x, y, scale, accumulate),
+            4 => return gemv_square::<4>(a, x, y, scale, accumulate),
+            6 => return gemv_square::<6>(a, x, y, scale, accumulate),
+            8 => return gemv_square::<8>(a, x, y, scale, accumulate),
+            10 => return gemv_square::<10>(a, x, y, scale, accumulate),
+            12 => return gemv_square::<12>(a, x, y, scale, accumulate),
+            _ => {}
+        }
+    }
     let mut r0 = 0;
     while r0 + 32 <= rows {
         gemv_strip::<32>(a, rows, r0, x, y, scale, accumulate);
@@ -40,6 +52,24 @@ pub fn gemv_colmajor(
     while r0 < rows {
         gemv_strip::<1>(a, rows, r0, x, y, scale, accumulate);
         r0 += 1;
+    }
+}
+
+/// [`gemv_colmajor`] for a square `N × N` matrix: every row's sum in the same order as a strip's
+/// (the same bits), with loops of known length.
+#[inline(always)]
+fn gemv_square<const N: usize>(a: &[f64], x: &[f64], y: &mut [f64], scale: f64, accumulate: bool) {
+    let (a, x, y) = (&a[..N * N], &x[..N], &mut y[..N]);
+    let mut acc = [0.0; N];
+    for (j, &xj) in x.iter().enumerate() {
+        let col = &a[j * N..][..N];
+        for k in 0..N {
+            acc[k] = col[k].mul_add(xj, acc[k]);
+        }
+    }
+    for k in 0..N {
+        let base = if accumulate { y[k] } else { 0.0 };
+        y[k] = scale.mul_add(acc[k], base);
     }
 }
 
@@ -596,7 +626,15 @@ mod tests {
     #[test]
     fn gemv_matches_a_plain_product() {
         // Every strip width (32, 16, 4, 1) and both modes.
-        for (rows, cols) in [(7, 11), (53, 9), (80, 10), (1, 3)] {
+        for (rows, cols) in [
+            (7, 11),
+            (53, 9),
+            (80, 10),
+            (1, 3),
+            (10, 10),
+            (6, 6),
+            (14, 14),
+        ] {
             let a: Vec<f64> = (0..rows * cols).map(|i| (i as f64 * 0.37).sin()).collect();
             let x: Vec<f64> = (0..cols).map(|i| (i as f64 * 1.3).cos()).collect();
             for accumulate in [true, false] {
@@ -606,6 +644,11 @@ mod tests {
                 for (i, yi) in y.iter().enumerate() {
                     let want = base - 2.0 * (0..cols).map(|j| a[j * rows + i] * x[j]).sum::<f64>();
                     assert!((yi - want).abs() < 1e-12, "{rows}x{cols} row {i}");
+                    // Every path (strips, square sizes) sums a row in column order with
+                    // fused multiply-adds: the same bits whichever path a size takes.
+                    let acc = (0..cols).fold(0.0, |s: f64, j| a[j * rows + i].mul_add(x[j], s));
+                    let exact = (-2.0f64).mul_add(acc, base);
+                    assert_eq!(yi.to_bits(), exact.to_bits(), "{rows}x{cols} row {i}");
                 }
             }
         }
