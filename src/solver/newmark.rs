@@ -391,6 +391,8 @@ pub struct Integrator {
     /// Keep every block's propagator real and dense even where it could be complex (to compare
     /// the two in tests).
     dense_only: bool,
+    /// The mass matrix's Cholesky factor, for the accelerations of a (re)start.
+    mass_chol: Option<nalgebra::Cholesky<f64, nalgebra::Dyn>>,
 }
 
 /// What each global DOF is, kept from the model for the error messages of a step.
@@ -588,6 +590,7 @@ impl Integrator {
             pivots: vec![0; nr],
             history: [vec![0.0; nr], vec![0.0; nr], vec![0.0; nr]],
             history_len: 0,
+            mass_chol: None,
         };
         me.factor(profile.omega(0.0))?;
         me.initial_acceleration()?;
@@ -707,13 +710,20 @@ impl Integrator {
         Ok(())
     }
 
-    fn mass_solve(&self, f: &DVector<f64>) -> Result<DVector<f64>, SolverError> {
-        let chol = DMatrix::from(&self.m)
-            .cholesky()
-            .ok_or(SolverError::Singular {
-                rotor: "the model (its mass matrix, a DOF without mass?)".into(),
-            })?;
-        Ok(chol.solve(f))
+    /// `M⁻¹ f` with the mass matrix's Cholesky factor, computed on the first call and kept
+    /// (the mass matrix does not change with speed: a sweep's restarts reuse it).
+    fn mass_solve(&mut self, f: &DVector<f64>) -> Result<DVector<f64>, SolverError> {
+        let chol = match self.mass_chol.take() {
+            Some(chol) => chol,
+            None => DMatrix::from(&self.m)
+                .cholesky()
+                .ok_or(SolverError::Singular {
+                    rotor: "the model (its mass matrix, a DOF without mass?)".into(),
+                })?,
+        };
+        let a = chol.solve(f);
+        self.mass_chol = Some(chol);
+        Ok(a)
     }
 
     /// Sets the speed-dependent bearings' coefficients at reference speed `omega` (rad/s).
