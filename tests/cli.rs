@@ -1365,3 +1365,132 @@ fn bench_viewer_without_a_display_says_how_to_run_it() {
     // Refused up front: the 60 s step benchmark never ran.
     assert!(String::from_utf8_lossy(&out.stdout).is_empty());
 }
+
+/// Writes an executable shell script standing in for another rotorscope build.
+fn fake_build(name: &str, body: &str) -> std::path::PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let path = tmp(name);
+    std::fs::write(&path, format!("#!/bin/sh\n{body}\n")).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    path
+}
+
+/// `bench --against OTHER` runs both builds alternately and divides pair by pair: against a
+/// stand-in build that always reports 1000 steps/s, every ratio is this build's own figure
+/// over 1000, this build is the better one, and a figure only the other reports is named as
+/// not compared.
+#[test]
+fn bench_against_another_build_compares_pair_by_pair() {
+    let other = fake_build(
+        "fake-rotorscope",
+        r#"echo '{"newmark": {"steps_per_second": 1000.0}, "render": {"export_png_fps": 50.0}}'"#,
+    );
+    let out = rotorscope(&[
+        "bench",
+        "--against",
+        other.to_str().unwrap(),
+        "--no-render",
+        "--seconds",
+        "0.2",
+        "--repeat",
+        "3",
+        "--json",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["pairs"], 3);
+    let steps = &v["figures"][0];
+    assert!(steps["name"].as_str().unwrap().contains("steps/s"), "{v}");
+    assert_eq!(steps["this"]["runs"], 3);
+    assert_eq!(steps["other"]["median"], 1000.0);
+    for k in ["median", "min", "max"] {
+        let this = steps["this"][k].as_f64().unwrap();
+        let ratio = steps["ratio"][k].as_f64().unwrap();
+        assert!(this > 1000.0, "{v}");
+        assert!((ratio - this / 1000.0).abs() <= 1e-12 * ratio, "{k}: {v}");
+    }
+    assert_eq!(v["figures"].as_array().unwrap().len(), 1, "{v}");
+    let missing = v["missing"][0].as_str().unwrap();
+    assert!(
+        missing.contains("export with PNG") && missing.contains("the other build reported it"),
+        "{v}"
+    );
+    // Without --json, the comparison reads as a sentence per figure.
+    let out = rotorscope(&[
+        "bench",
+        "--against",
+        other.to_str().unwrap(),
+        "--no-render",
+        "--seconds",
+        "0.2",
+        "--repeat",
+        "1",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("this/other") && text.contains("this build better"),
+        "{text}"
+    );
+}
+
+/// `bench --against` with no such file, or a build that fails, says which and why.
+#[test]
+fn bench_against_a_missing_or_failing_build_says_which() {
+    let failing = fake_build(
+        "failing-rotorscope",
+        "echo 'boom: no such option' >&2; exit 2",
+    );
+    let missing = tmp("no-such-rotorscope");
+    let (missing, failing) = (missing.to_str().unwrap(), failing.to_str().unwrap());
+    assert_refused(&[
+        (
+            &[
+                "bench",
+                "--against",
+                missing,
+                "--no-render",
+                "--seconds",
+                "0.1",
+            ],
+            "no-such-rotorscope: no such file",
+        ),
+        (
+            &[
+                "bench",
+                "--against",
+                failing,
+                "--no-render",
+                "--seconds",
+                "0.1",
+            ],
+            "(the other build) failed",
+        ),
+        (
+            &[
+                "bench",
+                "--against",
+                failing,
+                "--no-render",
+                "--seconds",
+                "0.1",
+            ],
+            "boom: no such option",
+        ),
+        (
+            &[
+                "bench",
+                "--against",
+                failing,
+                "--check-dt",
+                "--seconds",
+                "0.1",
+            ],
+            "run --check-dt and --study without it",
+        ),
+    ]);
+}

@@ -48,6 +48,12 @@ pub struct BenchArgs {
     /// machine without one); frames/s and the simulation's real-time factor.
     #[arg(long)]
     viewer: bool,
+    /// Compare with another build: run this one's and OTHER's `bench` (with the same options)
+    /// alternately, `--repeat` pairs, each run in its own process, and print each figure's
+    /// median for both and the ratio this/other pair by pair (builds measured an hour apart on
+    /// a shared VM say little: its speed moves by tens of percent).
+    #[arg(long, value_name = "OTHER")]
+    against: Option<std::path::PathBuf>,
 }
 
 impl BenchArgs {
@@ -478,6 +484,37 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     if args.viewer {
         require_display()?;
+    }
+    if let Some(other) = &args.against {
+        if args.check_dt || args.study {
+            bail!(
+                "--against compares the steps, the sweep, the export and the viewer; run \
+                 --check-dt and --study without it"
+            );
+        }
+        let mut pass = vec![
+            "--json".to_string(),
+            "--repeat".into(),
+            "1".into(),
+            "--seconds".into(),
+            format!("{seconds}"),
+            "--render-frames".into(),
+            format!("{}", args.render_frames),
+        ];
+        for (on, flag) in [
+            (args.sweep, "--sweep"),
+            (args.no_render, "--no-render"),
+            (args.viewer, "--viewer"),
+        ] {
+            if on {
+                pass.push(flag.into());
+            }
+        }
+        let c = super::bench_against::compare(other, &pass, args.repeat, json)?;
+        if json {
+            outln!("{}", serde_json::to_string_pretty(&c)?);
+        }
+        return Ok(());
     }
     let model = presets::load(presets::DEFAULT, &[])?;
     let rpm = 3000.0;

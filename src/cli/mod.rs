@@ -5,6 +5,7 @@
 //! `anyhow` lives here and nowhere else.
 
 mod bench;
+mod bench_against;
 mod campbell;
 mod compare;
 mod gpu_env;
