@@ -169,6 +169,31 @@ fn the_viewer_window_shows_the_rotor_like_the_headless_renderer() {
         .map(|(p, q)| (0..3).map(|c| (p[c] - q[c]).abs()).fold(0.0, f64::max))
         .fold(0.0, f64::max);
     assert!(worst < 6.0, "a region differs by {worst} levels");
+    // The controls panel reached the window copied from its cached layer (drawn again only
+    // when it changes), and reads there as the twin, drawn whole, has it: pixel for pixel
+    // (0 levels measured on lavapipe; 1 allowed).
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("controls panel: drawn"))
+        .unwrap_or_else(|| panic!("no panel line: {stdout}"));
+    let n: Vec<u64> = line
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    assert!(n.len() == 2 && n[0] >= 1 && n[0] < n[1], "{line}");
+    let mut panel_worst = 0;
+    for (x, y, p) in shot.enumerate_pixels() {
+        if x < 290 {
+            let q = twin.get_pixel(x, y);
+            for c in 0..3 {
+                panel_worst = panel_worst.max((p[c] as i32 - q[c] as i32).abs());
+            }
+        }
+    }
+    assert!(
+        panel_worst <= 1,
+        "the controls panel differs by {panel_worst} levels"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

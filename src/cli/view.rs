@@ -117,6 +117,7 @@ pub fn run(args: &ViewArgs) -> Result<()> {
                 report.dropped
             );
             outln!("  {}", report.profile.summary());
+            outln!("  {}", panel_line(&report));
         }
     } else if let Some(p) = &args.last_frame {
         if let Some(b) = &report.banner {
@@ -136,6 +137,16 @@ pub fn run(args: &ViewArgs) -> Result<()> {
                 "offscreen twin: the surface cannot be read"
             }
         );
+        outln!("{}", panel_line(&report));
     }
     Ok(())
+}
+
+/// How often the controls panel was drawn anew rather than copied from its layer.
+fn panel_line(report: &ui::ViewerReport) -> String {
+    format!(
+        "controls panel: drawn {} times in {} frames, copied from its layer in the others",
+        report.panel_drawn,
+        report.panel_drawn + report.panel_reused
+    )
 }

@@ -9,6 +9,7 @@
 //! time ([`SHADERS`]).
 
 pub mod gpu;
+mod layer_cache;
 pub mod mesh;
 mod offscreen;
 mod panels;
@@ -21,6 +22,7 @@ use wgpu::util::DeviceExt;
 use crate::scene::Drawing;
 use mesh::{Mesh2, Mesh3, Vertex2, Vertex3};
 
+pub use layer_cache::{BLIT_SHADER, LayerCache};
 pub use offscreen::{
     FORMAT, Headless, Offscreen, RenderError, RenderTimes, stage_list, text_scale,
 };
@@ -31,7 +33,11 @@ pub const SCENE_SHADER: &str = include_str!("../../shaders/scene.wgsl");
 /// The 2D panels' shader.
 pub const FLAT_SHADER: &str = include_str!("../../shaders/flat.wgsl");
 /// Every shader, by file name.
-pub const SHADERS: [(&str, &str); 2] = [("scene.wgsl", SCENE_SHADER), ("flat.wgsl", FLAT_SHADER)];
+pub const SHADERS: [(&str, &str); 3] = [
+    ("scene.wgsl", SCENE_SHADER),
+    ("flat.wgsl", FLAT_SHADER),
+    ("blit.wgsl", BLIT_SHADER),
+];
 
 /// Background colour (linear RGB), of the 3D view and the panels alike: the panels are
 /// framed, not filled, since large blended fills cost a software rasteriser dearly.
@@ -162,6 +168,9 @@ pub struct Overlay<'a> {
     pub textures: &'a egui::TexturesDelta,
     /// Pixels per point.
     pub pixels_per_point: f32,
+    /// A layer of egui drawn earlier into its own texture ([`LayerCache::update`]), copied
+    /// under `primitives` (the viewer's control panel).
+    pub cached: Option<&'a LayerCache>,
 }
 
 /// How the picture is drawn (as opposed to what it shows).
@@ -242,7 +251,7 @@ pub struct Renderer {
     pub style: Style,
 }
 
-const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+pub(crate) const DEPTH: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 fn uniform_layout(device: &wgpu::Device, label: &str) -> wgpu::BindGroupLayout {
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -691,6 +700,10 @@ impl Renderer {
             pass.set_bind_group(0, &self.screen_bg, &[]);
             pass.set_vertex_buffer(0, self.v_flat.buffer.slice(..));
             pass.draw(0..self.mesh_flat.vertices.len() as u32, 0..1);
+        }
+        if let Some(layer) = overlay.cached {
+            layer.draw(&mut pass);
+            pass.set_scissor_rect(0, 0, w, h);
         }
         self.egui.render(&mut pass, overlay.primitives, &screen);
         drop(pass);

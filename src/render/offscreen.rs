@@ -376,6 +376,7 @@ impl Headless {
                 primitives: &prims,
                 textures: &out.textures_delta,
                 pixels_per_point: out.pixels_per_point,
+                cached: None,
             },
         );
         self.targets[slot].copy(&mut encoder);

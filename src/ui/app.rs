@@ -153,6 +153,7 @@ impl App {
         let adapter = summary(&adapter);
         eprintln!("adapter: {adapter}");
         self.report.adapter = adapter.to_string();
+        let panel = LayerCache::new(&device, config.format);
         self.gfx = Some(Gfx {
             window,
             surface,
@@ -165,6 +166,7 @@ impl App {
             copy_src,
             capture: None,
             twin: None,
+            panel,
         });
         Ok(())
     }
@@ -350,6 +352,9 @@ impl App {
             self.report.real_time_factor = self.rt_factor;
         }
         self.report.frames = self.frames;
+        if let Some(g) = &self.gfx {
+            (self.report.panel_drawn, self.report.panel_reused) = (g.panel.redrawn, g.panel.reused);
+        }
         self.report.profile = self.clock.profile();
         self.report.banner = self.drawing.banner.as_ref().map(|b| b.text.clone());
         self.report.mode_alone = self

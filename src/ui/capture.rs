@@ -79,14 +79,17 @@ impl App {
         let scene_s = lap.split();
         gfx.renderer.style.labels = self.opts.teaching;
         let ppp = ctx.pixels_per_point();
+        let mut panel_rect = egui::Rect::NOTHING;
         let full = ctx.run_ui(raw, |ui| {
             // The panel is not filled: the cleared background shows through, which spares a
             // software rasteriser a large blended fill.
-            egui::Panel::left("controls")
+            panel_rect = egui::Panel::left("controls")
                 .frame(egui::Frame::side_top_panel(ui.style()).fill(Color32::TRANSPARENT))
                 .resizable(true)
                 .default_size(300.0)
-                .show(ui, |ui| self.controls_ui(ui));
+                .show(ui, |ui| self.controls_ui(ui))
+                .response
+                .rect;
             egui::CentralPanel::no_frame().show(ui, |ui| {
                 let (rect, l) = self.scene_ui(ui, &gfx.renderer, ppp);
                 scene_rect = rect;
@@ -98,7 +101,16 @@ impl App {
         gfx.egui_state
             .handle_platform_output(&gfx.window, full.platform_output);
         let ui_s = lap.split();
-        let prims = ctx.tessellate(full.shapes, full.pixels_per_point);
+        // The controls panel's primitives (clipped inside it) go to its cached layer, drawn
+        // again only when they change; the rest (popups, windows, the picture's text) is
+        // drawn on top every frame.
+        // Only primitives clipped inside the panel's rectangle: the layer is copied over
+        // exactly that rectangle, where nothing else is drawn beneath (the panel's separator
+        // on its edge stays live).
+        let (panel_prims, prims): (Vec<_>, Vec<_>) = ctx
+            .tessellate(full.shapes, full.pixels_per_point)
+            .into_iter()
+            .partition(|p| panel_rect.contains_rect(p.clip_rect));
         let tessellate_s = lap.split();
         let Some(layout) = layout else {
             return Ok(());
@@ -116,10 +128,21 @@ impl App {
         let view = frame.texture.create_view(&Default::default());
         let size = [gfx.config.width, gfx.config.height];
         let mut encoder = gfx.device.create_command_encoder(&Default::default());
+        gfx.panel.update(
+            &gfx.device,
+            &gfx.queue,
+            &mut encoder,
+            size,
+            &panel_prims,
+            &full.textures_delta,
+            full.pixels_per_point,
+            panel_rect,
+        );
         let overlay = Overlay {
             primitives: &prims,
             textures: &full.textures_delta,
             pixels_per_point: full.pixels_per_point,
+            cached: Some(&gfx.panel),
         };
         gfx.renderer.render(
             &gfx.device,
@@ -131,6 +154,7 @@ impl App {
             &self.camera,
             overlay,
         );
+        gfx.panel.free(&full.textures_delta);
         let last = self.exit_due(1);
         let capture =
             self.screenshot || self.recording.is_some() || (last && self.opts.last_frame.is_some());
@@ -171,10 +195,12 @@ impl App {
             ]);
         }
         if capture {
+            // The twin draws the whole of egui, the panel first as in the layer.
+            let all = [panel_prims, prims].concat();
             self.save_captures(
                 gfx,
                 &layout,
-                &prims,
+                &all,
                 full.pixels_per_point,
                 last,
                 from_surface,
@@ -293,6 +319,7 @@ impl App {
                     primitives: prims,
                     textures: &none,
                     pixels_per_point,
+                    cached: None,
                 },
             );
             off.copy(&mut enc);

@@ -31,7 +31,7 @@ use winit::window::{Window, WindowId};
 use crate::analysis::campbell::{Campbell, campbell_up_to};
 use crate::model::{GlobalNode, Model, presets};
 use crate::render::gpu::{AdapterSummary, GpuError, request_device, summary};
-use crate::render::{Camera, Layout, Overlay, Rect, Renderer, Target};
+use crate::render::{Camera, LayerCache, Layout, Overlay, Rect, Renderer, Target};
 use crate::render::{Offscreen, RenderError, gpu};
 use crate::report::{ReportError, write_png};
 use crate::scene::Fed;
@@ -126,6 +126,11 @@ pub struct ViewerReport {
     pub mode_alone: Option<String>,
     /// Where a frame's time went (means over the frames after the first second).
     pub profile: ViewerProfile,
+    /// Frames whose controls panel was drawn anew, and frames that copied it from its layer
+    /// (it is drawn again only when it changes).
+    pub panel_drawn: u64,
+    /// Frames that copied the controls panel from its layer.
+    pub panel_reused: u64,
 }
 
 /// Where the viewer's frames went: the mean per frame of each stage of a redraw, ms, over the
@@ -246,6 +251,8 @@ struct Gfx {
     capture: Option<Offscreen>,
     /// The same frame drawn offscreen, kept between frames.
     twin: Option<Offscreen>,
+    /// The controls panel, drawn into its own texture when it changes.
+    panel: LayerCache,
 }
 
 /// A running measurement window.
