@@ -35,7 +35,7 @@ pub struct LayerCache {
     key: Option<u64>,
     /// The layer's rectangle in pixels, `[x, y, w, h]`, clipped to the target.
     rect: [u32; 4],
-    /// Frames whose layer was drawn again.
+    /// Frames that drew the layer into its texture.
     pub redrawn: u64,
     /// Frames that reused the layer's texture.
     pub reused: u64,
@@ -127,10 +127,11 @@ impl LayerCache {
         }
     }
 
-    /// Brings the layer up to date for a frame of `size` px: `primitives` are the layer's
-    /// (each clipped inside `rect`, egui points, where the frame draws nothing beneath), `textures` the frame's texture changes (the
-    /// layer's renderer keeps its own copy of egui's textures). Draws the layer into its
-    /// texture through `encoder` only if something changed; returns whether it did.
+    /// Brings the layer up to date for a frame of `size` px: `primitives` are the layer's,
+    /// each clipped inside `rect` (egui points; the frame draws nothing else there), and
+    /// `textures` the frame's texture changes (the layer's renderer keeps its own copy of
+    /// egui's textures). Draws the layer into its texture through `encoder` only if something
+    /// changed; returns whether it did.
     #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
