@@ -1375,6 +1375,19 @@ fn fake_build(name: &str, body: &str) -> std::path::PathBuf {
     path
 }
 
+/// `rotorscope bench --against OTHER --seconds 0.2` with `extra` options.
+fn bench_against(other: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "bench",
+        "--against",
+        other.to_str().unwrap(),
+        "--seconds",
+        "0.2",
+    ];
+    args.extend_from_slice(extra);
+    rotorscope(&args)
+}
+
 /// `bench --against OTHER` runs both builds alternately and divides pair by pair: against a
 /// stand-in build that always reports 1000 steps/s, every ratio is this build's own figure
 /// over 1000, this build is the better one, and a figure only the other reports is named as
@@ -1385,17 +1398,7 @@ fn bench_against_another_build_compares_pair_by_pair() {
         "fake-rotorscope",
         r#"echo '{"newmark": {"steps_per_second": 1000.0}, "render": {"export_png_fps": 50.0}}'"#,
     );
-    let out = rotorscope(&[
-        "bench",
-        "--against",
-        other.to_str().unwrap(),
-        "--no-render",
-        "--seconds",
-        "0.2",
-        "--repeat",
-        "3",
-        "--json",
-    ]);
+    let out = bench_against(&other, &["--no-render", "--repeat", "3", "--json"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
@@ -1421,16 +1424,7 @@ fn bench_against_another_build_compares_pair_by_pair() {
         "{v}"
     );
     // Without --json, the comparison reads as a sentence per figure.
-    let out = rotorscope(&[
-        "bench",
-        "--against",
-        other.to_str().unwrap(),
-        "--no-render",
-        "--seconds",
-        "0.2",
-        "--repeat",
-        "1",
-    ]);
+    let out = bench_against(&other, &["--no-render", "--repeat", "1"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         text.contains("this/other") && text.contains("this build better"),
@@ -1445,52 +1439,29 @@ fn bench_against_a_missing_or_failing_build_says_which() {
         "failing-rotorscope",
         "echo 'boom: no such option' >&2; exit 2",
     );
-    let missing = tmp("no-such-rotorscope");
-    let (missing, failing) = (missing.to_str().unwrap(), failing.to_str().unwrap());
-    assert_refused(&[
+    let cases: [(std::path::PathBuf, &str, &str); 3] = [
         (
-            &[
-                "bench",
-                "--against",
-                missing,
-                "--no-render",
-                "--seconds",
-                "0.1",
-            ],
+            tmp("no-such-rotorscope"),
+            "--no-render",
             "no-such-rotorscope: no such file",
         ),
+        // Which build failed, and its own message.
         (
-            &[
-                "bench",
-                "--against",
-                failing,
-                "--no-render",
-                "--seconds",
-                "0.1",
-            ],
-            "(the other build) failed",
+            failing.clone(),
+            "--no-render",
+            "(the other build) failed (exit status: 2): boom: no such option",
         ),
         (
-            &[
-                "bench",
-                "--against",
-                failing,
-                "--no-render",
-                "--seconds",
-                "0.1",
-            ],
-            "boom: no such option",
-        ),
-        (
-            &[
-                "bench",
-                "--against",
-                failing,
-                "--check-dt",
-                "--seconds",
-                "0.1",
-            ],
+            failing,
+            "--check-dt",
             "run --check-dt and --study without it",
         ),
-    ]);
+    ];
+    for (other, flag, want) in cases {
+        let out = bench_against(&other, &[flag]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{flag} against {other:?} must fail");
+        assert!(err.contains(want), "{flag} against {other:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
 }

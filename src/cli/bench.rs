@@ -333,16 +333,16 @@ fn bench_check(model: &Model, duration: f64) -> Result<CheckBench> {
 }
 
 /// Several runs of one measurement.
-#[derive(Serialize, Clone, Copy)]
-struct Spread {
-    median: f64,
-    min: f64,
-    max: f64,
-    runs: usize,
+#[derive(Serialize, Clone, Copy, Debug)]
+pub(super) struct Spread {
+    pub(super) median: f64,
+    pub(super) min: f64,
+    pub(super) max: f64,
+    pub(super) runs: usize,
 }
 
 impl Spread {
-    fn of(mut v: Vec<f64>) -> Self {
+    pub(super) fn of(mut v: Vec<f64>) -> Self {
         v.sort_by(f64::total_cmp);
         Self {
             median: if v.is_empty() {

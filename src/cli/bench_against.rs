@@ -13,6 +13,7 @@ use std::process::{Command, Stdio};
 use anyhow::{Result, bail};
 use serde::Serialize;
 
+use super::bench::Spread;
 use super::outln;
 
 /// A figure read from `bench --json`: its name, unit, where it is and whether more is better.
@@ -56,38 +57,16 @@ const FIGURES: [Figure; 5] = [
     },
 ];
 
-/// Median, smallest and largest of several values.
-#[derive(Serialize, Clone, Copy, Debug)]
-pub struct Stats {
-    median: f64,
-    min: f64,
-    max: f64,
-    runs: usize,
-}
-
-impl Stats {
-    fn of(v: &[f64]) -> Option<Self> {
-        let mut v: Vec<f64> = v.to_vec();
-        v.sort_by(f64::total_cmp);
-        Some(Self {
-            median: *v.get(v.len() / 2)?,
-            min: *v.first()?,
-            max: *v.last()?,
-            runs: v.len(),
-        })
-    }
-}
-
 /// One figure of the comparison.
 #[derive(Serialize, Debug)]
 pub struct Compared {
     name: &'static str,
     unit: &'static str,
     higher_is_better: bool,
-    this: Stats,
-    other: Stats,
+    this: Spread,
+    other: Spread,
     /// This build's value over the other's, pair by pair (the runs next to each other).
-    ratio: Stats,
+    ratio: Spread,
 }
 
 /// The comparison, as `--json` prints it.
@@ -169,20 +148,12 @@ pub fn compare(other: &Path, args: &[String], pairs: usize, json: bool) -> Resul
             continue;
         }
         if !(has_a && has_b) {
-            missing.push(format!(
-                "{} ({} reported it, {} did not)",
-                f.name,
-                if has_a {
-                    "this build"
-                } else {
-                    "the other build"
-                },
-                if has_a {
-                    "the other build"
-                } else {
-                    "this build"
-                }
-            ));
+            let (has, lacks) = if has_a {
+                ("this build", "the other build")
+            } else {
+                ("the other build", "this build")
+            };
+            missing.push(format!("{} ({has} reported it, {lacks} did not)", f.name));
             continue;
         }
         let (a, b): (Vec<f64>, Vec<f64>) = (
@@ -197,18 +168,14 @@ pub fn compare(other: &Path, args: &[String], pairs: usize, json: bool) -> Resul
             );
         }
         let ratio: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x / y).collect();
-        if let (Some(this), Some(other), Some(ratio)) =
-            (Stats::of(&a), Stats::of(&b), Stats::of(&ratio))
-        {
-            figures.push(Compared {
-                name: f.name,
-                unit: f.unit,
-                higher_is_better: f.higher_is_better,
-                this,
-                other,
-                ratio,
-            });
-        }
+        figures.push(Compared {
+            name: f.name,
+            unit: f.unit,
+            higher_is_better: f.higher_is_better,
+            this: Spread::of(a),
+            other: Spread::of(b),
+            ratio: Spread::of(ratio),
+        });
     }
     let c = Comparison {
         this: this.display().to_string(),

@@ -131,7 +131,7 @@ impl LayerCache {
     /// each clipped inside `rect` (egui points; the frame draws nothing else there), and
     /// `textures` the frame's texture changes (the layer's renderer keeps its own copy of
     /// egui's textures). Draws the layer into its texture through `encoder` only if something
-    /// changed; returns whether it did.
+    /// changed.
     #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
@@ -143,7 +143,7 @@ impl LayerCache {
         textures: &egui::TexturesDelta,
         pixels_per_point: f32,
         rect: egui::Rect,
-    ) -> bool {
+    ) {
         for (id, deltas) in &textures.set {
             for delta in deltas {
                 self.egui.update_texture(device, queue, *id, delta);
@@ -162,17 +162,18 @@ impl LayerCache {
         // texels nothing drew yet.
         let replaced = textures.set.values().flatten().any(|d| d.pos.is_none());
         let fresh = !replaced
+            && key.is_some()
             && self.layer.as_ref().is_some_and(|l| l.size == size)
-            && self.key == Some(key);
+            && self.key == key;
         if fresh {
             self.reused += 1;
-            return false;
+            return;
         }
         if self.layer.as_ref().is_none_or(|l| l.size != size) {
             self.layer = Some(self.make_layer(device, size));
         }
         let Some(layer) = &self.layer else {
-            return false;
+            return;
         };
         let screen = egui_wgpu::ScreenDescriptor {
             size_in_pixels: size,
@@ -201,9 +202,8 @@ impl LayerCache {
         let mut pass = pass.forget_lifetime();
         self.egui.render(&mut pass, primitives, &screen);
         drop(pass);
-        self.key = Some(key);
+        self.key = key;
         self.redrawn += 1;
-        true
     }
 
     /// Frees the textures egui freed this frame (after the frame's passes are recorded).
@@ -261,32 +261,28 @@ impl LayerCache {
 
 /// What the layer's picture depends on besides egui's textures (a frame that replaces one
 /// redraws the layer), hashed: every primitive's clip rectangle, texture, indices and vertices
-/// (bytes), the scale and the target's size.
-fn layer_key(primitives: &[egui::ClippedPrimitive], pixels_per_point: f32, size: [u32; 2]) -> u64 {
+/// (bytes), the scale and the target's size. `None` if a primitive is a paint callback, which
+/// draws whatever it likes: such a layer is drawn every frame.
+fn layer_key(
+    primitives: &[egui::ClippedPrimitive],
+    pixels_per_point: f32,
+    size: [u32; 2],
+) -> Option<u64> {
     let mut h = std::collections::hash_map::DefaultHasher::new();
     pixels_per_point.to_bits().hash(&mut h);
     size.hash(&mut h);
     primitives.len().hash(&mut h);
     for p in primitives {
-        for v in [
-            p.clip_rect.min.x,
-            p.clip_rect.min.y,
-            p.clip_rect.max.x,
-            p.clip_rect.max.y,
-        ] {
+        let r = p.clip_rect;
+        for v in [r.min.x, r.min.y, r.max.x, r.max.y] {
             v.to_bits().hash(&mut h);
         }
-        match &p.primitive {
-            egui::epaint::Primitive::Mesh(m) => {
-                m.texture_id.hash(&mut h);
-                m.indices.hash(&mut h);
-                bytemuck::cast_slice::<egui::epaint::Vertex, u8>(&m.vertices).hash(&mut h);
-            }
-            // A callback draws whatever it likes: hash its address, so that it never matches.
-            egui::epaint::Primitive::Callback(c) => {
-                (std::sync::Arc::as_ptr(&c.callback) as *const () as usize).hash(&mut h);
-            }
-        }
+        let egui::epaint::Primitive::Mesh(m) = &p.primitive else {
+            return None;
+        };
+        m.texture_id.hash(&mut h);
+        m.indices.hash(&mut h);
+        bytemuck::cast_slice::<egui::epaint::Vertex, u8>(&m.vertices).hash(&mut h);
     }
-    h.finish()
+    Some(h.finish())
 }

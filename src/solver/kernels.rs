@@ -416,29 +416,21 @@ pub fn jacobian_colmajor(t: &[f64], evals: &[NlEval], jac: &mut [f64]) {
         4 => jacobian_n::<8>(t, evals, jac),
         5 => jacobian_n::<10>(t, evals, jac),
         6 => jacobian_n::<12>(t, evals, jac),
-        _ => jacobian_any(t, evals, jac),
+        _ => jacobian_sized(t, evals, jac, 2 * evals.len()),
     }
 }
 
+/// [`jacobian_colmajor`] at a size known when compiled.
 #[inline(always)]
 fn jacobian_n<const N: usize>(t: &[f64], evals: &[NlEval], jac: &mut [f64]) {
-    let (t, jac) = (&t[..N * N], &mut jac[..N * N]);
-    for (e, k) in evals.iter().map(|ev| &ev.k).enumerate().take(N / 2) {
-        let (t0, t1) = t[2 * e * N..][..2 * N].split_at(N);
-        let (j0, j1) = jac[2 * e * N..][..2 * N].split_at_mut(N);
-        for i in 0..N {
-            j0[i] = t0[i] * k[0][0] + t1[i] * k[1][0];
-            j1[i] = t0[i] * k[0][1] + t1[i] * k[1][1];
-        }
-        j0[2 * e] += 1.0;
-        j1[2 * e + 1] += 1.0;
-    }
+    jacobian_sized(t, &evals[..N / 2], jac, N);
 }
 
-/// [`jacobian_colmajor`] for any size.
+/// [`jacobian_colmajor`] for `nr = 2 · evals.len()` unknowns (a constant where inlined into
+/// [`jacobian_n`], so that the loops unroll).
 #[inline(always)]
-fn jacobian_any(t: &[f64], evals: &[NlEval], jac: &mut [f64]) {
-    let nr = 2 * evals.len();
+fn jacobian_sized(t: &[f64], evals: &[NlEval], jac: &mut [f64], nr: usize) {
+    let (t, jac) = (&t[..nr * nr], &mut jac[..nr * nr]);
     for (e, k) in evals.iter().map(|ev| &ev.k).enumerate() {
         let (t0, t1) = t[2 * e * nr..][..2 * nr].split_at(nr);
         let (j0, j1) = jac[2 * e * nr..][..2 * nr].split_at_mut(nr);

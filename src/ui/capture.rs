@@ -101,12 +101,10 @@ impl App {
         gfx.egui_state
             .handle_platform_output(&gfx.window, full.platform_output);
         let ui_s = lap.split();
-        // The controls panel's primitives (clipped inside it) go to its cached layer, drawn
-        // again only when they change; the rest (popups, windows, the picture's text) is
-        // drawn on top every frame.
-        // Only primitives clipped inside the panel's rectangle: the layer is copied over
-        // exactly that rectangle, where nothing else is drawn beneath (the panel's separator
-        // on its edge stays live).
+        // The primitives clipped inside the controls panel's rectangle go to its cached
+        // layer, drawn again only when they change and copied over exactly that rectangle,
+        // where nothing else is drawn beneath; the rest (popups, windows, the picture's text,
+        // the panel's separator on its edge) is drawn on top every frame.
         let (panel_prims, prims): (Vec<_>, Vec<_>) = ctx
             .tessellate(full.shapes, full.pixels_per_point)
             .into_iter()

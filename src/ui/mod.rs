@@ -126,8 +126,7 @@ pub struct ViewerReport {
     pub mode_alone: Option<String>,
     /// Where a frame's time went (means over the frames after the first second).
     pub profile: ViewerProfile,
-    /// Frames whose controls panel was drawn anew, and frames that copied it from its layer
-    /// (it is drawn again only when it changes).
+    /// Frames that drew the controls panel anew (it is drawn again only when it changes).
     pub panel_drawn: u64,
     /// Frames that copied the controls panel from its layer.
     pub panel_reused: u64,
