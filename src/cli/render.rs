@@ -411,6 +411,17 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         report.fps
     );
     outln!("{}", report.profile.summary());
+    let b = report.backdrop;
+    outln!(
+        "still panels (frames, grids, axes, the Campbell panel): drawn {} time{}, copied into {} \
+         more frame{}, {} frame{} drawn whole",
+        b.drawn,
+        plural(b.drawn),
+        b.reused,
+        plural(b.reused),
+        b.whole,
+        plural(b.whole)
+    );
     match report.crossed_rpm.as_deref() {
         Some([]) => outln!(
             "note: this run-up crosses no critical speed of the linear model (see `rotorscope \
@@ -436,4 +447,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         .into());
     }
     Ok(())
+}
+
+/// "s" unless `n` is 1.
+fn plural(n: u64) -> &'static str {
+    if n == 1 { "" } else { "s" }
 }

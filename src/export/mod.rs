@@ -134,6 +134,9 @@ pub struct ExportReport {
     pub crossed_rpm: Option<Vec<f64>>,
     /// Where a frame's time went.
     pub profile: FrameProfile,
+    /// How often the panels' still parts were drawn into their backdrop, copied from it, or
+    /// drawn with the frame whole (they had changed since the frame before).
+    pub backdrop: crate::render::BackdropStats,
 }
 
 /// Where an export's frames spent their time: mean milliseconds per frame over the frames
@@ -772,6 +775,7 @@ pub fn export(
         interrupted,
         crossed_rpm: crossed,
         profile,
+        backdrop: hl.renderer.backdrop_stats(),
     })
 }
 

@@ -263,7 +263,7 @@ impl LayerCache {
 /// redraws the layer), hashed: every primitive's clip rectangle, texture, indices and vertices
 /// (bytes), the scale and the target's size. `None` if a primitive is a paint callback, which
 /// draws whatever it likes: such a layer is drawn every frame.
-fn layer_key(
+pub(super) fn layer_key(
     primitives: &[egui::ClippedPrimitive],
     pixels_per_point: f32,
     size: [u32; 2],

@@ -2,12 +2,15 @@
 //! in a window's surface or in an offscreen texture read back to PNG: one [`Renderer::render`]
 //! serves both.
 //!
-//! A frame is two passes into the same colour target: the 3D scene (lit triangles with a
-//! depth buffer; see-through spools drawn after the opaque parts without depth writes), then
-//! the 2D panels (orbits, spectrum, scale bar; pixel-space triangles) with egui's text and
-//! widgets on top (egui-wgpu). Shaders live in `shaders/*.wgsl` and are embedded at build
-//! time ([`SHADERS`]).
+//! A frame is one pass into its colour target: the 3D scene (lit triangles with a depth
+//! buffer; see-through spools drawn after the opaque parts without depth writes), then the 2D
+//! panels (orbits, spectrum, Campbell diagram, scale bar; pixel-space triangles) with egui's
+//! text and widgets on top (egui-wgpu). Where the panels' still parts are handed over apart
+//! ([`Overlay::backdrop`], the export), a frame starts from a copy of them drawn once
+//! (`backdrop`) instead of the background colour, and draws the rest on top. Shaders live
+//! in `shaders/*.wgsl` and are embedded at build time ([`SHADERS`]).
 
+mod backdrop;
 pub mod gpu;
 mod layer_cache;
 pub mod mesh;
@@ -22,6 +25,7 @@ use wgpu::util::DeviceExt;
 use crate::scene::Drawing;
 use mesh::{Mesh2, Mesh3, Vertex2, Vertex3};
 
+pub use backdrop::BackdropStats;
 pub use layer_cache::{BLIT_SHADER, LayerCache};
 pub use offscreen::{
     FORMAT, Headless, Offscreen, RenderError, RenderTimes, stage_list, text_scale,
@@ -157,6 +161,9 @@ pub struct Target<'a> {
     pub view: &'a wgpu::TextureView,
     /// Size, px.
     pub size: [u32; 2],
+    /// The target's texture when it can be copied into (`COPY_DST`): a frame may then start
+    /// from a copy of its backdrop ([`Overlay::backdrop`]).
+    pub texture: Option<&'a wgpu::Texture>,
 }
 
 /// egui's part of a frame: tessellated shapes, texture changes, scale.
@@ -171,6 +178,20 @@ pub struct Overlay<'a> {
     /// A layer of egui drawn earlier into its own texture ([`LayerCache::update`]), copied
     /// under `primitives` (the viewer's control panel).
     pub cached: Option<&'a LayerCache>,
+    /// The picture's still text, laid out apart by an egui context of its own (its
+    /// primitives and texture changes): the panels' still parts are then kept in a backdrop
+    /// copied into every frame while they stay the same ([`backdrop`]). `None`: the text is
+    /// all in `primitives` and every frame is drawn whole.
+    pub backdrop: Option<StillText<'a>>,
+}
+
+/// The still text of a frame (see [`Overlay::backdrop`]), at the overlay's scale.
+#[derive(Debug, Clone, Copy)]
+pub struct StillText<'a> {
+    /// Tessellated shapes.
+    pub primitives: &'a [egui::ClippedPrimitive],
+    /// Texture updates of its context.
+    pub textures: &'a egui::TexturesDelta,
 }
 
 /// How the picture is drawn (as opposed to what it shows).
@@ -244,9 +265,13 @@ pub struct Renderer {
     v_flat: GrowBuffer,
     mesh_opaque: Mesh3,
     mesh_trans: Mesh3,
+    /// The panels' triangles: the still ones (`..flat_still`) first, then the live ones.
     mesh_flat: Mesh2,
+    mesh_live: Mesh2,
+    flat_still: u32,
     depth: Option<(wgpu::TextureView, [u32; 2])>,
     egui: egui_wgpu::Renderer,
+    backdrop: Option<backdrop::Backdrop>,
     /// How the picture is drawn.
     pub style: Style,
 }
@@ -456,7 +481,10 @@ impl Renderer {
             mesh_opaque: Mesh3::default(),
             mesh_trans: Mesh3::default(),
             mesh_flat: Mesh2::default(),
+            mesh_live: Mesh2::default(),
+            flat_still: 0,
             depth: None,
+            backdrop: None,
             egui: egui_wgpu::Renderer::new(
                 device,
                 format,
@@ -476,17 +504,21 @@ impl Renderer {
     }
 
     /// Adds the picture's text (overlay, panel titles and axes, scale bar, part names) to
-    /// an egui painter; `pixels_per_point` converts the layout's pixels to egui points.
+    /// egui painters: what stays the same at a constant speed to `still`, what moves to
+    /// `live` (they may be one); `pixels_per_point` converts the layout's pixels to egui
+    /// points.
     pub fn paint_text(
         &self,
-        painter: &egui::Painter,
+        still: &egui::Painter,
+        live: &egui::Painter,
         drawing: &Drawing,
         layout: &Layout,
         camera: &Camera,
         pixels_per_point: f32,
     ) {
         panels::paint_text(
-            painter,
+            still,
+            live,
             drawing,
             layout,
             camera,
@@ -544,7 +576,18 @@ impl Renderer {
         let v3 = layout.view3d;
         let (view_proj, eye) = camera.matrices(drawing.bounds, v3.w / v3.h.max(1.0));
         self.mesh_flat.clear();
-        panels::build(&mut self.mesh_flat, drawing, layout, view_proj);
+        self.mesh_live.clear();
+        panels::build(
+            &mut self.mesh_flat,
+            &mut self.mesh_live,
+            drawing,
+            layout,
+            view_proj,
+        );
+        self.flat_still = self.mesh_flat.vertices.len() as u32;
+        self.mesh_flat
+            .vertices
+            .extend_from_slice(&self.mesh_live.vertices);
         (view_proj, eye)
     }
 
@@ -638,34 +681,56 @@ impl Renderer {
             queue.submit(extra);
         }
 
-        let [r, g, b] = BACKGROUND;
+        // The still parts: copied from the backdrop when they are those of the frame before
+        // (drawn into it first if it holds others), else drawn with the rest.
+        let flat_still = self.flat_still;
+        let n_flat = self.mesh_flat.vertices.len() as u32;
         let depth_view = self.depth.as_ref().map(|(v, _)| v);
+        let mut use_ = None;
+        if let Some(still) = overlay.backdrop {
+            let bd = self
+                .backdrop
+                .get_or_insert_with(|| backdrop::Backdrop::new(device, self.format));
+            for (id, deltas) in &still.textures.set {
+                for delta in deltas {
+                    bd.egui.update_texture(device, queue, *id, delta);
+                }
+            }
+            let extra = bd
+                .egui
+                .update_buffers(device, queue, encoder, still.primitives, &screen);
+            if !extra.is_empty() {
+                queue.submit(extra);
+            }
+            let key = backdrop::Backdrop::key(
+                &self.mesh_flat.vertices[..flat_still as usize],
+                still.primitives,
+                still.textures,
+                overlay.pixels_per_point,
+                [w, h],
+            );
+            let u = bd.decide(key, [w, h], target.texture.is_some());
+            if u == backdrop::Use::Draw {
+                let view = bd.view(device, self.format, [w, h]);
+                let mut pass = begin_pass(encoder, "backdrop", view, depth_view, true);
+                if flat_still > 0 {
+                    pass.set_pipeline(&self.flat);
+                    pass.set_bind_group(0, &self.screen_bg, &[]);
+                    pass.set_vertex_buffer(0, self.v_flat.buffer.slice(..));
+                    pass.draw(0..flat_still, 0..1);
+                }
+                bd.egui.render(&mut pass, still.primitives, &screen);
+            }
+            if let (backdrop::Use::Draw | backdrop::Use::Copy, Some(t)) = (u, target.texture) {
+                bd.copy(encoder, t);
+            }
+            use_ = Some(u);
+        }
+        let copied = matches!(use_, Some(backdrop::Use::Draw | backdrop::Use::Copy));
+
         // One pass (a software rasteriser pays for every extra load and store of the target):
         // the 3D scene in its viewport, then the panels and egui over the whole target.
-        let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("frame"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: target.view,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(wgpu::Color { r, g, b, a: 1.0 }),
-                    store: wgpu::StoreOp::Store,
-                },
-            })],
-            depth_stencil_attachment: depth_view.map(|view| {
-                wgpu::RenderPassDepthStencilAttachment {
-                    view,
-                    depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
-                    }),
-                    stencil_ops: None,
-                }
-            }),
-            ..Default::default()
-        });
-        let mut pass = pass.forget_lifetime();
+        let mut pass = begin_pass(encoder, "frame", target.view, depth_view, !copied);
         // The 3D viewport, clipped to the target.
         let x0 = v3.x.clamp(0.0, w as f32);
         let y0 = v3.y.clamp(0.0, h as f32);
@@ -695,11 +760,15 @@ impl Renderer {
         }
         pass.set_viewport(0.0, 0.0, w as f32, h as f32, 0.0, 1.0);
         pass.set_scissor_rect(0, 0, w, h);
-        if !self.mesh_flat.vertices.is_empty() {
+        let first = if copied { flat_still } else { 0 };
+        if n_flat > first {
             pass.set_pipeline(&self.flat);
             pass.set_bind_group(0, &self.screen_bg, &[]);
             pass.set_vertex_buffer(0, self.v_flat.buffer.slice(..));
-            pass.draw(0..self.mesh_flat.vertices.len() as u32, 0..1);
+            pass.draw(first..n_flat, 0..1);
+        }
+        if let (Some(still), Some(bd), false) = (overlay.backdrop, &self.backdrop, copied) {
+            bd.egui.render(&mut pass, still.primitives, &screen);
         }
         if let Some(layer) = overlay.cached {
             layer.draw(&mut pass);
@@ -710,5 +779,56 @@ impl Renderer {
         for id in &overlay.textures.free {
             self.egui.free_texture(id);
         }
+        if let (Some(still), Some(bd)) = (overlay.backdrop, &mut self.backdrop) {
+            for id in &still.textures.free {
+                bd.egui.free_texture(id);
+            }
+        }
     }
+
+    /// How often the backdrop was drawn, copied or left out so far (zeros if no frame had
+    /// one).
+    pub fn backdrop_stats(&self) -> BackdropStats {
+        self.backdrop.as_ref().map(|b| b.stats).unwrap_or_default()
+    }
+}
+
+/// Begins a render pass into `view` (cleared to the background when `clear`, else loaded)
+/// with the depth buffer `depth` cleared and discarded.
+fn begin_pass(
+    encoder: &mut wgpu::CommandEncoder,
+    label: &'static str,
+    view: &wgpu::TextureView,
+    depth: Option<&wgpu::TextureView>,
+    clear: bool,
+) -> wgpu::RenderPass<'static> {
+    let [r, g, b] = BACKGROUND;
+    let load = if clear {
+        wgpu::LoadOp::Clear(wgpu::Color { r, g, b, a: 1.0 })
+    } else {
+        wgpu::LoadOp::Load
+    };
+    encoder
+        .begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some(label),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load,
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: depth.map(|view| wgpu::RenderPassDepthStencilAttachment {
+                view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+                stencil_ops: None,
+            }),
+            ..Default::default()
+        })
+        .forget_lifetime()
 }

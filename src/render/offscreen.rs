@@ -14,7 +14,7 @@ use std::time::Instant;
 use crossbeam_channel::bounded;
 
 use super::gpu::{Gpu, GpuError};
-use super::{Camera, Layout, Overlay, Rect, Renderer, Target};
+use super::{Camera, Layout, Overlay, Rect, Renderer, StillText, Target};
 use crate::scene::Drawing;
 
 /// The offscreen colour format (sRGB, like a window's).
@@ -114,7 +114,9 @@ impl Offscreen {
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
             format,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
         let view = texture.create_view(&Default::default());
@@ -251,6 +253,11 @@ pub struct Headless {
     /// Frames submitted and not read yet, oldest first: their target and submission.
     in_flight: VecDeque<(usize, wgpu::SubmissionIndex)>,
     ctx: egui::Context,
+    /// The context of the picture's still text (the backdrop's), when it is kept apart.
+    still: egui::Context,
+    /// Whether the still parts are kept in a backdrop copied into each frame (the default)
+    /// or every frame is drawn whole.
+    pub backdrop: bool,
     /// Where the frames' time went so far.
     pub times: RenderTimes,
 }
@@ -279,6 +286,8 @@ impl Headless {
             next: 0,
             in_flight: VecDeque::with_capacity(2),
             ctx,
+            still: egui::Context::default(),
+            backdrop: true,
             times: RenderTimes::default(),
         })
     }
@@ -353,10 +362,29 @@ impl Headless {
         }
         let renderer = &self.renderer;
         let camera = self.camera;
-        let out = self.ctx.run_ui(raw, |ui| {
-            renderer.paint_text(ui.painter(), drawing, &layout, &camera, ppp);
+        let (still_ctx, apart) = (&self.still, self.backdrop);
+        let mut still_out = None;
+        let out = self.ctx.run_ui(raw.clone(), |ui| {
+            if apart {
+                still_out = Some(still_ctx.run_ui(raw.clone(), |still| {
+                    renderer.paint_text(
+                        still.painter(),
+                        ui.painter(),
+                        drawing,
+                        &layout,
+                        &camera,
+                        ppp,
+                    );
+                }));
+            } else {
+                renderer.paint_text(ui.painter(), ui.painter(), drawing, &layout, &camera, ppp);
+            }
         });
         let prims = self.ctx.tessellate(out.shapes, out.pixels_per_point);
+        let still = still_out.map(|o| {
+            let p = self.still.tessellate(o.shapes, o.pixels_per_point);
+            (p, o.textures_delta)
+        });
         let t1 = Instant::now();
         let device = &self.gpu.device;
         let queue = &self.gpu.queue;
@@ -368,6 +396,7 @@ impl Headless {
             Target {
                 view: &self.targets[slot].view,
                 size: [w, h],
+                texture: Some(&self.targets[slot].texture),
             },
             &layout,
             drawing,
@@ -377,6 +406,10 @@ impl Headless {
                 textures: &out.textures_delta,
                 pixels_per_point: out.pixels_per_point,
                 cached: None,
+                backdrop: still.as_ref().map(|(primitives, textures)| StillText {
+                    primitives,
+                    textures,
+                }),
             },
         );
         self.targets[slot].copy(&mut encoder);

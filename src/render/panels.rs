@@ -150,7 +150,7 @@ fn marker_color(label: &str) -> [f32; 4] {
     }
 }
 
-fn orbit_geometry(m: &mut Mesh2, p: &OrbitPanel, r: Rect, k: f32) {
+fn orbit_geometry(m: &mut Mesh2, live: &mut Mesh2, p: &OrbitPanel, r: Rect, k: f32) {
     m.frame(r.corners(), 1.0, BORDER);
     let ([cx, cy], half) = orbit_plot(r, k);
     let plot = [cx - half, cy - half, cx + half, cy + half];
@@ -174,6 +174,7 @@ fn orbit_geometry(m: &mut Mesh2, p: &OrbitPanel, r: Rect, k: f32) {
             (cy - q[1] * s).clamp(plot[1], plot[3]),
         ]
     };
+    let m = live;
     let base = lighten(p.color, 0.35);
     let n = p.points.len();
     for i in 1..n {
@@ -198,7 +199,7 @@ fn orbit_geometry(m: &mut Mesh2, p: &OrbitPanel, r: Rect, k: f32) {
     }
 }
 
-fn spectrum_geometry(m: &mut Mesh2, s: &SpectrumPanel, r: Rect, k: f32) {
+fn spectrum_geometry(m: &mut Mesh2, live: &mut Mesh2, s: &SpectrumPanel, r: Rect, k: f32) {
     m.frame(r.corners(), 1.0, BORDER);
     let [x0, y0, x1, y1] = spectrum_plot(r, k);
     if x1 - x0 < 10.0 || y1 - y0 < 10.0 {
@@ -224,6 +225,8 @@ fn spectrum_geometry(m: &mut Mesh2, s: &SpectrumPanel, r: Rect, k: f32) {
         f += step;
     }
     if !s.waterfall.is_empty() {
+        // The waterfall moves, and its colour scale and excitation lines go over it.
+        let m = live;
         waterfall_geometry(m, s, [x0, y0, x1, y1], (lo, hi));
         // Its colour scale, in the amplitude axis's place: low at the bottom, high at the top.
         let (bx0, bx1) = (r.x + 10.0 * k, r.x + 18.0 * k);
@@ -243,6 +246,7 @@ fn spectrum_geometry(m: &mut Mesh2, s: &SpectrumPanel, r: Rect, k: f32) {
     for mk in &s.markers {
         m.dashed_vline(fx(mk.freq_hz), y0, y1, 1.0, marker_color(&mk.label));
     }
+    let m = live;
     let line = [0.45, 0.90, 0.95, 1.0];
     let mut prev: Option<[f32; 2]> = None;
     for (f, a) in s.freq_hz.iter().zip(&s.amplitude_um) {
@@ -437,19 +441,32 @@ fn campbell_steps(c: &CampbellPanel) -> (f32, f32) {
 }
 
 /// Builds the 2D geometry of a frame.
-pub(super) fn build(m: &mut Mesh2, d: &Drawing, layout: &Layout, view_proj: Mat4) {
+/// Tessellates the panels into `still` (what stays the same from frame to frame at a constant
+/// speed: panel frames, grids, axes, excitation lines, the Campbell diagram) and `live` (orbit
+/// trails, the spectrum's line, the waterfall, the Bode strip, the scale bar). Within a panel
+/// the still parts come first, as they are drawn; the panels and the 3D view do not overlap,
+/// so drawing all of `still`, then all of `live` gives the picture drawing each panel in turn
+/// would, and `still` alone may be drawn earlier, under the 3D view ([`super::backdrop`]).
+pub(super) fn build(
+    still: &mut Mesh2,
+    live: &mut Mesh2,
+    d: &Drawing,
+    layout: &Layout,
+    view_proj: Mat4,
+) {
     if let (Some(c), Some(r)) = (&d.campbell, layout.campbell) {
-        campbell_geometry(m, c, r, layout.scale);
+        campbell_geometry(still, c, r, layout.scale);
     }
     if let (Some(b), Some(r)) = (&d.bode, layout.bode) {
-        bode_geometry(m, b, r, layout.scale);
+        bode_geometry(live, b, r, layout.scale);
     }
     for (p, r) in d.orbits.iter().zip(&layout.orbits) {
-        orbit_geometry(m, p, *r, layout.scale);
+        orbit_geometry(still, live, p, *r, layout.scale);
     }
     if layout.spectrum.w > 20.0 {
-        spectrum_geometry(m, &d.spectrum, layout.spectrum, layout.scale);
+        spectrum_geometry(still, live, &d.spectrum, layout.spectrum, layout.scale);
     }
+    let m = live;
     if let Some(bar) = &d.scale_bar
         && let (Some(a), Some(b)) = (
             project(view_proj, layout.view3d, bar.from),
@@ -584,36 +601,42 @@ fn first_clear(
         .unwrap_or(((0.0, 0.0), Align2::LEFT_TOP, [0.0; 4]))
 }
 
-/// Paints the frame's text with egui (`ppp`: pixels per egui point).
+/// Paints the frame's text with egui (`ppp`: pixels per egui point): what stays the same at
+/// a constant speed (axes, titles, excitation labels, the Campbell panel's text) with
+/// `still`, what moves (the overlay, the orbits' peaks, the scale bar, labels, banners, the
+/// Bode strip) with `live`. The two may be one painter; nothing of one overlaps the other's
+/// geometry ([`build`]), so `still`'s text may be drawn under the live parts.
 pub(super) fn paint_text(
-    painter: &Painter,
+    still: &Painter,
+    live: &Painter,
     d: &Drawing,
     layout: &Layout,
     camera: &Camera,
     style: Style,
     ppp: f32,
 ) {
-    let pen = Pen {
+    let pen = |painter| Pen {
         painter,
         ppp: if ppp > 0.0 { ppp } else { 1.0 },
         small: FontId::proportional(11.5),
         body: FontId::proportional(13.5),
     };
-    view_text(&pen, d, layout, camera, style);
+    let (still, live) = (pen(still), pen(live));
+    view_text(&live, d, layout, camera, style);
     for (p, r) in d.orbits.iter().zip(&layout.orbits) {
-        orbit_text(&pen, p, *r, layout.scale);
+        orbit_text(&still, &live, p, *r, layout.scale);
     }
     if layout.spectrum.w > 20.0 {
-        spectrum_text(&pen, &d.spectrum, layout.spectrum, layout.scale);
+        spectrum_text(&still, &live, &d.spectrum, layout.spectrum, layout.scale);
     }
     if let (Some(c), Some(r)) = (&d.campbell, layout.campbell) {
-        campbell_text(&pen, c, r, layout.scale);
+        campbell_text(&still, c, r, layout.scale);
     }
     if let (Some(b), Some(r)) = (&d.bode, layout.bode) {
-        bode_text(&pen, b, r, layout.scale);
+        bode_text(&live, b, r, layout.scale);
     }
     if let Some(b) = &d.banner {
-        banner_text(&pen, b, layout.view3d);
+        banner_text(&live, b, layout.view3d);
     }
 }
 
@@ -834,9 +857,9 @@ fn view_text(pen: &Pen, d: &Drawing, layout: &Layout, camera: &Camera, style: St
 }
 
 /// An orbit panel's title with its peak, and its axes' ends and names (µm).
-fn orbit_text(pen: &Pen, p: &OrbitPanel, r: Rect, scale: f32) {
+fn orbit_text(pen: &Pen, live: &Pen, p: &OrbitPanel, r: Rect, scale: f32) {
     let ([cx, cy], half) = orbit_plot(r, scale);
-    pen.small(
+    live.small(
         (r.x + 8.0, r.y + 5.0),
         Align2::LEFT_TOP,
         format!("{}   r max {:.1} µm", p.title, p.peak),
@@ -859,7 +882,7 @@ fn orbit_text(pen: &Pen, p: &OrbitPanel, r: Rect, scale: f32) {
 }
 
 /// The spectrum panel's title, axes, excitation labels, waterfall rows and filling notice.
-fn spectrum_text(pen: &Pen, s: &SpectrumPanel, r: Rect, scale: f32) {
+fn spectrum_text(pen: &Pen, live: &Pen, s: &SpectrumPanel, r: Rect, scale: f32) {
     pen.small((r.x + 8.0, r.y + 5.0), Align2::LEFT_TOP, &s.title, TEXT);
     let [x0, y0, x1, y1] = spectrum_plot(r, scale);
     if x1 - x0 < 10.0 || y1 - y0 < 10.0 {
@@ -921,7 +944,7 @@ fn spectrum_text(pen: &Pen, s: &SpectrumPanel, r: Rect, scale: f32) {
         let rh = (y1 - y0) / crate::scene::WATERFALL_ROWS as f32;
         for (r, row) in s.waterfall.iter().enumerate().rev().step_by(12) {
             let y = y1 - (n - 1 - r) as f32 * rh - 0.5 * rh;
-            pen.small(
+            live.small(
                 (x1 - 4.0 * pen.ppp, y),
                 Align2::RIGHT_CENTER,
                 format!("{:.0} rpm  {:.2} s", row.rpm, row.time_s),
@@ -930,7 +953,7 @@ fn spectrum_text(pen: &Pen, s: &SpectrumPanel, r: Rect, scale: f32) {
         }
     }
     if !s.ready {
-        pen.painter.text(
+        live.painter.text(
             pen.pt(0.5 * (x0 + x1), 0.5 * (y0 + y1)),
             Align2::CENTER_CENTER,
             "filling the window…",

@@ -141,12 +141,17 @@ impl App {
             textures: &full.textures_delta,
             pixels_per_point: full.pixels_per_point,
             cached: Some(&gfx.panel),
+            backdrop: None,
         };
         gfx.renderer.render(
             &gfx.device,
             &gfx.queue,
             &mut encoder,
-            Target { view: &view, size },
+            Target {
+                view: &view,
+                size,
+                texture: None,
+            },
             &layout,
             &self.drawing,
             &self.camera,
@@ -243,7 +248,14 @@ impl App {
             self.drawing.bode.is_some(),
             ppp,
         );
-        renderer.paint_text(ui.painter(), &self.drawing, &l, &self.camera, ppp);
+        renderer.paint_text(
+            ui.painter(),
+            ui.painter(),
+            &self.drawing,
+            &l,
+            &self.camera,
+            ppp,
+        );
         (scene_rect, l)
     }
 
@@ -309,6 +321,7 @@ impl App {
                 Target {
                     view: off.view(),
                     size,
+                    texture: None,
                 },
                 layout,
                 &self.drawing,
@@ -318,6 +331,7 @@ impl App {
                     textures: &none,
                     pixels_per_point,
                     cached: None,
+                    backdrop: None,
                 },
             );
             off.copy(&mut enc);

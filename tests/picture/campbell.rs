@@ -15,7 +15,7 @@ use rotorscope::scene::{Drawing, Scene, SceneOptions, excited_crossings};
 use rotorscope::solver::assembly::{AssemblyOptions, System};
 
 /// paper-study's scene with the picture's Campbell diagram for runs up to `max_rpm`.
-fn scene_with_campbell(max_rpm: f64) -> (Model, Scene, Campbell) {
+pub(crate) fn scene_with_campbell(max_rpm: f64) -> (Model, Scene, Campbell) {
     let model = presets::load("paper-study", &[]).unwrap();
     let mut o = SceneOptions::defaults(&model, max_rpm);
     o.exaggeration = Some(1000.0);
@@ -26,7 +26,7 @@ fn scene_with_campbell(max_rpm: f64) -> (Model, Scene, Campbell) {
 }
 
 /// Frame `k` of a forward whirl, the rotors turning at reference speed `rpm`.
-fn frame_at(model: &Model, dofs: &[usize], k: u64, rpm: f64) -> rotorscope::sim::Frame {
+pub(crate) fn frame_at(model: &Model, dofs: &[usize], k: u64, rpm: f64) -> rotorscope::sim::Frame {
     let mut f = whirl::frame(model, dofs, TAU * 25.0, k, 16);
     let w = rpm * TAU / 60.0;
     f.speed = model.rotors.iter().map(|r| r.speed_ratio * w).collect();

@@ -2,20 +2,22 @@
 //! renders like its committed golden image within a measured tolerance
 //! (`ROTORSCOPE_UPDATE_GOLDEN=1` rewrites the goldens; a failure leaves the new image and a
 //! diff image in `target/golden-failures/`); the export writes N whole frames of the right
-//! size that are not blank and change where the rotor moves, and a GIF of N frames.
+//! size that are not blank and change where the rotor moves, and a GIF of N frames; frames
+//! that start from the still panels' backdrop are those drawn whole, to the pixel.
 
 use crate::common;
 
 use std::f64::consts::TAU;
 use std::path::Path;
 
+use crate::campbell::{frame_at, scene_with_campbell};
 use crate::golden::golden;
 use common::whirl;
 use image::RgbaImage;
 use rotorscope::export::{ExportSpec, Progress, export};
 use rotorscope::model::presets;
-use rotorscope::render::Headless;
 use rotorscope::render::{BACKGROUND, SHADERS};
+use rotorscope::render::{BackdropStats, Headless};
 use rotorscope::scene::{Drawing, Scene, SceneOptions};
 use rotorscope::solver::newmark::SpeedProfile;
 
@@ -320,4 +322,68 @@ fn the_mp4_export_decodes_back_to_its_frames() {
         / last.len().max(1) as f64;
     assert!(diff < 6.0, "mean difference {diff:.2} levels from the PNG");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Renders the drawings `frames` gives, one after another, with the still panels kept in a
+/// backdrop and drawn whole, and checks that every frame is the same to the pixel; returns
+/// the backdrop's counts.
+fn backdrop_changes_nothing(
+    mut s: Scene,
+    frames: impl Fn(u64) -> rotorscope::sim::Frame,
+    n: u64,
+) -> BackdropStats {
+    let size = [640, 360];
+    let mut kept = Headless::new(size).expect("a software adapter");
+    let mut whole = Headless::new(size).expect("a software adapter");
+    whole.backdrop = false;
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    let mut d = Drawing::default();
+    for k in 0..n {
+        let f = frames(k);
+        s.push(&f);
+        s.drawing(&mut d, &["backdrop".to_string()]);
+        kept.render(&d, &mut a).unwrap();
+        whole.render(&d, &mut b).unwrap();
+        let differ = a
+            .chunks_exact(4)
+            .zip(b.chunks_exact(4))
+            .filter(|(p, q)| p != q)
+            .count();
+        assert_eq!(
+            differ, 0,
+            "frame {k}: {differ} pixels differ from the frame drawn whole"
+        );
+    }
+    assert_eq!(whole.renderer.backdrop_stats().drawn, 0);
+    kept.renderer.backdrop_stats()
+}
+
+#[test]
+fn the_backdrop_changes_nothing_in_the_picture_and_is_reused_at_a_constant_speed() {
+    // At a constant speed the still panels are drawn once and copied into the later frames.
+    let (model, s, _) = scene_with_campbell(3000.0);
+    let dofs = s.trace_dofs().to_vec();
+    let st = backdrop_changes_nothing(s, |k| frame_at(&model, &dofs, 40 + k, 1530.0), 6);
+    assert!(st.drawn >= 1 && st.reused >= 3, "{st:?}");
+    assert_eq!(st.drawn + st.reused + st.whole, 6, "{st:?}");
+
+    // The waterfall goes under the excitation lines: those are live there.
+    let model = presets::load("paper-study", &[]).unwrap();
+    let mut o = SceneOptions::defaults(&model, 3000.0);
+    o.exaggeration = Some(1000.0);
+    o.waterfall = true;
+    let s = Scene::new(&model, o).unwrap();
+    let dofs = s.trace_dofs().to_vec();
+    let st = backdrop_changes_nothing(s, |k| frame_at(&model, &dofs, 40 + k, 1530.0), 5);
+    assert!(st.reused >= 2, "{st:?}");
+
+    // In a run-up the Campbell panel's current speed moves: every frame is drawn whole.
+    let (model, s, _) = scene_with_campbell(3000.0);
+    let dofs = s.trace_dofs().to_vec();
+    let st = backdrop_changes_nothing(
+        s,
+        |k| frame_at(&model, &dofs, 40 + k, 1200.0 + 150.0 * k as f64),
+        4,
+    );
+    assert_eq!((st.drawn, st.reused, st.whole), (0, 0, 4), "{st:?}");
 }
