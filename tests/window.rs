@@ -180,19 +180,31 @@ fn the_viewer_window_shows_the_rotor_like_the_headless_renderer() {
         .split_whitespace()
         .filter_map(|w| w.parse().ok())
         .collect();
-    assert!(n.len() == 2 && n[0] >= 1 && n[0] < n[1], "{line}");
-    let mut panel_worst = 0;
+    assert!(n.len() == 4 && n[0] >= 1 && n[0] < n[1], "{line}");
+    // So did the picture's still panels (grids, axes, the Campbell panel): the frames
+    // started from their backdrop, drawn again only when they change, where the twin draws
+    // them whole; the picture reads the same, pixel for pixel.
+    assert!(n[2] >= 1 && n[2] < n[3], "{line}");
+    let (mut panel_worst, mut picture_worst) = (0, 0);
     for (x, y, p) in shot.enumerate_pixels() {
+        let q = twin.get_pixel(x, y);
+        let d = (0..3)
+            .map(|c| (p[c] as i32 - q[c] as i32).abs())
+            .max()
+            .unwrap_or(0);
         if x < 290 {
-            let q = twin.get_pixel(x, y);
-            for c in 0..3 {
-                panel_worst = panel_worst.max((p[c] as i32 - q[c] as i32).abs());
-            }
+            panel_worst = panel_worst.max(d);
+        } else if x > 310 {
+            picture_worst = picture_worst.max(d);
         }
     }
     assert!(
         panel_worst <= 1,
         "the controls panel differs by {panel_worst} levels"
+    );
+    assert!(
+        picture_worst <= 1,
+        "the picture differs by {picture_worst} levels"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -145,8 +145,11 @@ pub fn run(args: &ViewArgs) -> Result<()> {
 /// How often the controls panel was drawn anew rather than copied from its layer.
 fn panel_line(report: &ui::ViewerReport) -> String {
     format!(
-        "controls panel: drawn {} times in {} frames, copied from its layer in the others",
+        "controls panel: drawn {} times in {} frames, copied from its layer in the others; \
+         the picture's still panels: drawn {} times, {} frames started from them",
         report.panel_drawn,
-        report.panel_drawn + report.panel_reused
+        report.panel_drawn + report.panel_reused,
+        report.backdrop_drawn,
+        report.backdrop_drawn + report.backdrop_reused
     )
 }

@@ -185,6 +185,24 @@ pub struct Overlay<'a> {
     pub backdrop: Option<StillText<'a>>,
 }
 
+/// Keeps the output of the still text's egui pass `out` in `slot`: the latest pass's shapes,
+/// every pass's texture changes. A frame's passes may run more than once (egui runs a pass
+/// again when a widget asks for it); a texture change of an earlier run left out would leave
+/// the backdrop's renderer without the font atlas the later changes update.
+pub fn keep_still_output(slot: &mut Option<egui::FullOutput>, out: egui::FullOutput) {
+    match slot {
+        Some(prev) => {
+            let mut textures = std::mem::take(&mut prev.textures_delta);
+            textures.append(out.textures_delta);
+            *prev = egui::FullOutput {
+                textures_delta: textures,
+                ..out
+            };
+        }
+        None => *slot = Some(out),
+    }
+}
+
 /// The still text of a frame (see [`Overlay::backdrop`]), at the overlay's scale.
 #[derive(Debug, Clone, Copy)]
 pub struct StillText<'a> {

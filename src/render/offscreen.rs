@@ -366,7 +366,7 @@ impl Headless {
         let mut still_out = None;
         let out = self.ctx.run_ui(raw.clone(), |ui| {
             if apart {
-                still_out = Some(still_ctx.run_ui(raw.clone(), |still| {
+                let out = still_ctx.run_ui(raw.clone(), |still| {
                     renderer.paint_text(
                         still.painter(),
                         ui.painter(),
@@ -375,7 +375,8 @@ impl Headless {
                         &camera,
                         ppp,
                     );
-                }));
+                });
+                super::keep_still_output(&mut still_out, out);
             } else {
                 renderer.paint_text(ui.painter(), ui.painter(), drawing, &layout, &camera, ppp);
             }

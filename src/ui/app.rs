@@ -135,6 +135,10 @@ impl App {
         if copy_src {
             config.usage |= wgpu::TextureUsages::COPY_SRC;
         }
+        let copy_dst = caps.usages.contains(wgpu::TextureUsages::COPY_DST);
+        if copy_dst {
+            config.usage |= wgpu::TextureUsages::COPY_DST;
+        }
         config.present_mode = if self.opts.bench.is_some() {
             wgpu::PresentMode::AutoNoVsync
         } else {
@@ -164,6 +168,8 @@ impl App {
             egui_state,
             adapter,
             copy_src,
+            copy_dst,
+            still: egui::Context::default(),
             capture: None,
             twin: None,
             panel,
@@ -354,6 +360,8 @@ impl App {
         self.report.frames = self.frames;
         if let Some(g) = &self.gfx {
             (self.report.panel_drawn, self.report.panel_reused) = (g.panel.redrawn, g.panel.reused);
+            let b = g.renderer.backdrop_stats();
+            (self.report.backdrop_drawn, self.report.backdrop_reused) = (b.drawn, b.reused);
         }
         self.report.profile = self.clock.profile();
         self.report.banner = self.drawing.banner.as_ref().map(|b| b.text.clone());

@@ -3,6 +3,7 @@
 //! tests (read back from the surface where it allows, else from an offscreen twin).
 
 use super::*;
+use crate::render::StillText;
 
 /// The offscreen target in `slot`, made anew only when the size changed.
 fn offscreen<'a>(
@@ -80,6 +81,8 @@ impl App {
         gfx.renderer.style.labels = self.opts.teaching;
         let ppp = ctx.pixels_per_point();
         let mut panel_rect = egui::Rect::NOTHING;
+        let still = gfx.still.clone();
+        let mut still_out = None;
         let full = ctx.run_ui(raw, |ui| {
             // The panel is not filled: the cleared background shows through, which spares a
             // software rasteriser a large blended fill.
@@ -91,7 +94,7 @@ impl App {
                 .response
                 .rect;
             egui::CentralPanel::no_frame().show(ui, |ui| {
-                let (rect, l) = self.scene_ui(ui, &gfx.renderer, ppp);
+                let (rect, l) = self.scene_ui(ui, &gfx.renderer, &still, &mut still_out, ppp);
                 scene_rect = rect;
                 layout = Some(l);
             });
@@ -109,6 +112,10 @@ impl App {
             .tessellate(full.shapes, full.pixels_per_point)
             .into_iter()
             .partition(|p| panel_rect.contains_rect(p.clip_rect));
+        let still_prims = still_out.map(|o| {
+            let p = still.tessellate(o.shapes, o.pixels_per_point);
+            (p, o.textures_delta)
+        });
         let tessellate_s = lap.split();
         let Some(layout) = layout else {
             return Ok(());
@@ -141,7 +148,12 @@ impl App {
             textures: &full.textures_delta,
             pixels_per_point: full.pixels_per_point,
             cached: Some(&gfx.panel),
-            backdrop: None,
+            backdrop: still_prims
+                .as_ref()
+                .map(|(primitives, textures)| StillText {
+                    primitives,
+                    textures,
+                }),
         };
         gfx.renderer.render(
             &gfx.device,
@@ -150,7 +162,7 @@ impl App {
             Target {
                 view: &view,
                 size,
-                texture: None,
+                texture: gfx.copy_dst.then_some(&frame.texture),
             },
             &layout,
             &self.drawing,
@@ -200,10 +212,12 @@ impl App {
         if capture {
             // The twin draws the whole of egui, the panel first as in the layer.
             let all = [panel_prims, prims].concat();
+            let still = still_prims.as_ref().map(|(p, _)| p.as_slice());
             self.save_captures(
                 gfx,
                 &layout,
                 &all,
+                still,
                 full.pixels_per_point,
                 last,
                 from_surface,
@@ -217,10 +231,14 @@ impl App {
 
     /// The 3D view's area: camera drag, wheel and double-click, and the picture's text
     /// painted by `renderer`; returns the area (egui points) and its layout (px).
+    /// The picture's area: the camera's drag and zoom, the layout, the picture's text (the
+    /// still text laid out by `still`, its output left in `still_out`).
     fn scene_ui(
         &mut self,
         ui: &mut egui::Ui,
         renderer: &Renderer,
+        still: &egui::Context,
+        still_out: &mut Option<egui::FullOutput>,
         ppp: f32,
     ) -> (egui::Rect, Layout) {
         let scene_rect = ui.max_rect();
@@ -248,14 +266,31 @@ impl App {
             self.drawing.bode.is_some(),
             ppp,
         );
-        renderer.paint_text(
-            ui.painter(),
-            ui.painter(),
-            &self.drawing,
-            &l,
-            &self.camera,
-            ppp,
+        // The still text's context sees the same screen at the same scale, and its painter
+        // clips as this one does.
+        let mut raw = egui::RawInput {
+            screen_rect: Some(ui.ctx().viewport_rect()),
+            ..Default::default()
+        };
+        raw.viewports.insert(
+            egui::ViewportId::ROOT,
+            egui::ViewportInfo {
+                native_pixels_per_point: Some(ppp),
+                ..Default::default()
+            },
         );
+        let live = ui.painter();
+        let out = still.run_ui(raw, |s| {
+            renderer.paint_text(
+                &s.painter().with_clip_rect(live.clip_rect()),
+                live,
+                &self.drawing,
+                &l,
+                &self.camera,
+                ppp,
+            );
+        });
+        crate::render::keep_still_output(still_out, out);
         (scene_rect, l)
     }
 
@@ -299,6 +334,7 @@ impl App {
         gfx: &mut Gfx,
         layout: &Layout,
         prims: &[egui::ClippedPrimitive],
+        still: Option<&[egui::ClippedPrimitive]>,
         pixels_per_point: f32,
         last: bool,
         from_surface: bool,
@@ -331,7 +367,11 @@ impl App {
                     textures: &none,
                     pixels_per_point,
                     cached: None,
-                    backdrop: None,
+                    // Drawn whole: the target cannot be copied into.
+                    backdrop: still.map(|primitives| StillText {
+                        primitives,
+                        textures: &none,
+                    }),
                 },
             );
             off.copy(&mut enc);

@@ -130,6 +130,10 @@ pub struct ViewerReport {
     pub panel_drawn: u64,
     /// Frames that copied the controls panel from its layer.
     pub panel_reused: u64,
+    /// Frames that drew the picture's still panels into their backdrop.
+    pub backdrop_drawn: u64,
+    /// Frames that started from the backdrop drawn for an earlier frame.
+    pub backdrop_reused: u64,
 }
 
 /// Where the viewer's frames went: the mean per frame of each stage of a redraw, ms, over the
@@ -246,6 +250,11 @@ struct Gfx {
     egui_state: egui_winit::State,
     adapter: AdapterSummary,
     copy_src: bool,
+    /// Whether the surface can be copied into: the frame then starts from the picture's
+    /// still panels kept in a backdrop (`render::backdrop`).
+    copy_dst: bool,
+    /// The egui context of the picture's still text (the backdrop's).
+    still: egui::Context,
     /// Readback of the surface (screenshots, recording, the last frame), kept between frames.
     capture: Option<Offscreen>,
     /// The same frame drawn offscreen, kept between frames.
