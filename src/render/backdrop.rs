@@ -15,7 +15,6 @@
 
 use std::hash::{Hash, Hasher};
 
-use super::DEPTH;
 use super::layer_cache::layer_key;
 use super::mesh::Vertex2;
 
@@ -56,15 +55,7 @@ pub(super) enum Use {
 impl Backdrop {
     pub(super) fn new(device: &wgpu::Device, format: wgpu::TextureFormat) -> Self {
         Self {
-            egui: egui_wgpu::Renderer::new(
-                device,
-                format,
-                egui_wgpu::RendererOptions {
-                    depth_stencil_format: Some(DEPTH),
-                    dithering: false,
-                    ..Default::default()
-                },
-            ),
+            egui: super::frame_egui(device, format),
             texture: None,
             last: None,
             held: None,

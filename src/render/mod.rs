@@ -503,15 +503,7 @@ impl Renderer {
             flat_still: 0,
             depth: None,
             backdrop: None,
-            egui: egui_wgpu::Renderer::new(
-                device,
-                format,
-                egui_wgpu::RendererOptions {
-                    depth_stencil_format: Some(DEPTH),
-                    dithering: false,
-                    ..Default::default()
-                },
-            ),
+            egui: frame_egui(device, format),
             style: Style::default(),
         }
     }
@@ -660,7 +652,9 @@ impl Renderer {
     }
 
     /// Draws one frame into `target` through `encoder` (the caller submits): the 3D scene
-    /// in `layout.view3d`, the panels, then egui's `overlay`.
+    /// in `layout.view3d`, the panels, then egui's `overlay`. With the still text apart
+    /// (`overlay.backdrop`) and a target that can be copied into, the frame starts from a
+    /// copy of the still panels when they are those of the frame before (see `backdrop`).
     #[allow(clippy::too_many_arguments)]
     pub fn render(
         &mut self,
@@ -809,6 +803,20 @@ impl Renderer {
     pub fn backdrop_stats(&self) -> BackdropStats {
         self.backdrop.as_ref().map(|b| b.stats).unwrap_or_default()
     }
+}
+
+/// An egui renderer for targets of `format` drawing in the frame's pass (which has the depth
+/// buffer attached), without dithering (a software rasteriser pays for it in every pixel).
+fn frame_egui(device: &wgpu::Device, format: wgpu::TextureFormat) -> egui_wgpu::Renderer {
+    egui_wgpu::Renderer::new(
+        device,
+        format,
+        egui_wgpu::RendererOptions {
+            depth_stencil_format: Some(DEPTH),
+            dithering: false,
+            ..Default::default()
+        },
+    )
 }
 
 /// Begins a render pass into `view` (cleared to the background when `clear`, else loaded)
