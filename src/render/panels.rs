@@ -764,7 +764,9 @@ fn campbell_text(pen: &Pen, c: &CampbellPanel, r: Rect, scale: f32) {
     }
     pen.small((x0 + 4.0, y0 + 2.0), Align2::LEFT_TOP, "Hz", DIM);
     // The critical speeds' dots, then the lines' labels (below the line's end, or above it
-    // where a dot is in the way), then the dots' numbers: nothing covers what came before.
+    // where a dot is in the way, or stacked lower where steep lines end close together at
+    // the top: the ball-pass and 2x lines of `--campbell-all`), then the dots' numbers:
+    // nothing covers what came before.
     let mut taken: Vec<[f32; 4]> = c
         .criticals
         .iter()
@@ -777,12 +779,24 @@ fn campbell_text(pen: &Pen, c: &CampbellPanel, r: Rect, scale: f32) {
     for l in &c.lines {
         let [x, y] = campbell_px(c, p, l.to);
         let [w, h] = pen.small_size(&l.label);
-        let below = [x - 3.0 - w, y + 2.0, x - 3.0, y + 2.0 + h];
+        let below = |k: f32| {
+            let top = y + 2.0 + k * (h + 1.0);
+            (
+                (x - 3.0, top),
+                Align2::RIGHT_TOP,
+                [x - 3.0 - w, top, x - 3.0, top + h],
+            )
+        };
         let above = [x - 3.0 - w, y - 2.0 - h, x - 3.0, y - 2.0];
         let (at, align, rect) = first_clear(
             &[
-                ((x - 3.0, y + 2.0), Align2::RIGHT_TOP, below),
+                below(0.0),
                 ((x - 3.0, y - 2.0), Align2::RIGHT_BOTTOM, above),
+                below(1.0),
+                below(2.0),
+                below(3.0),
+                below(4.0),
+                below(5.0),
             ],
             [x0, y0, x1, y1],
             &taken,
@@ -989,6 +1003,82 @@ fn excitation_labels(pen: &Pen, s: &SpectrumPanel, y0: f32, fx: &dyn Fn(f32) -> 
 #[cfg(test)]
 mod tests {
     use super::place_beside;
+
+    #[test]
+    fn the_campbell_lines_labels_stay_apart_where_steep_lines_end_close_together() {
+        // `--campbell-all` on paper-study: five steep lines leave the top of the plot within
+        // 300 rpm of one another; their labels used to be painted over each other there.
+        use crate::scene::{CampbellLine, CampbellPanel};
+        let names = [
+            "BPF bearing 4",
+            "BPF bearing 3",
+            "BPF bearing 2",
+            "2x LP",
+            "2x HP",
+        ];
+        let ends = [1000.0, 1100.0, 1180.0, 1190.0, 1300.0];
+        let c = CampbellPanel {
+            title: "Campbell diagram".into(),
+            x_label: "rpm (HP)".into(),
+            rpm_range: [0.0, 2000.0],
+            hz_range: [0.0, 50.0],
+            lines: names
+                .iter()
+                .zip(ends)
+                .map(|(name, rpm)| CampbellLine {
+                    label: name.to_string(),
+                    to: [rpm, 50.0],
+                    rotor: None,
+                    synchronous: false,
+                })
+                .collect(),
+            ..Default::default()
+        };
+        let r = super::Rect::new(0.0, 0.0, 380.0, 400.0);
+        let ctx = egui::Context::default();
+        let raw = egui::RawInput {
+            screen_rect: Some(egui::Rect::from_min_size(
+                egui::Pos2::ZERO,
+                egui::vec2(400.0, 420.0),
+            )),
+            ..Default::default()
+        };
+        let out = ctx.run_ui(raw, |ui| {
+            let pen = super::Pen {
+                painter: ui.painter(),
+                ppp: 1.0,
+                small: egui::FontId::proportional(11.5),
+                body: egui::FontId::proportional(13.5),
+            };
+            super::campbell_text(&pen, &c, r, 1.0);
+        });
+        let labels: Vec<(String, egui::Rect)> = out
+            .shapes
+            .iter()
+            .filter_map(|s| match &s.shape {
+                egui::Shape::Text(t) if names.contains(&t.galley.text()) => {
+                    Some((t.galley.text().to_string(), t.visual_bounding_rect()))
+                }
+                _ => None,
+            })
+            .collect();
+        assert_eq!(labels.len(), names.len(), "{labels:?}");
+        let [x0, y0, x1, y1] = super::campbell_plot(r, 1.0);
+        let plot = egui::Rect::from_min_max(egui::pos2(x0, y0), egui::pos2(x1, y1));
+        for (i, (a, ra)) in labels.iter().enumerate() {
+            assert!(
+                plot.contains_rect(*ra),
+                "{a} {ra:?} leaves the plot {plot:?}"
+            );
+            for (b, rb) in &labels[i + 1..] {
+                let overlap = ra.intersect(*rb);
+                assert!(
+                    overlap.width() <= 0.0 || overlap.height() <= 0.0,
+                    "{a} {ra:?} overlaps {b} {rb:?}"
+                );
+            }
+        }
+    }
 
     const PLOT: [f32; 4] = [0.0, 0.0, 200.0, 100.0];
 
