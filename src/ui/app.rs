@@ -170,6 +170,7 @@ impl App {
             copy_src,
             copy_dst,
             still: egui::Context::default(),
+            pending: Default::default(),
             capture: None,
             twin: None,
             panel,

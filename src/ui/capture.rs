@@ -112,22 +112,35 @@ impl App {
             .tessellate(full.shapes, full.pixels_per_point)
             .into_iter()
             .partition(|p| panel_rect.contains_rect(p.clip_rect));
+        // The texture changes of frames that were not drawn go with this one: a renderer that
+        // missed a texture's first upload could not take its later updates.
+        let [mut textures, still_pending] = std::mem::take(&mut gfx.pending);
+        textures.append(full.textures_delta);
+        let mut still_pending = Some(still_pending);
         let still_prims = still_out.map(|o| {
             let p = still.tessellate(o.shapes, o.pixels_per_point);
-            (p, o.textures_delta)
+            let mut t = still_pending.take().unwrap_or_default();
+            t.append(o.textures_delta);
+            (p, t)
         });
         let tessellate_s = lap.split();
         let Some(layout) = layout else {
+            gfx.pending = [textures, unsent(still_prims, still_pending)];
             return Ok(());
         };
         let frame = match gfx.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(f)
             | wgpu::CurrentSurfaceTexture::Suboptimal(f) => f,
-            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
-                gfx.surface.configure(&gfx.device, &gfx.config);
+            other => {
+                if matches!(
+                    other,
+                    wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost
+                ) {
+                    gfx.surface.configure(&gfx.device, &gfx.config);
+                }
+                gfx.pending = [textures, unsent(still_prims, still_pending)];
                 return Ok(());
             }
-            _ => return Ok(()),
         };
         let acquire_s = lap.split();
         let view = frame.texture.create_view(&Default::default());
@@ -139,13 +152,13 @@ impl App {
             &mut encoder,
             size,
             &panel_prims,
-            &full.textures_delta,
+            &textures,
             full.pixels_per_point,
             panel_rect,
         );
         let overlay = Overlay {
             primitives: &prims,
-            textures: &full.textures_delta,
+            textures: &textures,
             pixels_per_point: full.pixels_per_point,
             cached: Some(&gfx.panel),
             backdrop: still_prims
@@ -169,7 +182,7 @@ impl App {
             &self.camera,
             overlay,
         );
-        gfx.panel.free(&full.textures_delta);
+        gfx.panel.free(&textures);
         let last = self.exit_due(1);
         let capture =
             self.screenshot || self.recording.is_some() || (last && self.opts.last_frame.is_some());
@@ -419,4 +432,12 @@ impl Lap {
         self.0 = now;
         s
     }
+}
+
+/// The still context's texture changes a frame that was not drawn leaves for the next one.
+fn unsent(
+    still_prims: Option<(Vec<egui::ClippedPrimitive>, egui::TexturesDelta)>,
+    pending: Option<egui::TexturesDelta>,
+) -> egui::TexturesDelta {
+    still_prims.map(|(_, t)| t).or(pending).unwrap_or_default()
 }

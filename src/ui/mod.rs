@@ -255,6 +255,9 @@ struct Gfx {
     copy_dst: bool,
     /// The egui context of the picture's still text (the backdrop's).
     still: egui::Context,
+    /// Texture changes of the main and the still context from frames that were not drawn
+    /// (no surface image, no layout yet), handed on with the next frame.
+    pending: [egui::TexturesDelta; 2],
     /// Readback of the surface (screenshots, recording, the last frame), kept between frames.
     capture: Option<Offscreen>,
     /// The same frame drawn offscreen, kept between frames.
