@@ -430,7 +430,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         Some(r) => outln!(
             "the run-up crosses {} critical speed{}: {} rpm ({})",
             r.len(),
-            if r.len() == 1 { "" } else { "s" },
+            plural(r.len() as u64),
             r.iter()
                 .map(|x| format!("{x:.0}"))
                 .collect::<Vec<_>>()

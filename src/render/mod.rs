@@ -189,7 +189,7 @@ pub struct Overlay<'a> {
 /// every pass's texture changes. A frame's passes may run more than once (egui runs a pass
 /// again when a widget asks for it); a texture change of an earlier run left out would leave
 /// the backdrop's renderer without the font atlas the later changes update.
-pub fn keep_still_output(slot: &mut Option<egui::FullOutput>, out: egui::FullOutput) {
+fn keep_still_output(slot: &mut Option<egui::FullOutput>, out: egui::FullOutput) {
     match slot {
         Some(prev) => {
             let mut textures = std::mem::take(&mut prev.textures_delta);
@@ -537,6 +537,45 @@ impl Renderer {
         );
     }
 
+    /// [`Renderer::paint_text`] with the still text laid out apart by the egui context
+    /// `still` (for [`Overlay::backdrop`]) and the live text on `live`, inside `live`'s pass:
+    /// `still` sees the same screen at the same scale and clips as `live` does. Its output
+    /// is left in `out` (with the texture changes of earlier runs of this frame's pass).
+    #[allow(clippy::too_many_arguments)]
+    pub fn paint_text_apart(
+        &self,
+        still: &egui::Context,
+        live: &egui::Painter,
+        drawing: &Drawing,
+        layout: &Layout,
+        camera: &Camera,
+        pixels_per_point: f32,
+        out: &mut Option<egui::FullOutput>,
+    ) {
+        let mut raw = egui::RawInput {
+            screen_rect: Some(live.ctx().viewport_rect()),
+            ..Default::default()
+        };
+        raw.viewports.insert(
+            egui::ViewportId::ROOT,
+            egui::ViewportInfo {
+                native_pixels_per_point: Some(pixels_per_point),
+                ..Default::default()
+            },
+        );
+        let pass = still.run_ui(raw, |s| {
+            self.paint_text(
+                &s.painter().with_clip_rect(live.clip_rect()),
+                live,
+                drawing,
+                layout,
+                camera,
+                pixels_per_point,
+            );
+        });
+        keep_still_output(out, pass);
+    }
+
     /// A depth buffer of the target's `size` (px), made anew only when the size changed.
     fn ensure_depth(&mut self, device: &wgpu::Device, size: [u32; 2]) {
         let [w, h] = size;
@@ -698,7 +737,7 @@ impl Renderer {
         let flat_still = self.flat_still;
         let n_flat = self.mesh_flat.vertices.len() as u32;
         let depth_view = self.depth.as_ref().map(|(v, _)| v);
-        let mut use_ = None;
+        let mut copied = false;
         if let Some(still) = overlay.backdrop {
             let bd = self
                 .backdrop
@@ -708,12 +747,6 @@ impl Renderer {
                     bd.egui.update_texture(device, queue, *id, delta);
                 }
             }
-            let extra = bd
-                .egui
-                .update_buffers(device, queue, encoder, still.primitives, &screen);
-            if !extra.is_empty() {
-                queue.submit(extra);
-            }
             let key = backdrop::Backdrop::key(
                 &self.mesh_flat.vertices[..flat_still as usize],
                 still.primitives,
@@ -722,6 +755,15 @@ impl Renderer {
                 [w, h],
             );
             let u = bd.decide(key, [w, h], target.texture.is_some());
+            // The still text's buffers, where it is drawn this frame.
+            if u != backdrop::Use::Copy {
+                let extra =
+                    bd.egui
+                        .update_buffers(device, queue, encoder, still.primitives, &screen);
+                if !extra.is_empty() {
+                    queue.submit(extra);
+                }
+            }
             if u == backdrop::Use::Draw {
                 let view = bd.view(device, self.format, [w, h]);
                 let mut pass = begin_pass(encoder, "backdrop", view, depth_view, true);
@@ -735,10 +777,9 @@ impl Renderer {
             }
             if let (backdrop::Use::Draw | backdrop::Use::Copy, Some(t)) = (u, target.texture) {
                 bd.copy(encoder, t);
+                copied = true;
             }
-            use_ = Some(u);
         }
-        let copied = matches!(use_, Some(backdrop::Use::Draw | backdrop::Use::Copy));
 
         // One pass (a software rasteriser pays for every extra load and store of the target):
         // the 3D scene in its viewport, then the panels and egui over the whole target.

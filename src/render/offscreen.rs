@@ -364,19 +364,17 @@ impl Headless {
         let camera = self.camera;
         let (still_ctx, apart) = (&self.still, self.backdrop);
         let mut still_out = None;
-        let out = self.ctx.run_ui(raw.clone(), |ui| {
+        let out = self.ctx.run_ui(raw, |ui| {
             if apart {
-                let out = still_ctx.run_ui(raw.clone(), |still| {
-                    renderer.paint_text(
-                        still.painter(),
-                        ui.painter(),
-                        drawing,
-                        &layout,
-                        &camera,
-                        ppp,
-                    );
-                });
-                super::keep_still_output(&mut still_out, out);
+                renderer.paint_text_apart(
+                    still_ctx,
+                    ui.painter(),
+                    drawing,
+                    &layout,
+                    &camera,
+                    ppp,
+                    &mut still_out,
+                );
             } else {
                 renderer.paint_text(ui.painter(), ui.painter(), drawing, &layout, &camera, ppp);
             }

@@ -440,8 +440,7 @@ fn campbell_steps(c: &CampbellPanel) -> (f32, f32) {
     )
 }
 
-/// Builds the 2D geometry of a frame.
-/// Tessellates the panels into `still` (what stays the same from frame to frame at a constant
+/// Builds the 2D geometry of a frame: tessellates the panels into `still` (what stays the same from frame to frame at a constant
 /// speed: panel frames, grids, axes, excitation lines, the Campbell diagram) and `live` (orbit
 /// trails, the spectrum's line, the waterfall, the Bode strip, the scale bar). Within a panel
 /// the still parts come first, as they are drawn; the panels and the 3D view do not overlap,

@@ -243,9 +243,8 @@ impl App {
     }
 
     /// The 3D view's area: camera drag, wheel and double-click, and the picture's text
-    /// painted by `renderer`; returns the area (egui points) and its layout (px).
-    /// The picture's area: the camera's drag and zoom, the layout, the picture's text (the
-    /// still text laid out by `still`, its output left in `still_out`).
+    /// painted by `renderer` (the still text laid out by `still`, its output left in
+    /// `still_out`); returns the area (egui points) and its layout (px).
     fn scene_ui(
         &mut self,
         ui: &mut egui::Ui,
@@ -279,31 +278,15 @@ impl App {
             self.drawing.bode.is_some(),
             ppp,
         );
-        // The still text's context sees the same screen at the same scale, and its painter
-        // clips as this one does.
-        let mut raw = egui::RawInput {
-            screen_rect: Some(ui.ctx().viewport_rect()),
-            ..Default::default()
-        };
-        raw.viewports.insert(
-            egui::ViewportId::ROOT,
-            egui::ViewportInfo {
-                native_pixels_per_point: Some(ppp),
-                ..Default::default()
-            },
+        renderer.paint_text_apart(
+            still,
+            ui.painter(),
+            &self.drawing,
+            &l,
+            &self.camera,
+            ppp,
+            still_out,
         );
-        let live = ui.painter();
-        let out = still.run_ui(raw, |s| {
-            renderer.paint_text(
-                &s.painter().with_clip_rect(live.clip_rect()),
-                live,
-                &self.drawing,
-                &l,
-                &self.camera,
-                ppp,
-            );
-        });
-        crate::render::keep_still_output(still_out, out);
         (scene_rect, l)
     }
 
