@@ -1292,7 +1292,7 @@ fn a_down_sweep_and_both_directions_are_written() {
         "0.2",
         "--record",
         "0.1",
-        "--threads",
+        "--chunks",
         "1",
         "--both",
     ]);
@@ -1315,7 +1315,7 @@ fn a_down_sweep_and_both_directions_are_written() {
             "0.2",
             "--record",
             "0.1",
-            "--threads",
+            "--chunks",
             "1",
             "--both",
             "--out",

@@ -74,7 +74,7 @@ const CASES: &[Case] = &[
             "--record",
             "--fmax",
         ],
-        counts: &["--threads"],
+        counts: &["--threads", "--chunks"],
     },
     Case {
         base: &[

@@ -4,9 +4,11 @@
 //! stiffness range. Only those reductions are kept, never the histories, so memory stays flat
 //! with the number of speeds.
 //!
-//! The speed list is split into one contiguous chunk per worker thread (rayon); within a chunk
-//! each speed continues from the last one's state with the unbalance and cage phases carried
-//! on, as on a test rig that steps its speed.
+//! The speed list is cut into [`SweepSpec::chunks`] contiguous chunks, run on whichever worker
+//! thread of the caller's rayon pool is free; within a chunk each speed continues from the last
+//! one's state with the unbalance and cage phases carried on, as on a test rig that steps its
+//! speed, and each chunk's first speed settles from rest. The chunks, not the threads, decide
+//! the results: a sweep gives the same numbers on one core as on sixteen.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -33,8 +35,32 @@ pub struct SweepSpec {
     pub output: GlobalNode,
     /// Highest cascade frequency kept, Hz.
     pub fmax_hz: f64,
-    /// Worker threads (chunks).
-    pub threads: usize,
+    /// Continuation chunks: the speed list is cut into this many contiguous pieces (fewer when
+    /// there are fewer speeds), each starting from rest at its first speed. The results depend
+    /// on it (a chunk's first speed settles from rest, not from the speed before); how many
+    /// threads run the chunks does not change them. 1 is one unbroken sweep.
+    pub chunks: usize,
+}
+
+/// Chunks of a sweep unless told otherwise: the paper's sweep on both cores of a two-core
+/// machine, as every figure of this project was computed.
+pub const DEFAULT_CHUNKS: usize = 2;
+
+impl SweepSpec {
+    /// The speeds of each continuation chunk, in the order run.
+    pub fn chunk_speeds(&self) -> Vec<&[f64]> {
+        let n = self.speeds_rpm.len();
+        let pieces = self.chunks.clamp(1, n.max(1));
+        self.speeds_rpm.chunks(n.div_ceil(pieces).max(1)).collect()
+    }
+
+    /// The speeds (rpm) at which a chunk starts from rest.
+    pub fn chunk_starts(&self) -> Vec<f64> {
+        self.chunk_speeds()
+            .iter()
+            .filter_map(|c| c.first().copied())
+            .collect()
+    }
 }
 
 /// The reduction of one speed.
@@ -313,18 +339,16 @@ fn run_chunk(
     }
 }
 
-/// Runs the sweep on `spec.threads` workers. `emit` is called from the workers as each speed
-/// finishes (in any order across chunks). Returns when all chunks are done or cancelled.
+/// Runs the sweep's chunks ([`SweepSpec::chunk_speeds`]) on the current rayon pool, a chunk at
+/// a time per worker. `emit` is called from the workers as each speed finishes (in any order
+/// across chunks). Returns when all chunks are done or cancelled.
 pub fn run_sweep(
     model: &Model,
     spec: &SweepSpec,
     cancel: &AtomicBool,
     emit: &(dyn Fn(SpeedPoint) + Sync),
 ) {
-    let threads = spec.threads.max(1).min(spec.speeds_rpm.len().max(1));
-    let per = spec.speeds_rpm.len().div_ceil(threads);
-    let chunks: Vec<&[f64]> = spec.speeds_rpm.chunks(per.max(1)).collect();
-    chunks
+    spec.chunk_speeds()
         .par_iter()
         .for_each(|c| run_chunk(model, spec, c, cancel, emit));
 }

@@ -6,7 +6,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde::Serialize;
 
-use rotorscope::analysis::sweep::{SweepSpec, run_sweep};
+use rotorscope::analysis::sweep::{DEFAULT_CHUNKS, SweepSpec, run_sweep};
 use rotorscope::model::{Model, presets, show};
 use rotorscope::solver::newmark::SpeedProfile;
 
@@ -367,6 +367,8 @@ struct SweepBench {
     settle_s: f64,
     first_settle_s: f64,
     record_s: f64,
+    /// Continuation chunks (each from rest at its first speed).
+    chunks: usize,
     threads: usize,
     /// Median run, s.
     seconds: f64,
@@ -391,7 +393,7 @@ fn peak_rss_mib() -> f64 {
 
 fn bench_sweep(model: &Model, repeat: usize) -> Result<SweepBench> {
     let speeds: Vec<f64> = (0..511).map(|i| 900.0 + 10.0 * i as f64).collect();
-    let threads = threads(None);
+    let threads = threads(None).min(DEFAULT_CHUNKS);
     let (ri, n, _) = model.first_joint().context("paper-study has a joint")?;
     let spec = SweepSpec {
         speeds_rpm: speeds.clone(),
@@ -401,7 +403,7 @@ fn bench_sweep(model: &Model, repeat: usize) -> Result<SweepBench> {
         continuation: true,
         output: model.node(ri, n),
         fmax_hz: 500.0,
-        threads,
+        chunks: DEFAULT_CHUNKS,
     };
     let count = std::sync::atomic::AtomicUsize::new(0);
     let pool = rayon::ThreadPoolBuilder::new()
@@ -434,6 +436,7 @@ fn bench_sweep(model: &Model, repeat: usize) -> Result<SweepBench> {
         settle_s: 0.4,
         first_settle_s: 3.0,
         record_s: 1.0,
+        chunks: spec.chunk_starts().len(),
         threads,
         seconds: secs,
         seconds_spread: spread,
@@ -625,7 +628,7 @@ fn print_report(report: &BenchReport) -> Result<()> {
     );
     if let Some(s) = &report.sweep {
         outln!(
-            "sweep ({}, {} speeds {}-{} rpm, settle {} s, record {} s, {} threads): {:.1} s \
+            "sweep ({}, {} speeds {}-{} rpm, settle {} s, record {} s, {} chunks on {} threads): {:.1} s \
                  (median of {}: {:.1} to {:.1}), {:.3} s per speed per thread, peak memory \
                  {:.0} MiB",
             s.scenario,
@@ -634,6 +637,7 @@ fn print_report(report: &BenchReport) -> Result<()> {
             s.to_rpm,
             s.settle_s,
             s.record_s,
+            s.chunks,
             s.threads,
             s.seconds,
             s.seconds_spread.runs,

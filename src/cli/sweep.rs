@@ -9,8 +9,8 @@ use clap::Args;
 
 use rotorscope::analysis::accuracy;
 use rotorscope::analysis::sweep::{
-    HYSTERESIS_SHARE, Peak, SpeedPoint, SweepSpec, curve_peaks, hysteresis_bands, run_sweep,
-    window_problem,
+    DEFAULT_CHUNKS, HYSTERESIS_SHARE, Peak, SpeedPoint, SweepSpec, curve_peaks, hysteresis_bands,
+    run_sweep, window_problem,
 };
 use rotorscope::report::points::{PointsMeta, write_both, write_points};
 
@@ -43,7 +43,7 @@ pub struct SweepArgs {
     /// Settle time at each speed before recording, s.
     #[arg(long, default_value_t = 0.4)]
     settle: f64,
-    /// Settle time at the first speed of each worker (from rest), s.
+    /// Settle time at the first speed of each chunk (from rest), s.
     #[arg(long, default_value_t = 3.0)]
     first_settle: f64,
     /// Record window at each speed, s (1 s gives 1 Hz resolution).
@@ -58,7 +58,14 @@ pub struct SweepArgs {
     /// Highest cascade frequency, Hz.
     #[arg(long, default_value_t = 500.0)]
     fmax: f64,
-    /// Worker threads (default: all cores).
+    /// Continuation chunks: the speeds are cut into this many contiguous pieces, each settling
+    /// from rest at its first speed (--first-settle) and continuing speed by speed from there;
+    /// the pieces run side by side. The results depend on it, never on --threads: 1 is one
+    /// unbroken sweep, as on a rig.
+    #[arg(long, default_value_t = DEFAULT_CHUNKS)]
+    chunks: usize,
+    /// Worker threads (default: all cores, at most one a chunk). Changes the time a sweep
+    /// takes, never its results.
     #[arg(long)]
     threads: Option<usize>,
     /// Output folder.
@@ -98,6 +105,9 @@ fn check_flags(a: &SweepArgs) -> Result<f64> {
         if !(v.is_finite() && (0.0..=max).contains(&v)) {
             bail!("{name} {v}: give 0 to {max} simulated seconds");
         }
+    }
+    if a.chunks == 0 {
+        bail!("--chunks 0: give at least 1 (1 is one unbroken sweep)");
     }
     if a.both && a.to <= a.from {
         bail!(
@@ -175,7 +185,7 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     }
     let output = output_node(model, a.node.as_deref())?;
     let n = count as usize;
-    let threads = threads(a.threads);
+    let threads = a.threads.unwrap_or_else(|| threads(None).min(a.chunks));
     // Ctrl-C or SIGTERM stops the sweep after the speeds in progress; what finished is
     // written, marked incomplete.
     interrupt::stoppable();
@@ -247,7 +257,7 @@ fn sweep_once(
     let model = &loaded.model;
     let n = speeds.len();
     let down = speeds.len() > 1 && speeds[1] < speeds[0];
-    let spec = sweep_spec(a, speeds, output, threads);
+    let spec = sweep_spec(a, speeds, output);
     // The grid in speed order, for the table's gaps and the peaks.
     let mut grid = spec.speeds_rpm.clone();
     grid.sort_by(f64::total_cmp);
@@ -278,11 +288,14 @@ fn sweep_once(
         .collect();
     let n_failed = pts.iter().filter(|p| p.error.is_some()).count();
     let complete = missing_rpm.is_empty() && n_failed == 0;
+    let chunk_starts = spec.chunk_starts();
     let mut settings: Vec<(String, serde_json::Value)> = vec![
         ("settle_s".into(), a.settle.into()),
         ("first_settle_s".into(), a.first_settle.into()),
         ("record_s".into(), a.record.into()),
         ("continuation".into(), (!a.no_continuation).into()),
+        ("chunks".into(), chunk_starts.len().into()),
+        ("chunk_starts_rpm".into(), chunk_starts.clone().into()),
     ];
     if down {
         settings.push((
@@ -314,12 +327,22 @@ fn sweep_once(
     }
     let prov = loaded.provenance(Vec::new());
     write_points(out, "sweep", model, &prov, output, &pts, &peaks, &meta)?;
-    say_outcome(out, model, &pts, &peaks, &check_lines, n, secs, threads)?;
+    say_outcome(
+        out,
+        model,
+        &pts,
+        &peaks,
+        &check_lines,
+        n,
+        secs,
+        threads,
+        &chunk_starts,
+    )?;
     Ok(pts)
 }
 
 /// The sweep's spec from the flags, over `speeds` (rpm, in the order run).
-fn sweep_spec(a: &SweepArgs, speeds: Vec<f64>, output: GlobalNode, threads: usize) -> SweepSpec {
+fn sweep_spec(a: &SweepArgs, speeds: Vec<f64>, output: GlobalNode) -> SweepSpec {
     SweepSpec {
         speeds_rpm: speeds,
         settle_s: a.settle,
@@ -328,7 +351,7 @@ fn sweep_spec(a: &SweepArgs, speeds: Vec<f64>, output: GlobalNode, threads: usiz
         continuation: !a.no_continuation,
         output,
         fmax_hz: a.fmax,
-        threads,
+        chunks: a.chunks,
     }
 }
 
@@ -344,13 +367,28 @@ fn say_outcome(
     n: usize,
     secs: f64,
     threads: usize,
+    chunk_starts: &[f64],
 ) -> Result<()> {
     let missing = n - pts.len();
     let n_failed = pts.iter().filter(|p| p.error.is_some()).count();
+    let mut starts: Vec<String> = chunk_starts.iter().map(|r| show(*r)).collect();
+    if starts.len() > 8 {
+        // The whole list is in sweep.csv's header and sweep.json.
+        starts.splice(6..starts.len() - 1, ["…".to_string()]);
+    }
+    // A chunk runs on one thread: more threads than chunks wait.
+    let busy = threads.min(chunk_starts.len()).max(1);
     outln!(
-        "{} speeds in {secs:.1} s ({:.3} s per speed per thread, {threads} threads){}",
+        "{} speeds in {secs:.1} s ({:.3} s per speed per thread, {busy} thread{}; {} from rest \
+         at {} rpm){}",
         pts.len(),
-        secs * threads as f64 / pts.len().max(1) as f64,
+        secs * busy as f64 / pts.len().max(1) as f64,
+        if busy == 1 { "" } else { "s" },
+        match chunk_starts.len() {
+            1 => "one unbroken sweep".to_string(),
+            k => format!("{k} chunks, each"),
+        },
+        starts.join(", "),
         if missing == 0 {
             ""
         } else {

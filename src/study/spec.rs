@@ -356,11 +356,16 @@ fn options_to_args(
             }
         }
     }
-    if analysis == Analysis::Sweep && !options.contains_key("threads") {
-        // A sweep's result depends on how its speeds are split between threads (each chunk
-        // continues from its own first speed): one thread per case keeps cases identical
-        // however the study is spread over workers, shards and machines.
-        args.extend(["--threads".to_string(), "1".to_string()]);
+    if analysis == Analysis::Sweep {
+        // A case's sweep is one unbroken sweep (each speed continuing from the one before)
+        // unless the file cuts it into chunks, and runs on one thread: the study already runs
+        // its cases side by side. Neither changes with the machine the case lands on.
+        if !options.contains_key("chunks") {
+            args.extend(["--chunks".to_string(), "1".to_string()]);
+        }
+        if !options.contains_key("threads") {
+            args.extend(["--threads".to_string(), "1".to_string()]);
+        }
     }
     Ok(args)
 }

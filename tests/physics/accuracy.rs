@@ -368,7 +368,7 @@ fn a_sweep_check_finds_the_known_error_of_the_linear_rotors_1x_amplitude() {
         continuation: true,
         output: model.node(0, 2),
         fmax_hz: 100.0,
-        threads: 1,
+        chunks: 1,
     };
     let never = AtomicBool::new(false);
     let pts = std::sync::Mutex::new(Vec::<SpeedPoint>::new());

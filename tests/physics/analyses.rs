@@ -34,7 +34,7 @@ fn sweep(
         continuation: true,
         output,
         fmax_hz: 200.0,
-        threads: 1,
+        chunks: 1,
     };
     let out = Mutex::new(Vec::new());
     run_sweep(model, &spec, &AtomicBool::new(false), &|p| {
@@ -184,4 +184,69 @@ fn the_validation_system_beats_at_the_difference_frequency() {
         a > 0.2 * mean,
         "the modulation is clear: {a} vs mean {mean}"
     );
+}
+
+/// A sweep's numbers depend on its continuation chunks and never on the threads that run them:
+/// the same four-chunk sweep on pools of 1, 2 and 3 threads gives the same points to the bit
+/// (a chunk is one integrator, run in order, whichever worker takes it), while one unbroken
+/// sweep differs from it exactly from the second chunk's first speed on (settled from rest
+/// there instead of continuing from the speed before).
+#[test]
+fn a_sweeps_results_depend_on_its_chunks_not_on_its_threads() {
+    let model = presets::load("paper-study", &[]).unwrap();
+    let (r, n, _) = model.first_joint().unwrap();
+    let spec = |chunks| SweepSpec {
+        speeds_rpm: (0..8).map(|i| 1400.0 + 20.0 * i as f64).collect(),
+        settle_s: 0.02,
+        first_settle_s: 0.1,
+        record_s: 0.06,
+        continuation: true,
+        output: model.node(r, n),
+        fmax_hz: 200.0,
+        chunks,
+    };
+    let four = spec(4);
+    assert_eq!(four.chunk_starts(), vec![1400.0, 1440.0, 1480.0, 1520.0]);
+    let on = |spec: &SweepSpec, threads: usize| {
+        let out = Mutex::new(Vec::new());
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            run_sweep(&model, spec, &AtomicBool::new(false), &|p| {
+                out.lock().unwrap().push(p)
+            })
+        });
+        let mut v: Vec<SpeedPoint> = out.into_inner().unwrap();
+        v.sort_by(|a, b| a.rpm.total_cmp(&b.rpm));
+        assert_eq!(v.len(), 8);
+        assert!(v.iter().all(|p| p.error.is_none() && p.half_pp > 0.0));
+        v
+    };
+    let one_thread = on(&four, 1);
+    assert_eq!(on(&four, 2), one_thread, "2 threads");
+    assert_eq!(on(&four, 3), one_thread, "3 threads");
+    // Starts from rest where the chunks begin, continued elsewhere.
+    for p in &one_thread {
+        let from_rest = p.start.as_ref().unwrap().state.is_none();
+        assert_eq!(
+            from_rest,
+            four.chunk_starts().contains(&p.rpm),
+            "{} rpm",
+            p.rpm
+        );
+    }
+    let unbroken = on(&spec(1), 2);
+    assert_eq!(
+        unbroken[..2],
+        one_thread[..2],
+        "the first chunk is the same sweep"
+    );
+    assert_ne!(
+        unbroken[2].half_pp, one_thread[2].half_pp,
+        "1440 rpm continues or starts"
+    );
+    assert_eq!(unbroken[0].start.as_ref().unwrap().settle_s, 0.1);
+    assert_eq!(unbroken[2].start.as_ref().unwrap().settle_s, 0.02);
 }

@@ -70,7 +70,7 @@ fn sweep(model: &rotorscope::model::Model, speeds: Vec<f64>) -> Vec<SpeedPoint> 
         continuation: true,
         output: model.node(0, 3),
         fmax_hz: 200.0,
-        threads: 1,
+        chunks: 1,
     };
     let pts = Mutex::new(Vec::new());
     run_sweep(model, &spec, &AtomicBool::new(false), &|p| {

@@ -99,7 +99,7 @@ fn the_sweep_figures_follow_the_figure_rules_and_their_goldens() {
         "0.5",
         "--record",
         "0.2",
-        "--threads",
+        "--chunks",
         "1",
         "--out",
         d.to_str().unwrap(),

@@ -459,7 +459,7 @@ fn a_cases_quantities_are_what_its_command_gives_directly() {
         "0.5",
         "--record",
         "0.2",
-        "--threads",
+        "--chunks",
         "1",
         "--set",
         "rotor.LP.disk.disk 1.node=4",
