@@ -350,6 +350,53 @@ fn at_a_critical_speed_the_viewer_shows_the_banner_and_the_campbell_panel() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Started at its default pace (50× slow motion after the start-up run as fast as possible),
+/// the viewer's spectrum panel shows its line within its first 60 frames: the frames the
+/// simulation dropped while it ran ahead of the window keep their samples (the stream holds
+/// back the scene's whole history), so the spectrum's window is full when the slow pace begins.
+/// (A release build showed "filling the window…" for about a minute in two runs of three: at
+/// 50× a 1 s window takes 50 s. This test's build steps slower and drops fewer frames; the
+/// stall itself is forced in `physics::sim::after_a_long_stall_the_next_frame_refills_…`.)
+#[test]
+fn at_its_default_pace_the_viewer_shows_the_spectrum_from_its_first_frames() {
+    let d = display();
+    let dir = std::env::temp_dir().join(format!("rotorscope-spectrum-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let last = dir.join("last.png");
+    let out = d
+        .viewer()
+        .args([
+            "view",
+            "--size",
+            "1280x720",
+            "--exit-after",
+            "60",
+            "--last-frame",
+        ])
+        .arg(&last)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "viewer failed:\n{stdout}\n{stderr}");
+    let shot = image::open(&last).unwrap().to_rgba8();
+    let (w, h) = shot.dimensions();
+    // The spectrum's line (linear [0.45, 0.90, 0.95], sRGB about (177, 243, 249)) in the
+    // lower part of the spectrum panel, bottom right; no other drawing there has that colour.
+    let cyan = shot
+        .enumerate_pixels()
+        .filter(|(x, y, p)| {
+            *x >= w * 72 / 100
+                && *y >= h * 3 / 4
+                && (150..=210).contains(&p[0])
+                && p[1] > 225
+                && p[2] > 230
+        })
+        .count();
+    assert!(cyan > 300, "{cyan} pixels of the spectrum's line\n{stdout}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `view --mode 2` animates paper-study's mode 2 alone (the simulation waits), and the exit
 /// report says so; `--mode 0` is refused.
 #[test]

@@ -575,6 +575,8 @@ pub fn export(
                 delivery: Delivery::Lossless,
                 trace_dofs: scene.trace_dofs().to_vec(),
                 pace: Pace::Max,
+                // Lossless: every frame carries its own steps, nothing is held back.
+                trace_backlog: 0,
             },
         )?),
         Some((g, amplitude_m)) => {

@@ -415,7 +415,13 @@ impl Scene {
         self.frames
     }
 
-    /// Forgets the history (after a restart or a gap in the stream).
+    /// Integration steps of trace history kept (the spectrum's window or the longest trail):
+    /// what a lossy stream should hold back for this scene ([`crate::sim::SimConfig::trace_backlog`]).
+    pub fn history_steps(&self) -> usize {
+        self.capacity
+    }
+
+    /// Forgets the history (after a restart or a change of model).
     pub fn clear_history(&mut self) {
         self.rows.clear();
         self.times.clear();
@@ -483,11 +489,15 @@ impl Scene {
         let w = self.width - 1;
         let n_rows = frame.trace_time.len();
         if frame.trace.len() == n_rows * w {
-            // A gap (frames dropped by a lossy stream, or a restart) breaks the history.
+            // A gap (samples dropped by a lossy stream that fell too far behind) breaks the
+            // trace: trails and the spectrum's window start again from the frame's samples
+            // (a stream that holds back `history_steps` refills them whole). The waterfall's
+            // and the Bode strip's rows stay: they are right, only apart in time.
             if let (Some(&last), Some(&first)) = (self.times.back(), frame.trace_time.first())
                 && (first - last > 1.5 * self.dt || first < last)
             {
-                self.clear_history();
+                self.rows.clear();
+                self.times.clear();
             }
             for (i, &t) in frame.trace_time.iter().enumerate() {
                 if self.times.len() == self.capacity {

@@ -9,8 +9,9 @@
 //! - `Lossy` (live viewing): the simulation never waits for the consumer. When no empty frame
 //!   is free because the consumer is behind, the frame is dropped and counted
 //!   ([`SimHandle::dropped`]); memory stays bounded by the pool. The dropped frames'
-//!   sub-frame samples are kept (up to [`TRACE_BACKLOG`] steps) and arrive with the next
-//!   frame delivered, so orbit trails and spectra stay gap-free through short stalls.
+//!   sub-frame samples are kept (up to [`SimConfig::trace_backlog`] steps, the consumer's
+//!   history) and arrive with the next frame delivered, so orbit trails and spectra stay
+//!   gap-free through short stalls and are refilled whole after long ones.
 //! - `Lossless` (export): the simulation waits for an empty frame, so every frame reaches the
 //!   consumer, in order, and the result does not depend on how fast the consumer is.
 //!
@@ -34,7 +35,8 @@ use crossbeam_channel::{Receiver, Sender, bounded};
 use crate::model::{Model, joint_angle_between};
 use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
 
-/// Most integration steps of trace samples held for a consumer that is behind.
+/// Fewest integration steps of trace samples held for a consumer that is behind
+/// ([`SimConfig::trace_backlog`] raises it).
 pub const TRACE_BACKLOG: usize = 8192;
 
 /// One state of the system.
@@ -88,6 +90,11 @@ pub struct SimConfig {
     pub trace_dofs: Vec<usize>,
     /// How fast simulated time runs.
     pub pace: Pace,
+    /// Integration steps of trace samples held for a consumer that is behind (lossy delivery;
+    /// at least [`TRACE_BACKLOG`]). A consumer that keeps a history of `n` steps asks for `n`:
+    /// the samples dropped when the backlog overflows are then ones that the newer samples would
+    /// have pushed out of its history anyway, and the frame that follows refills it whole.
+    pub trace_backlog: usize,
 }
 
 /// How fast the simulation runs.
@@ -123,8 +130,14 @@ pub enum Command {
     Update(Box<Model>),
     /// Start again from rest at t = 0 with this model and speed profile.
     Restart(Box<Model>, SpeedProfile),
-    /// Trace these DOF from now on.
-    Trace(Vec<usize>),
+    /// Trace these DOF from now on, holding up to `backlog` steps of their samples for a
+    /// consumer that is behind ([`SimConfig::trace_backlog`]).
+    Trace {
+        /// Global DOF indices.
+        dofs: Vec<usize>,
+        /// Steps, at least [`TRACE_BACKLOG`].
+        backlog: usize,
+    },
 }
 
 impl SimConfig {
@@ -276,11 +289,13 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
     let stop = Arc::new(AtomicBool::new(false));
     let dropped = Arc::new(AtomicU64::new(0));
     let (control, commands) = bounded::<Command>(64);
+    let backlog = config.trace_backlog.max(TRACE_BACKLOG);
     let runner = Runner {
         wall0: Instant::now(),
         sim0: integ.time(),
-        trace_time: Vec::with_capacity(TRACE_BACKLOG + steps),
-        trace: Vec::with_capacity((TRACE_BACKLOG + steps) * width),
+        trace_time: Vec::with_capacity(backlog + steps),
+        trace: Vec::with_capacity((backlog + steps) * width),
+        backlog,
         width,
         trace_dofs: config.trace_dofs,
         model,
@@ -332,6 +347,8 @@ struct Runner {
     /// Sub-frame samples go here first, then into whichever frame is free.
     trace_time: Vec<f64>,
     trace: Vec<f64>,
+    /// Most steps of samples held in `trace_time` / `trace`.
+    backlog: usize,
     frames: Option<u64>,
     delivery: Delivery,
     tx: Sender<SimMessage>,
@@ -380,11 +397,15 @@ impl Runner {
     /// Carries out the commands waiting.
     fn commands(&mut self) -> Result<(), SolverError> {
         while let Ok(c) = self.commands.try_recv() {
+            let generation = self.generation;
             self.command(c)?;
             self.width = self.trace_dofs.len() + self.model.rotors.len();
-            // Samples of another model or width cannot join the new ones.
-            self.trace_time.clear();
-            self.trace.clear();
+            if self.generation != generation {
+                // Samples of another model or width cannot join the new ones. A pause, a pace
+                // or a speed change keeps them: the motion goes on without a gap.
+                self.trace_time.clear();
+                self.trace.clear();
+            }
             self.wall0 = Instant::now();
             self.sim0 = self.integ.time();
         }
@@ -434,10 +455,17 @@ impl Runner {
                     self.trace_dofs.clear();
                 }
             }
-            Command::Trace(d) => {
-                if d.iter().all(|&x| x < self.model.n_dof()) {
-                    self.trace_dofs = d;
+            Command::Trace { dofs, backlog } => {
+                if dofs.iter().all(|&x| x < self.model.n_dof()) {
+                    self.trace_dofs = dofs;
                     self.generation += 1;
+                    self.backlog = backlog.max(TRACE_BACKLOG);
+                    let width = self.trace_dofs.len() + self.model.rotors.len();
+                    // Sized here, once a command, so that the stepping loop never grows them.
+                    self.trace_time.clear();
+                    self.trace.clear();
+                    self.trace_time.reserve(self.backlog + self.steps);
+                    self.trace.reserve((self.backlog + self.steps) * width);
                 }
             }
         }
@@ -476,8 +504,8 @@ impl Runner {
     fn advance(&mut self) -> Result<(), SolverError> {
         let (steps, width) = (self.steps, self.width);
         // Keep the backlog bounded: forget its oldest steps.
-        if self.trace_time.len() + steps > TRACE_BACKLOG {
-            let k = (self.trace_time.len() + steps - TRACE_BACKLOG).min(self.trace_time.len());
+        if self.trace_time.len() + steps > self.backlog {
+            let k = (self.trace_time.len() + steps - self.backlog).min(self.trace_time.len());
             self.trace_time.drain(..k);
             self.trace.drain(..k * width);
         }

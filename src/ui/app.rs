@@ -48,6 +48,7 @@ impl App {
                 delivery: Delivery::Lossy,
                 trace_dofs: scene.trace_dofs().to_vec(),
                 pace: crate::sim::Pace::Max,
+                trace_backlog: scene.history_steps(),
             },
         )?;
         let campbell = compute_campbell(opts.model.clone(), campbell_range(opts.rpm));
@@ -231,8 +232,10 @@ impl App {
                 if self.ghost_mode > 0 {
                     self.set_ghost_mode(self.ghost_mode);
                 }
-                self.sim
-                    .send(Command::Trace(self.scene.trace_dofs().to_vec()));
+                self.sim.send(Command::Trace {
+                    dofs: self.scene.trace_dofs().to_vec(),
+                    backlog: self.scene.history_steps(),
+                });
             }
             Err(e) => self.state.message = Some((e.to_string(), true)),
         }

@@ -20,6 +20,7 @@ fn config(delivery: Delivery, frames: Option<u64>) -> SimConfig {
         // x of HP:3 and y of LP:3 (global DOF 4*node + 0/1).
         trace_dofs: vec![4 * 14, 4 * 2 + 1],
         pace: Pace::Max,
+        trace_backlog: 0,
     }
 }
 
@@ -332,4 +333,63 @@ fn samples_of_dropped_frames_arrive_with_the_next_frame() {
         assert!((f.trace_time[0] - last_held - dt).abs() < 1e-9);
     }
     assert_eq!(f.trace.len(), f.trace_time.len() * 4);
+}
+
+/// A consumer far behind a lossy stream loses none of the history it keeps: the stream holds
+/// back the scene's whole history (`trace_backlog`), and a change of pace does not throw the
+/// held samples away, so that after a stall of more than a whole spectrum window the next frame
+/// refills the scene and its spectrum is ready at once. (The viewer, whose first frames take
+/// long, showed "filling the window…" for a minute at its default 50× slow motion: 8 192 steps
+/// were held back for a 16 000-step window, and its switch to the slow pace cleared them.)
+#[test]
+fn after_a_long_stall_the_next_frame_refills_the_scenes_history() {
+    use rotorscope::scene::{Drawing, Scene, SceneOptions};
+    let model = presets::load("paper-study", &[]).unwrap();
+    let mut scene = Scene::new(&model, SceneOptions::defaults(&model, 6000.0)).unwrap();
+    let need = scene.history_steps();
+    assert!(need > rotorscope::sim::TRACE_BACKLOG, "{need} steps");
+    let mut c = config(Delivery::Lossy, None);
+    c.trace_dofs = scene.trace_dofs().to_vec();
+    c.steps_per_frame = 512;
+    c.trace_backlog = need;
+    let sim = spawn(model, c).unwrap();
+    // Hold the whole pool while the simulation runs on through two histories' worth of
+    // dropped frames...
+    let mut held = Vec::new();
+    while held.len() < 4 {
+        if let Some(SimMessage::Frame(f)) = sim.recv() {
+            held.push(f);
+        }
+    }
+    while sim.dropped() * 512 < 2 * need as u64 {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    // ...and changes its pace (the same steps a frame) before the consumer catches up: two
+    // more frames dropped, so that the loop that read the command has run whole.
+    let before = sim.dropped();
+    assert!(sim.send(Command::Pace(Pace::Max, 512)));
+    while sim.dropped() < before + 2 {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    for f in held.drain(..) {
+        scene.push(&f);
+        sim.recycle(f);
+    }
+    let f = next_frame(&sim);
+    assert!(
+        f.trace_time.len() >= need,
+        "{} steps held back for a history of {need}",
+        f.trace_time.len()
+    );
+    assert!(
+        f.trace_time
+            .windows(2)
+            .all(|w| (w[1] - w[0] - 6.25e-5).abs() < 1e-9)
+    );
+    scene.push(&f);
+    let mut d = Drawing::default();
+    scene.drawing(&mut d, &[]);
+    assert!(d.spectrum.ready, "the spectrum waits for its window");
+    assert!(!d.spectrum.amplitude_um.is_empty());
+    sim.recycle(f);
 }
