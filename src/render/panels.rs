@@ -765,16 +765,14 @@ fn campbell_text(pen: &Pen, c: &CampbellPanel, r: Rect, scale: f32) {
     // The critical speeds' dots, then the lines' labels (below the line's end, or above it
     // where a dot is in the way, or stacked lower where steep lines end close together at
     // the top: the ball-pass and 2x lines of `--campbell-all`), then the dots' numbers:
-    // nothing covers what came before.
-    let mut taken: Vec<[f32; 4]> = c
-        .criticals
-        .iter()
-        .filter(|x| x.number.is_some())
-        .map(|x| {
-            let q = campbell_px(c, p, [x.rpm, x.hz]);
-            [q[0] - 5.0, q[1] - 5.0, q[0] + 5.0, q[1] + 5.0]
-        })
-        .collect();
+    // nothing covers what came before. The lines' labels keep off the mode curves too (each
+    // segment's box, a pixel wider than the curve), where a place off them is free.
+    let modes = mode_segment_boxes(c, p);
+    let mut taken: Vec<[f32; 4]> = modes.clone();
+    taken.extend(c.criticals.iter().filter(|x| x.number.is_some()).map(|x| {
+        let q = campbell_px(c, p, [x.rpm, x.hz]);
+        [q[0] - 5.0, q[1] - 5.0, q[0] + 5.0, q[1] + 5.0]
+    }));
     for l in &c.lines {
         let [x, y] = campbell_px(c, p, l.to);
         let [w, h] = pen.small_size(&l.label);
@@ -803,6 +801,8 @@ fn campbell_text(pen: &Pen, c: &CampbellPanel, r: Rect, scale: f32) {
         pen.small(at, align, &l.label, srgb(line_color(l.rotor)));
         taken.push(rect);
     }
+    // The numbers sit beside their dots, which lie on the curves.
+    taken.drain(..modes.len());
     // A critical speed's number goes beside its dot where it stays in the plot and clear of
     // the lines' labels and the other numbers (near the right edge: to the dot's left).
     for x in &c.criticals {
@@ -814,6 +814,27 @@ fn campbell_text(pen: &Pen, c: &CampbellPanel, r: Rect, scale: f32) {
             taken.push(rect);
         }
     }
+}
+
+/// The boxes (px) of the mode curves' segments inside the Campbell plot `p`, a pixel wider
+/// than the curve each way.
+fn mode_segment_boxes(c: &CampbellPanel, p: [f32; 4]) -> Vec<[f32; 4]> {
+    let top = c.hz_range[1];
+    let mut out = Vec::new();
+    for b in &c.branches {
+        for w in b.points.windows(2) {
+            if let Some((a, e)) = below(w[0], w[1], top) {
+                let (a, e) = (campbell_px(c, p, a), campbell_px(c, p, e));
+                out.push([
+                    a[0].min(e[0]) - 1.0,
+                    a[1].min(e[1]) - 1.5,
+                    a[0].max(e[0]) + 1.0,
+                    a[1].max(e[1]) + 1.5,
+                ]);
+            }
+        }
+    }
+    out
 }
 
 /// The crossing banner along the bottom of the 3D view: amber while a critical speed is
@@ -1016,7 +1037,15 @@ mod tests {
             "2x HP",
         ];
         let ends = [1000.0, 1100.0, 1180.0, 1190.0, 1300.0];
+        // A mode at 46.5 Hz across the plot, where the second stacked label used to sit
+        // (paper-study's 45 Hz pair).
+        let mode = crate::scene::CampbellBranch {
+            mode: 3,
+            points: (0..=40).map(|i| [50.0 * i as f32, 46.5]).collect(),
+            backward: vec![false; 41],
+        };
         let c = CampbellPanel {
+            branches: vec![mode],
             title: "Campbell diagram".into(),
             x_label: "rpm (HP)".into(),
             rpm_range: [0.0, 2000.0],
@@ -1062,12 +1091,18 @@ mod tests {
             })
             .collect();
         assert_eq!(labels.len(), names.len(), "{labels:?}");
-        let [x0, y0, x1, y1] = super::campbell_plot(r, 1.0);
+        let p = super::campbell_plot(r, 1.0);
+        let [x0, y0, x1, y1] = p;
         let plot = egui::Rect::from_min_max(egui::pos2(x0, y0), egui::pos2(x1, y1));
+        let mode_y = super::campbell_px(&c, p, [0.0, 46.5])[1];
         for (i, (a, ra)) in labels.iter().enumerate() {
             assert!(
                 plot.contains_rect(*ra),
                 "{a} {ra:?} leaves the plot {plot:?}"
+            );
+            assert!(
+                ra.min.y > mode_y + 1.0 || ra.max.y < mode_y - 1.0,
+                "{a} {ra:?} is painted over the mode curve at y = {mode_y}"
             );
             for (b, rb) in &labels[i + 1..] {
                 let overlap = ra.intersect(*rb);
