@@ -1465,3 +1465,57 @@ fn bench_against_a_missing_or_failing_build_says_which() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+/// `sweep` on one thread and on three writes the same files to the byte (its two default
+/// chunks decide the numbers, not the cores), and says where the chunks start from rest, on
+/// the console and in sweep.json.
+#[test]
+fn a_sweep_writes_the_same_numbers_on_any_number_of_threads() {
+    let run = |threads: &str| {
+        let dir = tmp_dir(&format!("sweep-threads-{threads}"));
+        let out = rotorscope(&[
+            "sweep",
+            "--from",
+            "1400",
+            "--to",
+            "1500",
+            "--step",
+            "20",
+            "--settle",
+            "0.05",
+            "--first-settle",
+            "0.1",
+            "--record",
+            "0.1",
+            "--threads",
+            threads,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        (dir, String::from_utf8_lossy(&out.stdout).into_owned())
+    };
+    let (one, said) = run("1");
+    let (three, _) = run("3");
+    assert!(
+        said.contains("1 thread; 2 chunks, each from rest at 1400, 1460 rpm"),
+        "{said}"
+    );
+    for f in ["sweep.csv", "cascade.csv", "sweep.json"] {
+        let (a, b) = (
+            std::fs::read(one.join(f)).unwrap(),
+            std::fs::read(three.join(f)).unwrap(),
+        );
+        assert!(a == b, "{f} differs between 1 and 3 threads");
+    }
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(one.join("sweep.json")).unwrap()).unwrap();
+    assert_eq!(
+        j["settings"]["chunk_starts_rpm"],
+        serde_json::json!([1400.0, 1460.0])
+    );
+}

@@ -337,6 +337,7 @@ fn sweep_once(
         secs,
         threads,
         &chunk_starts,
+        spec.continuation,
     )?;
     Ok(pts)
 }
@@ -368,6 +369,7 @@ fn say_outcome(
     secs: f64,
     threads: usize,
     chunk_starts: &[f64],
+    continuation: bool,
 ) -> Result<()> {
     let missing = n - pts.len();
     let n_failed = pts.iter().filter(|p| p.error.is_some()).count();
@@ -376,19 +378,18 @@ fn say_outcome(
         // The whole list is in sweep.csv's header and sweep.json.
         starts.splice(6..starts.len() - 1, ["…".to_string()]);
     }
+    let starts = match chunk_starts.len() {
+        _ if !continuation => "every speed from rest (--no-continuation)".to_string(),
+        1 => format!("one unbroken sweep from rest at {} rpm", starts.join("")),
+        k => format!("{k} chunks, each from rest at {} rpm", starts.join(", ")),
+    };
     // A chunk runs on one thread: more threads than chunks wait.
     let busy = threads.min(chunk_starts.len()).max(1);
     outln!(
-        "{} speeds in {secs:.1} s ({:.3} s per speed per thread, {busy} thread{}; {} from rest \
-         at {} rpm){}",
+        "{} speeds in {secs:.1} s ({:.3} s per speed per thread, {busy} thread{}; {starts}){}",
         pts.len(),
         secs * busy as f64 / pts.len().max(1) as f64,
         if busy == 1 { "" } else { "s" },
-        match chunk_starts.len() {
-            1 => "one unbroken sweep".to_string(),
-            k => format!("{k} chunks, each"),
-        },
-        starts.join(", "),
         if missing == 0 {
             ""
         } else {
