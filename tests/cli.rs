@@ -1315,8 +1315,6 @@ fn a_down_sweep_and_both_directions_are_written() {
             "0.2",
             "--record",
             "0.1",
-            "--chunks",
-            "1",
             "--both",
             "--out",
             &o,
@@ -1344,6 +1342,49 @@ fn a_down_sweep_and_both_directions_are_written() {
         assert!(f[1].parse::<f64>().unwrap() > 0.0 && f[2].parse::<f64>().unwrap() > 0.0);
     }
     assert!(dir.join("both.png").exists() && dir.join("up/sweep.csv").exists());
+    // Each direction is one unbroken sweep (the two ran side by side): the rows of a plain
+    // `sweep --chunks 1` each way.
+    let rows = |p: &std::path::Path| -> Vec<String> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(str::to_string)
+            .collect()
+    };
+    for (name, from, to) in [("up", "1480", "1520"), ("down", "1520", "1480")] {
+        let direct = tmp_dir(&format!("both-direct-{name}"));
+        let out = rotorscope(&[
+            "sweep",
+            "--from",
+            from,
+            "--to",
+            to,
+            "--step",
+            "20",
+            "--settle",
+            "0.1",
+            "--first-settle",
+            "0.2",
+            "--record",
+            "0.1",
+            "--chunks",
+            "1",
+            "--out",
+            direct.to_str().unwrap(),
+        ]);
+        assert!(out.status.success());
+        assert_eq!(
+            rows(&dir.join(name).join("sweep.csv")),
+            rows(&direct.join("sweep.csv")),
+            "{name}"
+        );
+        let v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(name).join("sweep.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(v["settings"]["chunks"], 1, "{name}");
+    }
 }
 
 /// `bench --viewer` needs a display to open the viewer on; without one it says so, and how to

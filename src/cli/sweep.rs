@@ -61,9 +61,10 @@ pub struct SweepArgs {
     /// Continuation chunks: the speeds are cut into this many contiguous pieces, each settling
     /// from rest at its first speed (--first-settle) and continuing speed by speed from there;
     /// the pieces run side by side. The results depend on it, never on --threads: 1 is one
-    /// unbroken sweep, as on a rig.
-    #[arg(long, default_value_t = DEFAULT_CHUNKS)]
-    chunks: usize,
+    /// unbroken sweep, as on a rig [default: 2; with --both 1, the up- and down-sweeps
+    /// running side by side instead]
+    #[arg(long)]
+    chunks: Option<usize>,
     /// Worker threads (default: all cores, at most one a chunk). Changes the time a sweep
     /// takes, never its results.
     #[arg(long)]
@@ -71,8 +72,9 @@ pub struct SweepArgs {
     /// Output folder.
     #[arg(long, default_value = "sweep")]
     out: PathBuf,
-    /// Sweep up from --from to --to, then down again (each with continuation), into OUT/up
-    /// and OUT/down, and overlay the two in OUT/both.png: where they differ the response has
+    /// Sweep up from --from to --to and down again (each with continuation, one unbroken sweep
+    /// unless --chunks says otherwise; the two side by side), into OUT/up and OUT/down, and
+    /// overlay the two in OUT/both.png: where they differ the response has
     /// two stable branches (a jump up and a jump down at different speeds), and that band is
     /// marked and printed.
     #[arg(long)]
@@ -106,7 +108,7 @@ fn check_flags(a: &SweepArgs) -> Result<f64> {
             bail!("{name} {v}: give 0 to {max} simulated seconds");
         }
     }
-    if a.chunks == 0 {
+    if a.chunks == Some(0) {
         bail!("--chunks 0: give at least 1 (1 is one unbroken sweep)");
     }
     if a.both && a.to <= a.from {
@@ -185,31 +187,63 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     }
     let output = output_node(model, a.node.as_deref())?;
     let n = count as usize;
-    let threads = a.threads.unwrap_or_else(|| threads(None).min(a.chunks));
+    let chunks = chunks(a);
+    let bars = indicatif::MultiProgress::new();
     // Ctrl-C or SIGTERM stops the sweep after the speeds in progress; what finished is
     // written, marked incomplete.
     interrupt::stoppable();
     if !a.both {
+        let threads = a.threads.unwrap_or_else(|| threads(None).min(chunks));
         let speeds = speeds(a.from, a.to, a.step, n);
-        sweep_once(a, &loaded, speeds, output, threads, &a.out)?;
+        sweep_once(a, &loaded, speeds, output, threads, &a.out, &bars)?;
         return Ok(());
     }
-    let up = sweep_once(
-        a,
-        &loaded,
-        speeds(a.from, a.to, a.step, n),
-        output,
-        threads,
-        &a.out.join("up"),
-    )?;
-    let down = sweep_once(
-        a,
-        &loaded,
-        speeds(a.to, a.from, a.step, n),
-        output,
-        threads,
-        &a.out.join("down"),
-    )?;
+    // The up- and down-sweeps run side by side, each on half the threads (one after the other
+    // on a single thread); neither's numbers depend on it.
+    let threads = a.threads.unwrap_or_else(|| threads(None).min(2 * chunks));
+    let half = (threads / 2).max(1);
+    let up_speeds = speeds(a.from, a.to, a.step, n);
+    let down_speeds = speeds(a.to, a.from, a.step, n);
+    let (up_dir, down_dir) = (a.out.join("up"), a.out.join("down"));
+    let (up, down) = if threads >= 2 {
+        std::thread::scope(|s| {
+            let up = std::thread::Builder::new()
+                .name("sweep-up".into())
+                .spawn_scoped(s, || {
+                    sweep_once(a, &loaded, up_speeds, output, half, &up_dir, &bars)
+                })?;
+            let down = sweep_once(a, &loaded, down_speeds, output, half, &down_dir, &bars);
+            let up = up
+                .join()
+                .unwrap_or_else(|_| Err(anyhow::anyhow!("the up-sweep's thread panicked")));
+            anyhow::Ok((up, down))
+        })?
+    } else {
+        // One after the other: an up-sweep that stopped leaves the down-sweep unstarted.
+        let up = sweep_once(a, &loaded, up_speeds, output, 1, &up_dir, &bars)?;
+        let down = sweep_once(a, &loaded, down_speeds, output, 1, &down_dir, &bars);
+        (Ok(up), down)
+    };
+    let (up, down) = match (up, down) {
+        (Ok(u), Ok(d)) => (u, d),
+        (Err(e), Ok(_)) | (Ok(_), Err(e)) => return Err(e),
+        (Err(u), Err(d)) => {
+            // Both stopped (a Ctrl-C reaches both): say both, as an interruption if either was.
+            let (ui, di) = (
+                u.downcast_ref::<Interrupted>(),
+                d.downcast_ref::<Interrupted>(),
+            );
+            let say = |e: &anyhow::Error, i: Option<&Interrupted>| {
+                i.map_or_else(|| format!("{e:#}"), |i| i.0.clone())
+            };
+            let both = format!("up: {}; down: {}", say(&u, ui), say(&d, di));
+            return Err(if ui.is_some() || di.is_some() {
+                Interrupted(both).into()
+            } else {
+                anyhow::anyhow!(both)
+            });
+        }
+    };
     let bands = hysteresis_bands(&up, &down, HYSTERESIS_SHARE);
     let prov = loaded.provenance(Vec::new());
     write_both(&a.out, model, &prov, output, &up, &down, &bands)?;
@@ -238,6 +272,14 @@ pub fn run(a: &SweepArgs) -> Result<()> {
     Ok(())
 }
 
+/// The continuation chunks asked for: `--chunks`, else 1 with `--both` (each direction one
+/// unbroken sweep, as the hysteresis it looks for needs) and [`DEFAULT_CHUNKS`] without.
+fn chunks(a: &SweepArgs) -> usize {
+    a.chunks
+        .unwrap_or(if a.both { 1 } else { DEFAULT_CHUNKS })
+        .max(1)
+}
+
 /// `n` speeds from `from` towards `to` by `step` (rpm), up or down.
 fn speeds(from: f64, to: f64, step: f64, n: usize) -> Vec<f64> {
     let s = if to >= from { step } else { -step };
@@ -253,6 +295,7 @@ fn sweep_once(
     output: GlobalNode,
     threads: usize,
     out: &std::path::Path,
+    bars: &indicatif::MultiProgress,
 ) -> Result<Vec<SpeedPoint>> {
     let model = &loaded.model;
     let n = speeds.len();
@@ -261,7 +304,14 @@ fn sweep_once(
     // The grid in speed order, for the table's gaps and the peaks.
     let mut grid = spec.speeds_rpm.clone();
     grid.sort_by(f64::total_cmp);
-    let pb = progress_bar(n as u64, "sweep");
+    let pb = bars.add(progress_bar(
+        n as u64,
+        match (a.both, down) {
+            (false, _) => "sweep",
+            (true, false) => "sweep up",
+            (true, true) => "sweep down",
+        },
+    ));
     let points: Mutex<Vec<SpeedPoint>> = Mutex::new(Vec::with_capacity(n));
     let started = std::time::Instant::now();
     let pool = rayon::ThreadPoolBuilder::new()
@@ -352,7 +402,7 @@ fn sweep_spec(a: &SweepArgs, speeds: Vec<f64>, output: GlobalNode) -> SweepSpec 
         continuation: !a.no_continuation,
         output,
         fmax_hz: a.fmax,
-        chunks: a.chunks,
+        chunks: chunks(a),
     }
 }
 
