@@ -481,6 +481,15 @@ pub(super) fn build(
     }
 }
 
+/// The picture's clear colour ([`super::BACKGROUND`], linear RGB), under a text that must
+/// cover a line.
+const PANEL_BACKGROUND: [f32; 4] = [
+    super::BACKGROUND[0] as f32,
+    super::BACKGROUND[1] as f32,
+    super::BACKGROUND[2] as f32,
+    1.0,
+];
+
 fn srgb(c: [f32; 4]) -> Color32 {
     let enc = |x: f32| {
         let x = x.clamp(0.0, 1.0);
@@ -725,6 +734,20 @@ fn bode_text(pen: &Pen, b: &BodePanel, r: Rect, scale: f32) {
             &c.label,
             srgb(line_color(Some(c.rotor))),
         );
+    }
+    if b.curves.iter().all(|c| c.points.len() < 2) {
+        // A curve needs two windows' points; until then the strip would be bare. On a
+        // backing of the panel's colour: the current speed's line runs through the middle.
+        let galley = pen.painter.layout_no_wrap(
+            "waiting for whole windows…".to_string(),
+            pen.body.clone(),
+            DIM,
+        );
+        let at = pen.pt(0.5 * (x0 + x1), 0.5 * (y0 + y1));
+        let rect = Align2::CENTER_CENTER.anchor_size(at, galley.size());
+        pen.painter
+            .rect_filled(rect.expand(3.0), 2.0, srgb(PANEL_BACKGROUND));
+        pen.painter.galley(rect.min, galley, DIM);
     }
 }
 
@@ -1112,6 +1135,55 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The texts `bode_text` paints for `b` in a 400 × 200 strip.
+    fn bode_texts(b: &crate::scene::BodePanel) -> Vec<String> {
+        let ctx = egui::Context::default();
+        let raw = egui::RawInput {
+            screen_rect: Some(egui::Rect::from_min_size(
+                egui::Pos2::ZERO,
+                egui::vec2(420.0, 220.0),
+            )),
+            ..Default::default()
+        };
+        let out = ctx.run_ui(raw, |ui| {
+            let pen = super::Pen {
+                painter: ui.painter(),
+                ppp: 1.0,
+                small: egui::FontId::proportional(11.5),
+                body: egui::FontId::proportional(13.5),
+            };
+            super::bode_text(&pen, b, super::Rect::new(0.0, 0.0, 400.0, 200.0), 1.0);
+        });
+        out.shapes
+            .iter()
+            .filter_map(|s| match &s.shape {
+                egui::Shape::Text(t) => Some(t.galley.text().to_string()),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_bode_strip_without_two_points_says_what_it_waits_for() {
+        use crate::scene::{BodeCurve, BodePanel};
+        let mut b = BodePanel {
+            title: "1x of HP:3 x".into(),
+            x_label: "rpm (HP)".into(),
+            rpm_range: [1000.0, 3000.0],
+            amplitude_top: 50.0,
+            curves: vec![BodeCurve {
+                label: "1x LP".into(),
+                rotor: 0,
+                points: vec![[2000.0, 10.0]],
+            }],
+            current_rpm: 2000.0,
+        };
+        let waiting = "waiting for whole windows…";
+        assert!(bode_texts(&b).iter().any(|t| t == waiting));
+        b.curves[0].points.push([2100.0, 12.0]);
+        assert!(!bode_texts(&b).iter().any(|t| t == waiting));
     }
 
     const PLOT: [f32; 4] = [0.0, 0.0, 200.0, 100.0];
