@@ -1275,15 +1275,15 @@ fn simulate_streams_arrow_ipc_with_the_csv_values_and_a_status() {
     }
 }
 
-#[test]
-fn a_down_sweep_and_both_directions_are_written() {
-    let dir = tmp_dir("both");
-    let out = rotorscope(&[
+/// `sweep` of paper-study from `from` to `to` rpm by 20 with short windows (settle 0.1 s,
+/// first settle 0.2 s, record 0.1 s), and `extra` flags.
+fn short_sweep(from: &str, to: &str, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
         "sweep",
         "--from",
-        "1520",
+        from,
         "--to",
-        "1480",
+        to,
         "--step",
         "20",
         "--settle",
@@ -1292,35 +1292,19 @@ fn a_down_sweep_and_both_directions_are_written() {
         "0.2",
         "--record",
         "0.1",
-        "--chunks",
-        "1",
-        "--both",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    rotorscope(&args)
+}
+
+#[test]
+fn a_down_sweep_and_both_directions_are_written() {
+    let dir = tmp_dir("both");
+    let out = short_sweep("1520", "1480", &["--chunks", "1", "--both"]);
     // --both wants the range rising.
     assert!(!out.status.success());
     let down = dir.join("down");
-    let a = |o: &std::path::Path| {
-        let o = o.to_str().unwrap().to_string();
-        rotorscope(&[
-            "sweep",
-            "--from",
-            "1480",
-            "--to",
-            "1520",
-            "--step",
-            "20",
-            "--settle",
-            "0.1",
-            "--first-settle",
-            "0.2",
-            "--record",
-            "0.1",
-            "--both",
-            "--out",
-            &o,
-        ])
-    };
-    let out = a(&dir);
+    let out = short_sweep("1480", "1520", &["--both", "--out", dir.to_str().unwrap()]);
     assert!(
         out.status.success(),
         "{}",
@@ -1354,25 +1338,11 @@ fn a_down_sweep_and_both_directions_are_written() {
     };
     for (name, from, to) in [("up", "1480", "1520"), ("down", "1520", "1480")] {
         let direct = tmp_dir(&format!("both-direct-{name}"));
-        let out = rotorscope(&[
-            "sweep",
-            "--from",
+        let out = short_sweep(
             from,
-            "--to",
             to,
-            "--step",
-            "20",
-            "--settle",
-            "0.1",
-            "--first-settle",
-            "0.2",
-            "--record",
-            "0.1",
-            "--chunks",
-            "1",
-            "--out",
-            direct.to_str().unwrap(),
-        ]);
+            &["--chunks", "1", "--out", direct.to_str().unwrap()],
+        );
         assert!(out.status.success());
         assert_eq!(
             rows(&dir.join(name).join("sweep.csv")),
@@ -1514,25 +1484,11 @@ fn bench_against_a_missing_or_failing_build_says_which() {
 fn a_sweep_writes_the_same_numbers_on_any_number_of_threads() {
     let run = |threads: &str| {
         let dir = tmp_dir(&format!("sweep-threads-{threads}"));
-        let out = rotorscope(&[
-            "sweep",
-            "--from",
+        let out = short_sweep(
             "1400",
-            "--to",
             "1500",
-            "--step",
-            "20",
-            "--settle",
-            "0.05",
-            "--first-settle",
-            "0.1",
-            "--record",
-            "0.1",
-            "--threads",
-            threads,
-            "--out",
-            dir.to_str().unwrap(),
-        ]);
+            &["--threads", threads, "--out", dir.to_str().unwrap()],
+        );
         assert!(
             out.status.success(),
             "{}",

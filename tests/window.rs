@@ -91,6 +91,28 @@ fn runtime_dir() -> PathBuf {
     d
 }
 
+/// Runs `view ARGS --last-frame …` on `d` in a folder of its own (`name`), requires it to
+/// succeed, and returns its standard output and its last frame (the folder is removed).
+fn last_frame(d: &Display, name: &str, args: &[&str]) -> (String, image::RgbaImage) {
+    let dir = std::env::temp_dir().join(format!("rotorscope-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let last = dir.join("last.png");
+    let out = d
+        .viewer()
+        .arg("view")
+        .args(args)
+        .arg("--last-frame")
+        .arg(&last)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "viewer failed:\n{stdout}\n{stderr}");
+    let shot = image::open(&last).unwrap().to_rgba8();
+    let _ = std::fs::remove_dir_all(&dir);
+    (stdout, shot)
+}
+
 /// Mean colour of each cell of a `nx × ny` grid.
 fn cells(img: &image::RgbaImage, nx: u32, ny: u32) -> Vec<[f64; 3]> {
     let (w, h) = img.dimensions();
@@ -298,32 +320,15 @@ fn ctrl_c_closes_the_viewer_cleanly_and_exits_130() {
 #[test]
 fn at_a_critical_speed_the_viewer_shows_the_banner_and_the_campbell_panel() {
     let d = display();
-    let dir = std::env::temp_dir().join(format!("rotorscope-crossing-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let last = dir.join("last.png");
-    let out = d
-        .viewer()
-        .args([
-            "view",
-            "--rpm",
-            "1514",
-            "--size",
-            "1280x720",
-            "--exit-after",
-            "20",
-            "--last-frame",
-        ])
-        .arg(&last)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "viewer failed:\n{stdout}\n{stderr}");
+    let (stdout, shot) = last_frame(
+        &d,
+        "crossing",
+        &["--rpm", "1514", "--size", "1280x720", "--exit-after", "20"],
+    );
     assert!(
         stdout.contains("banner: crossing critical speed 1 (1514 rpm)"),
         "{stdout}"
     );
-    let shot = image::open(&last).unwrap().to_rgba8();
     assert_eq!(shot.dimensions(), (1280, 720));
     // Amber (the banner's box, the critical-speed markers) and the 1x LP line's blue.
     let amber = |p: &image::Rgba<u8>| p[0] > 235 && (200..=245).contains(&p[1]) && p[2] < 170;
@@ -347,7 +352,6 @@ fn at_a_critical_speed_the_viewer_shows_the_banner_and_the_campbell_panel() {
         blue > 150,
         "{blue} pixels of the 1x LP line in the Campbell panel"
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// Started at its default pace (50× slow motion after the start-up run as fast as possible),
@@ -360,26 +364,11 @@ fn at_a_critical_speed_the_viewer_shows_the_banner_and_the_campbell_panel() {
 #[test]
 fn at_its_default_pace_the_viewer_shows_the_spectrum_from_its_first_frames() {
     let d = display();
-    let dir = std::env::temp_dir().join(format!("rotorscope-spectrum-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let last = dir.join("last.png");
-    let out = d
-        .viewer()
-        .args([
-            "view",
-            "--size",
-            "1280x720",
-            "--exit-after",
-            "60",
-            "--last-frame",
-        ])
-        .arg(&last)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "viewer failed:\n{stdout}\n{stderr}");
-    let shot = image::open(&last).unwrap().to_rgba8();
+    let (stdout, shot) = last_frame(
+        &d,
+        "spectrum",
+        &["--size", "1280x720", "--exit-after", "60"],
+    );
     let (w, h) = shot.dimensions();
     // The spectrum's line (linear [0.45, 0.90, 0.95], sRGB about (177, 243, 249)) in the
     // lower part of the spectrum panel, bottom right; no other drawing there has that colour.
@@ -394,7 +383,6 @@ fn at_its_default_pace_the_viewer_shows_the_spectrum_from_its_first_frames() {
         })
         .count();
     assert!(cyan > 300, "{cyan} pixels of the spectrum's line\n{stdout}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// `view --mode 2` animates paper-study's mode 2 alone (the simulation waits), and the exit
@@ -402,29 +390,10 @@ fn at_its_default_pace_the_viewer_shows_the_spectrum_from_its_first_frames() {
 #[test]
 fn the_viewer_animates_a_mode_alone() {
     let d = display();
-    let dir = std::env::temp_dir().join(format!("rotorscope-mode-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let last = dir.join("last.png");
-    let out = d
-        .viewer()
-        .args([
-            "view",
-            "--mode",
-            "2",
-            "--size",
-            "960x600",
-            "--exit-after",
-            "10",
-            "--last-frame",
-        ])
-        .arg(&last)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
+    let (stdout, _) = last_frame(
+        &d,
+        "mode",
+        &["--mode", "2", "--size", "960x600", "--exit-after", "10"],
     );
     assert!(
         stdout.contains("animated alone: mode 2, forward on HP, 30.3 Hz"),
@@ -437,7 +406,6 @@ fn the_viewer_animates_a_mode_alone() {
         .unwrap();
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--mode 0: give a mode number"));
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// `view --bench 1 --json` reports where its frames went: every stage of a redraw, the

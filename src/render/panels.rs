@@ -790,8 +790,8 @@ fn campbell_text(pen: &Pen, c: &CampbellPanel, r: Rect, scale: f32) {
     // the top: the ball-pass and 2x lines of `--campbell-all`), then the dots' numbers:
     // nothing covers what came before. The lines' labels keep off the mode curves too (each
     // segment's box, a pixel wider than the curve), where a place off them is free.
-    let modes = mode_segment_boxes(c, p);
-    let mut taken: Vec<[f32; 4]> = modes.clone();
+    let mut taken = mode_segment_boxes(c, p);
+    let n_modes = taken.len();
     taken.extend(c.criticals.iter().filter(|x| x.number.is_some()).map(|x| {
         let q = campbell_px(c, p, [x.rpm, x.hz]);
         [q[0] - 5.0, q[1] - 5.0, q[0] + 5.0, q[1] + 5.0]
@@ -825,7 +825,7 @@ fn campbell_text(pen: &Pen, c: &CampbellPanel, r: Rect, scale: f32) {
         taken.push(rect);
     }
     // The numbers sit beside their dots, which lie on the curves.
-    taken.drain(..modes.len());
+    taken.drain(..n_modes);
     // A critical speed's number goes beside its dot where it stays in the plot and clear of
     // the lines' labels and the other numbers (near the right edge: to the dot's left).
     for x in &c.criticals {
@@ -1086,33 +1086,11 @@ mod tests {
             ..Default::default()
         };
         let r = super::Rect::new(0.0, 0.0, 380.0, 400.0);
-        let ctx = egui::Context::default();
-        let raw = egui::RawInput {
-            screen_rect: Some(egui::Rect::from_min_size(
-                egui::Pos2::ZERO,
-                egui::vec2(400.0, 420.0),
-            )),
-            ..Default::default()
-        };
-        let out = ctx.run_ui(raw, |ui| {
-            let pen = super::Pen {
-                painter: ui.painter(),
-                ppp: 1.0,
-                small: egui::FontId::proportional(11.5),
-                body: egui::FontId::proportional(13.5),
-            };
-            super::campbell_text(&pen, &c, r, 1.0);
-        });
-        let labels: Vec<(String, egui::Rect)> = out
-            .shapes
-            .iter()
-            .filter_map(|s| match &s.shape {
-                egui::Shape::Text(t) if names.contains(&t.galley.text()) => {
-                    Some((t.galley.text().to_string(), t.visual_bounding_rect()))
-                }
-                _ => None,
-            })
-            .collect();
+        let labels: Vec<(String, egui::Rect)> =
+            painted_texts([400.0, 420.0], |pen| super::campbell_text(pen, &c, r, 1.0))
+                .into_iter()
+                .filter(|(t, _)| names.contains(&t.as_str()))
+                .collect();
         assert_eq!(labels.len(), names.len(), "{labels:?}");
         let p = super::campbell_plot(r, 1.0);
         let [x0, y0, x1, y1] = p;
@@ -1137,31 +1115,42 @@ mod tests {
         }
     }
 
-    /// The texts `bode_text` paints for `b` in a 400 × 200 strip.
-    fn bode_texts(b: &crate::scene::BodePanel) -> Vec<String> {
+    /// The texts (and their bounds) that `paint` paints with a pen at 1 px a point on a
+    /// screen of `size` points.
+    fn painted_texts(size: [f32; 2], paint: impl Fn(&super::Pen)) -> Vec<(String, egui::Rect)> {
         let ctx = egui::Context::default();
         let raw = egui::RawInput {
             screen_rect: Some(egui::Rect::from_min_size(
                 egui::Pos2::ZERO,
-                egui::vec2(420.0, 220.0),
+                egui::vec2(size[0], size[1]),
             )),
             ..Default::default()
         };
         let out = ctx.run_ui(raw, |ui| {
-            let pen = super::Pen {
+            paint(&super::Pen {
                 painter: ui.painter(),
                 ppp: 1.0,
                 small: egui::FontId::proportional(11.5),
                 body: egui::FontId::proportional(13.5),
-            };
-            super::bode_text(&pen, b, super::Rect::new(0.0, 0.0, 400.0, 200.0), 1.0);
+            });
         });
         out.shapes
             .iter()
             .filter_map(|s| match &s.shape {
-                egui::Shape::Text(t) => Some(t.galley.text().to_string()),
+                egui::Shape::Text(t) => {
+                    Some((t.galley.text().to_string(), t.visual_bounding_rect()))
+                }
                 _ => None,
             })
+            .collect()
+    }
+
+    /// The texts `bode_text` paints for `b` in a 400 × 200 strip.
+    fn bode_texts(b: &crate::scene::BodePanel) -> Vec<String> {
+        let r = super::Rect::new(0.0, 0.0, 400.0, 200.0);
+        painted_texts([420.0, 220.0], |pen| super::bode_text(pen, b, r, 1.0))
+            .into_iter()
+            .map(|(t, _)| t)
             .collect()
     }
 

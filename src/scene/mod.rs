@@ -423,10 +423,16 @@ impl Scene {
 
     /// Forgets the history (after a restart or a change of model).
     pub fn clear_history(&mut self) {
-        self.rows.clear();
-        self.times.clear();
+        self.clear_trace();
         self.waterfall.clear();
         self.bode.clear();
+    }
+
+    /// Forgets the trace rows (trails and the spectrum's window), keeping the rows derived
+    /// from them (waterfall, Bode strip).
+    fn clear_trace(&mut self) {
+        self.rows.clear();
+        self.times.clear();
     }
 
     /// Turns the waterfall on or off.
@@ -496,8 +502,7 @@ impl Scene {
             if let (Some(&last), Some(&first)) = (self.times.back(), frame.trace_time.first())
                 && (first - last > 1.5 * self.dt || first < last)
             {
-                self.rows.clear();
-                self.times.clear();
+                self.clear_trace();
             }
             for (i, &t) in frame.trace_time.iter().enumerate() {
                 if self.times.len() == self.capacity {

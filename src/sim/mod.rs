@@ -289,13 +289,12 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
     let stop = Arc::new(AtomicBool::new(false));
     let dropped = Arc::new(AtomicU64::new(0));
     let (control, commands) = bounded::<Command>(64);
-    let backlog = config.trace_backlog.max(TRACE_BACKLOG);
-    let runner = Runner {
+    let mut runner = Runner {
         wall0: Instant::now(),
         sim0: integ.time(),
-        trace_time: Vec::with_capacity(backlog + steps),
-        trace: Vec::with_capacity((backlog + steps) * width),
-        backlog,
+        trace_time: Vec::new(),
+        trace: Vec::new(),
+        backlog: config.trace_backlog.max(TRACE_BACKLOG),
         width,
         trace_dofs: config.trace_dofs,
         model,
@@ -314,6 +313,7 @@ pub fn spawn(model: Model, config: SimConfig) -> Result<SimHandle, SimError> {
         stop: stop.clone(),
         dropped: dropped.clone(),
     };
+    runner.reset_backlog();
     let thread = std::thread::Builder::new()
         .name("rotorscope-sim".into())
         .spawn(move || runner.run())
@@ -403,8 +403,7 @@ impl Runner {
             if self.generation != generation {
                 // Samples of another model or width cannot join the new ones. A pause, a pace
                 // or a speed change keeps them: the motion goes on without a gap.
-                self.trace_time.clear();
-                self.trace.clear();
+                self.reset_backlog();
             }
             self.wall0 = Instant::now();
             self.sim0 = self.integ.time();
@@ -460,16 +459,21 @@ impl Runner {
                     self.trace_dofs = dofs;
                     self.generation += 1;
                     self.backlog = backlog.max(TRACE_BACKLOG);
-                    let width = self.trace_dofs.len() + self.model.rotors.len();
-                    // Sized here, once a command, so that the stepping loop never grows them.
-                    self.trace_time.clear();
-                    self.trace.clear();
-                    self.trace_time.reserve(self.backlog + self.steps);
-                    self.trace.reserve((self.backlog + self.steps) * width);
                 }
             }
         }
         Ok(())
+    }
+
+    /// Empties the held-back samples and sizes their buffers for `backlog` steps of the current
+    /// width, so that the stepping loop never grows them (at the start and at every new
+    /// generation, never per step).
+    fn reset_backlog(&mut self) {
+        let steps = self.backlog + self.steps;
+        self.trace_time.clear();
+        self.trace.clear();
+        self.trace_time.reserve(steps);
+        self.trace.reserve(steps * self.width);
     }
 
     /// Waits while paused or ahead of the pace's clock.
