@@ -1516,3 +1516,112 @@ fn a_sweep_writes_the_same_numbers_on_any_number_of_threads() {
         serde_json::json!([1400.0, 1460.0])
     );
 }
+
+#[test]
+fn a_sweep_says_which_speeds_were_not_steady_in_its_tables_figure_and_console() {
+    let dir = tmp_dir("steady");
+    let crit = common::jeffcott_hz(12.0, 0.02) * 60.0;
+    let run = |name: &str, text: &str, rpm: f64, settle: &str| {
+        let scenario = dir.join(format!("{name}.toml"));
+        std::fs::write(&scenario, text).unwrap();
+        let out_dir = dir.join(name);
+        let rpm = rpm.to_string();
+        let out = rotorscope(&[
+            "sweep",
+            scenario.to_str().unwrap(),
+            "--from",
+            &rpm,
+            "--to",
+            &rpm,
+            "--step",
+            "1",
+            "--no-continuation",
+            "--first-settle",
+            settle,
+            "--record",
+            "1",
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out_dir.join("sweep.json")).unwrap())
+                .unwrap();
+        let csv = std::fs::read_to_string(out_dir.join("sweep.csv")).unwrap();
+        let svg = std::fs::read_to_string(out_dir.join("amplitude.svg")).unwrap();
+        (
+            String::from_utf8_lossy(&out.stdout).to_string(),
+            json,
+            csv,
+            svg,
+        )
+    };
+    // The Jeffcott rotor at its critical speed from rest, recorded at once: its amplitude grows
+    // linearly (tests/physics/analyses.rs), the window's second half twice the first.
+    let (stdout, json, csv, svg) = run("building", common::JEFFCOTT, crit, "0");
+    assert!(stdout.contains("1 of 1 speeds not steady"), "{stdout}");
+    assert_eq!(
+        json["not_steady_rpm"].as_array().map(Vec::len),
+        Some(1),
+        "{json}"
+    );
+    assert_eq!(json["steady_tolerance"], 0.1);
+    let row = &json["rows"][0];
+    assert_eq!(row["steady"], false);
+    let halves: Vec<f64> = row["half_pp_halves_m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(halves[1] > 1.8 * halves[0], "{halves:?}");
+    let header = csv
+        .lines()
+        .find(|l| l.starts_with("reference_rpm"))
+        .unwrap();
+    let col = header
+        .split(',')
+        .position(|h| h == "s:2_x_half_pp_change")
+        .unwrap_or_else(|| panic!("no change column in {header}"));
+    let change: f64 = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .nth(col)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((change - 0.5).abs() < 0.04, "{change}");
+    assert!(csv.contains("# steady: half_pp_change"), "{csv}");
+    // The figure rings the speed, and its legend says what a ring means.
+    assert!(svg.contains("not steady"), "no legend entry");
+    assert_eq!(
+        svg.matches(r#"r="6" opacity="1" fill="none""#).count(),
+        2,
+        "ring and legend"
+    );
+    // Damped (5%) and settled for 3 s at half the critical speed: steady, and nothing says
+    // otherwise.
+    let damped = common::JEFFCOTT.replace(
+        "material = { E = 2.1e11, nu = 0.3, rho = 1.0 }",
+        &format!(
+            "material = {{ E = 2.1e11, nu = 0.3, rho = 1.0 }}\ndamping = {{ alpha = {}, beta = 0.0 }}",
+            2.0 * 0.05 * std::f64::consts::TAU * crit / 60.0
+        ),
+    );
+    let (stdout, json, csv, svg) = run("settled", &damped, 0.5 * crit, "3");
+    assert!(!stdout.contains("not steady"), "{stdout}");
+    assert_eq!(
+        json["not_steady_rpm"].as_array().map(Vec::len),
+        Some(0),
+        "{json}"
+    );
+    assert_eq!(json["rows"][0]["steady"], true);
+    assert!(csv.contains("(0 of 1)"), "{csv}");
+    assert!(!svg.contains("not steady"));
+}

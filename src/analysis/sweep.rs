@@ -70,6 +70,11 @@ pub struct SpeedPoint {
     pub rpm: f64,
     /// Half peak-to-peak of the output x over the record window, m.
     pub half_pp: f64,
+    /// Half peak-to-peak over the first and over the second half of the record window, m:
+    /// equal (to the sampling) for a response that repeats within half a window, apart for one
+    /// still settling, jumping between branches or beating slower than that. See
+    /// [`SpeedPoint::half_pp_change`].
+    pub half_pp_halves: [f64; 2],
     /// Amplitude of the output x at 1× of each rotor's speed, m.
     pub one_x: Vec<f64>,
     /// Smallest and largest secant bending stiffness of the first joint, N·m/rad (NaN if none).
@@ -86,6 +91,33 @@ pub struct SpeedPoint {
     pub error: Option<String>,
     /// Where the speed's run started (to run it again, e.g. at another time step).
     pub start: Option<SpeedStart>,
+}
+
+/// Largest change of the half peak-to-peak between the two halves of a record window, as a
+/// share of the whole window's, for a speed to count as steady (10%).
+pub const STEADY_TOLERANCE: f64 = 0.10;
+
+impl SpeedPoint {
+    /// How much the half peak-to-peak changed over the record window: (second half − first
+    /// half) / whole window, between −1 and 1; 0 for a window without motion, NaN for a failed
+    /// speed.
+    pub fn half_pp_change(&self) -> f64 {
+        let [a, b] = self.half_pp_halves;
+        if self.half_pp > 0.0 {
+            (b - a) / self.half_pp
+        } else if self.half_pp == 0.0 {
+            0.0
+        } else {
+            f64::NAN
+        }
+    }
+
+    /// Whether the amplitude held within [`STEADY_TOLERANCE`] over the record window. A speed
+    /// that is not steady has an amplitude that depends on when it was recorded: a longer
+    /// settle (or record) window shows where it goes.
+    pub fn is_steady(&self) -> bool {
+        self.half_pp_change().abs() <= STEADY_TOLERANCE
+    }
 }
 
 /// How a speed's run started: from the previous speed's state (continuation) or from rest,
@@ -169,7 +201,8 @@ pub fn tone_amplitude(x: &[f64], dt: f64, f: f64) -> f64 {
 }
 
 /// Reduces one recorded window of the output's x (`x`, m, sampled every `dt` s) at reference
-/// speed `rpm` to a [`SpeedPoint`]: half peak-to-peak, 1× of each rotor, the spectrum up to
+/// speed `rpm` to a [`SpeedPoint`]: half peak-to-peak (of the whole window and of each half),
+/// 1× of each rotor, the spectrum up to
 /// `fmax_hz` (through `plan`, which must have `x.len()` samples) and the joint's range seen by
 /// `watch`. The sweep and the run-up both reduce their windows here.
 pub fn reduce_window(
@@ -181,11 +214,12 @@ pub fn reduce_window(
     watch: &JointWatch,
     plan: &mut SpectrumPlan,
 ) -> SpeedPoint {
-    let (lo, hi) = x
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
-            (l.min(v), h.max(v))
-        });
+    let (lo, hi) = range(x);
+    let half = x.len() / 2;
+    let halves = [&x[..half], &x[half..]].map(|h| {
+        let (l, h) = range(h);
+        0.5 * (h - l)
+    });
     let w = rpm / 60.0;
     let one_x = model
         .rotors
@@ -207,6 +241,7 @@ pub fn reduce_window(
     SpeedPoint {
         rpm,
         half_pp: 0.5 * (hi - lo),
+        half_pp_halves: halves,
         one_x,
         k_joint_min: watch.k_min,
         k_joint_max: watch.k_max,
@@ -218,11 +253,20 @@ pub fn reduce_window(
     }
 }
 
+/// Smallest and largest value of `x` (±∞ reversed for an empty slice).
+fn range(x: &[f64]) -> (f64, f64) {
+    x.iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+            (l.min(v), h.max(v))
+        })
+}
+
 /// A speed at which the run failed: every figure NaN, the error kept.
 fn failed_point(model: &Model, rpm: f64, error: String) -> SpeedPoint {
     SpeedPoint {
         rpm,
         half_pp: f64::NAN,
+        half_pp_halves: [f64::NAN; 2],
         one_x: vec![f64::NAN; model.rotors.len()],
         k_joint_min: f64::NAN,
         k_joint_max: f64::NAN,
@@ -627,6 +671,68 @@ mod tests {
             .map(|i| 0.7 * (std::f64::consts::TAU * 30.37 * i as f64 * dt + 0.4).cos())
             .collect();
         assert!((tone_amplitude(&x, dt, 30.37) - 0.7).abs() < 1e-3);
+    }
+
+    /// A window of `n` samples every `dt` of a 40 Hz sinusoid whose amplitude is `amp(t)`.
+    fn window(n: usize, dt: f64, amp: impl Fn(f64) -> f64) -> Vec<f64> {
+        (0..n)
+            .map(|i| {
+                let t = i as f64 * dt;
+                amp(t) * (std::f64::consts::TAU * 40.0 * t).sin()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_windows_halves_measure_how_its_amplitude_moved() {
+        let model = crate::model::presets::load("paper-study", &[]).expect("preset");
+        let dt = model.integrator.dt;
+        let n = (1.0 / dt).round() as usize;
+        let mut plan = SpectrumPlan::new(n);
+        let watch = JointWatch::new(&model);
+        let reduce = |x: &[f64], plan: &mut SpectrumPlan| {
+            reduce_window(&model, 2000.0, x, dt, 500.0, &watch, plan)
+        };
+        // Steady: every half holds whole periods' peaks; the halves agree to the sampling.
+        let steady = reduce(&window(n, dt, |_| 1e-4), &mut plan);
+        assert!(
+            steady.half_pp_change().abs() < 1e-6,
+            "{:?}",
+            steady.half_pp_halves
+        );
+        assert!(steady.is_steady());
+        // A response still growing as 1 − e^(−t/τ) (from rest, lightly damped, τ = 0.5 s).
+        // Each half (0.5 s, 20 periods of 40 Hz) has its largest value at its last crest,
+        // t = 19.25/40 s (0.98125 s in the second half), and its smallest at its last trough,
+        // 19.75/40 s (0.99375 s), so its half peak-to-peak is the mean envelope there; the
+        // whole window's is the second half's.
+        let tau = 0.5;
+        let env = |t: f64| 1.0 - (-t / tau).exp();
+        let growing = reduce(&window(n, dt, |t| 1e-4 * env(t)), &mut plan);
+        let first = env(0.48125) + env(0.49375);
+        let second = env(0.98125) + env(0.99375);
+        let expect = (second - first) / second;
+        assert!(
+            (growing.half_pp_change() - expect).abs() < 1e-3,
+            "change {} against {expect}",
+            growing.half_pp_change()
+        );
+        assert!(!growing.is_steady());
+        // A jump down to a third of the amplitude halfway through: −2/3, not steady.
+        let jump = reduce(
+            &window(n, dt, |t| if t < 0.5 { 3e-4 } else { 1e-4 }),
+            &mut plan,
+        );
+        assert!(
+            (jump.half_pp_change() + 2.0 / 3.0).abs() < 1e-3,
+            "{}",
+            jump.half_pp_change()
+        );
+        assert!(!jump.is_steady());
+        // No motion at all is steady (not 0/0).
+        let still = reduce(&vec![0.0; n], &mut plan);
+        assert_eq!(still.half_pp_change(), 0.0);
+        assert!(still.is_steady());
     }
 
     #[test]

@@ -9,10 +9,10 @@ use clap::Args;
 
 use rotorscope::analysis::accuracy;
 use rotorscope::analysis::sweep::{
-    DEFAULT_CHUNKS, HYSTERESIS_SHARE, Peak, SpeedPoint, SweepSpec, curve_peaks, hysteresis_bands,
-    run_sweep, window_problem,
+    DEFAULT_CHUNKS, HYSTERESIS_SHARE, Peak, STEADY_TOLERANCE, SpeedPoint, SweepSpec, curve_peaks,
+    hysteresis_bands, run_sweep, window_problem,
 };
-use rotorscope::report::points::{PointsMeta, write_both, write_points};
+use rotorscope::report::points::{PointsMeta, not_steady, write_both, write_points};
 
 use super::interrupt::{self, Interrupted};
 use super::outln;
@@ -447,11 +447,39 @@ fn say_outcome(
         }
     );
     for p in peaks {
+        // The speed the peak's amplitude was measured at (the vertex lies between speeds).
+        let moved = pts
+            .iter()
+            .find(|q| q.half_pp == p.amplitude_m && !q.is_steady())
+            .map_or(String::new(), |q| {
+                format!(
+                    " — not steady: {:.2} then {:.2} µm over the window's halves",
+                    q.half_pp_halves[0] * 1e6,
+                    q.half_pp_halves[1] * 1e6
+                )
+            });
         outln!(
-            "peak at {:.0} rpm ({}): {:.2} µm half p-p",
+            "peak at {:.0} rpm ({}): {:.2} µm half p-p{moved}",
             p.rpm,
             model.reference_name(),
             p.amplitude_m * 1e6
+        );
+    }
+    let unsteady = not_steady(pts);
+    if !unsteady.is_empty() {
+        let mut list: Vec<String> = unsteady.iter().map(|r| show(*r)).collect();
+        if list.len() > 12 {
+            list.splice(10..list.len() - 1, ["…".to_string()]);
+        }
+        outln!(
+            "{} of {} speeds not steady (half peak-to-peak moved by more than {:.0}% between the \
+             record window's halves: a jump, a transient still settling or a slow beat): {} rpm; \
+             each speed's change is in sweep.csv, rings mark them in amplitude.png, and a longer \
+             --settle or --record shows where they go",
+            unsteady.len(),
+            pts.iter().filter(|p| p.error.is_none()).count(),
+            STEADY_TOLERANCE * 100.0,
+            list.join(", ")
         );
     }
     for l in check_lines {

@@ -43,6 +43,8 @@ pub enum Mark {
     Dotted,
     /// Dots.
     Dots,
+    /// Rings around points (drawn over the lines: a warning about those points).
+    Rings,
 }
 
 /// One named series.
@@ -493,7 +495,7 @@ where
     for (k, s) in chart.series.iter().enumerate() {
         let col = palette(s.color);
         // Lines are cut at the frame (and at gaps); dots outside it are left out.
-        let segments = if s.mark == Mark::Dots {
+        let segments = if matches!(s.mark, Mark::Dots | Mark::Rings) {
             vec![
                 s.points
                     .iter()
@@ -530,6 +532,10 @@ where
                 }
                 Mark::Dots => {
                     c.draw_series(pts.iter().map(|p| Circle::new(*p, 4, col.filled())))
+                        .map_err(e)?;
+                }
+                Mark::Rings => {
+                    c.draw_series(pts.iter().map(|p| Circle::new(*p, 6, col.stroke_width(2))))
                         .map_err(e)?;
                 }
             }
@@ -623,6 +629,7 @@ where
                 ))
             }),
             Mark::Dots => area.draw(&Circle::new(((x0 + x1) / 2, y), 3, col.filled())),
+            Mark::Rings => area.draw(&Circle::new(((x0 + x1) / 2, y), 6, col.stroke_width(2))),
         }
         .map_err(e)?;
         if let Some(s) = shape {

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::plot::{Chart, ColorMap, Mark, Series, color_map, line_chart};
 use super::{Provenance, ReportError, write_atomic};
-use crate::analysis::sweep::{HysteresisBand, Peak, SpeedPoint};
+use crate::analysis::sweep::{HysteresisBand, Peak, STEADY_TOLERANCE, SpeedPoint};
 use crate::model::{GlobalNode, Model};
 
 #[derive(Serialize)]
@@ -31,6 +31,13 @@ struct SweepJson<'a> {
     #[serde(skip_serializing_if = "Vec::is_empty")]
     failed: Vec<Failed>,
     peaks: Vec<Peak>,
+    /// A sweep's largest change of the half peak-to-peak between its record window's halves
+    /// for a speed to count as steady (share of the window's); not for a run-up.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    steady_tolerance: Option<f64>,
+    /// A sweep's speeds whose amplitude was not steady over the record window, rpm.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    not_steady_rpm: Option<Vec<f64>>,
     rows: Vec<SweepRow>,
 }
 
@@ -45,6 +52,12 @@ struct SweepRow {
     reference_rpm: f64,
     rotor_rpm: Vec<f64>,
     half_pp_m: f64,
+    /// A sweep's half peak-to-peak over the first and the second half of the window, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    half_pp_halves_m: Option<[f64; 2]>,
+    /// Whether a sweep's speed was steady ([`SpeedPoint::is_steady`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    steady: Option<bool>,
     one_x_m: Vec<f64>,
     joint_k_secant_min_nm_per_rad: f64,
     joint_k_secant_max_nm_per_rad: f64,
@@ -66,7 +79,8 @@ fn speed_axis_of(model: &Model, meta: &PointsMeta) -> String {
 
 /// What a speed-point file says about how it was made.
 pub struct PointsMeta {
-    /// `sweep` or `run-up`.
+    /// `sweep` or `run-up`. A sweep's tables and amplitude figure also say which speeds were
+    /// not steady over their record window; a run-up's windows are at a changing speed.
     pub kind: &'static str,
     /// The run's settings, for the headers.
     pub settings: Vec<(String, serde_json::Value)>,
@@ -112,6 +126,22 @@ pub fn write_points(
     let mut gaps: Vec<f64> = failed.iter().map(|f| f.reference_rpm).collect();
     gaps.extend(&meta.missing_rpm);
     write_figures(out, model, &label, &good, &gaps, peaks, meta)
+}
+
+/// The speeds of `pts` (finished ones) whose amplitude was not steady over the window, rpm.
+pub fn not_steady(pts: &[SpeedPoint]) -> Vec<f64> {
+    pts.iter()
+        .filter(|p| p.error.is_none() && !p.is_steady())
+        .map(|p| p.rpm)
+        .collect()
+}
+
+/// Speeds as a list, `1890, 1900, 2290`.
+fn rpm_list(rpm: &[f64]) -> String {
+    rpm.iter()
+        .map(|r| r.to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// `points` with a break (NaN) between two neighbours that have a speed of `gaps` between
@@ -177,9 +207,28 @@ fn write_tables(
             f.error.replace('\n', " ")
         ));
     }
+    let steadiness = meta.kind == "sweep";
+    if steadiness {
+        let unsteady = not_steady(pts);
+        csv.push_str(&format!(
+            "# steady: half_pp_change = (second half - first half of the window) / whole window, \
+             of the half peak-to-peak; beyond +-{:.0}% a speed is not steady ({} of {}{})\n",
+            STEADY_TOLERANCE * 100.0,
+            unsteady.len(),
+            pts.len(),
+            if unsteady.is_empty() {
+                String::new()
+            } else {
+                format!(": {} rpm", rpm_list(&unsteady))
+            }
+        ));
+    }
     let mut header = vec!["reference_rpm".to_string()];
     header.extend(model.rotors.iter().map(|r| format!("{}_rpm", r.name)));
     header.push(format!("{label}_x_half_pp_m"));
+    if steadiness {
+        header.push(format!("{label}_x_half_pp_change"));
+    }
     header.extend(
         model
             .rotors
@@ -199,6 +248,9 @@ fn write_tables(
         let mut line = vec![format!("{}", p.rpm)];
         line.extend(rr.iter().map(|x| format!("{x}")));
         line.push(format!("{:e}", p.half_pp));
+        if steadiness {
+            line.push(format!("{:e}", p.half_pp_change()));
+        }
         line.extend(p.one_x.iter().map(|x| format!("{x:e}")));
         line.extend(
             [p.k_joint_min, p.k_joint_max, p.phi_max]
@@ -211,6 +263,8 @@ fn write_tables(
             reference_rpm: p.rpm,
             rotor_rpm: rr,
             half_pp_m: p.half_pp,
+            half_pp_halves_m: steadiness.then_some(p.half_pp_halves),
+            steady: steadiness.then(|| p.is_steady()),
             one_x_m: p.one_x.clone(),
             joint_k_secant_min_nm_per_rad: p.k_joint_min,
             joint_k_secant_max_nm_per_rad: p.k_joint_max,
@@ -304,6 +358,23 @@ fn write_figures(
         color: 3,
         edge_label: false,
     });
+    let unsteady: Vec<(f64, f64)> = pts
+        .iter()
+        .filter(|p| meta.kind == "sweep" && !p.is_steady())
+        .map(|p| (p.rpm, p.half_pp * 1e6))
+        .collect();
+    if !unsteady.is_empty() {
+        chart.series.push(Series {
+            name: format!(
+                "not steady (moved > {:.0}% in its window)",
+                STEADY_TOLERANCE * 100.0
+            ),
+            points: unsteady,
+            mark: Mark::Rings,
+            color: -2,
+            edge_label: false,
+        });
+    }
     line_chart(&out.join("amplitude"), &chart)?;
     // The figure shows up to four times the fastest rotor's speed at the top of the sweep
     // (rounded up to 50 Hz), where the orders an engineer reads are; cascade.csv keeps them all.
@@ -420,6 +491,8 @@ fn write_json(
             })
             .collect(),
         peaks: peaks.to_vec(),
+        steady_tolerance: (meta.kind == "sweep").then_some(STEADY_TOLERANCE),
+        not_steady_rpm: (meta.kind == "sweep").then(|| not_steady(pts)),
         rows,
     };
     write_atomic(

@@ -83,6 +83,64 @@ fn a_sweep_finds_the_jeffcott_critical_speed() {
     );
 }
 
+/// One speed of `model` from rest, `settle` s before a `record` s window.
+fn from_rest(model: &Model, rpm: f64, settle: f64, record: f64) -> SpeedPoint {
+    let spec = SweepSpec {
+        speeds_rpm: vec![rpm],
+        settle_s: settle,
+        first_settle_s: settle,
+        record_s: record,
+        continuation: false,
+        output: model.recorded_nodes()[0],
+        fmax_hz: 200.0,
+        chunks: 1,
+    };
+    let out = Mutex::new(Vec::new());
+    run_sweep(model, &spec, &AtomicBool::new(false), &|p| {
+        out.lock().unwrap().push(p)
+    });
+    let p = out.into_inner().unwrap().remove(0);
+    assert!(p.error.is_none(), "{:?}", p.error);
+    p
+}
+
+#[test]
+fn a_sweep_marks_a_resonance_still_building_up_and_not_a_settled_response() {
+    let model = parse("jeffcott.toml", common::JEFFCOTT).unwrap();
+    let crit = jeffcott_critical_rpm();
+    // At the critical speed from rest, with no settling, the all but undamped rotor's
+    // amplitude grows linearly, x = (e ω t / 2) sin ωt: over a 1 s window the first half's
+    // half peak-to-peak is half the second half's (and the whole window's), a change of +0.5
+    // (less up to 3/(4 f T) ≈ 0.04 where a half's last crest and trough fall before its end).
+    let p = from_rest(&model, crit, 0.0, 1.0);
+    let change = p.half_pp_change();
+    assert!(
+        (change - 0.5).abs() < 0.04,
+        "change {change}, halves {:?}",
+        p.half_pp_halves
+    );
+    assert!(!p.is_steady());
+    // With 5% damping (α = 2ζω) and 3 s of settling (27 time constants 1/(ζω)) at half the
+    // critical speed, the response is the forced circle: the halves agree to the sampling.
+    let damped_text = common::JEFFCOTT.replace(
+        "material = { E = 2.1e11, nu = 0.3, rho = 1.0 }",
+        &format!(
+            "material = {{ E = 2.1e11, nu = 0.3, rho = 1.0 }}\ndamping = {{ alpha = {}, beta = 0.0 }}",
+            2.0 * 0.05 * std::f64::consts::TAU * crit / 60.0
+        ),
+    );
+    assert_ne!(damped_text, common::JEFFCOTT);
+    let damped = parse("jeffcott-damped.toml", &damped_text).unwrap();
+    let p = from_rest(&damped, 0.5 * crit, 3.0, 1.0);
+    assert!(
+        p.half_pp_change().abs() < 1e-3,
+        "change {}, halves {:?}",
+        p.half_pp_change(),
+        p.half_pp_halves
+    );
+    assert!(p.is_steady());
+}
+
 #[test]
 fn campbell_crossings_sit_at_the_natural_frequency() {
     let model = parse("jeffcott.toml", common::JEFFCOTT).unwrap();
