@@ -1,6 +1,6 @@
 //! The quantities a study collects from each case, read back from the files the case's command
 //! wrote (so a finished case folder is all that `study merge` needs): resonance peaks and
-//! joint extremes of a sweep, critical speeds of a Campbell diagram, natural frequencies of
+//! joint extremes of a sweep and how many of its speeds were not steady, critical speeds of a Campbell diagram, natural frequencies of
 //! `modes`, unbalance-response peaks, and a channel's peak, half peak-to-peak or RMS of a
 //! time history. A quantity that a case does not have (a third peak where there are two) is
 //! empty in the table, never invented.
@@ -18,6 +18,9 @@ pub enum Quantity {
     MaxAmplitude,
     /// Sweep: the joint's largest relative angle Φ and lowest secant stiffness.
     Joint,
+    /// Sweep: how many speeds were not steady over their record window
+    /// ([`crate::analysis::sweep::SpeedPoint::is_steady`]).
+    NotSteady,
     /// Campbell: the first `n` excited critical speeds.
     CriticalSpeeds(usize),
     /// Modes: the first `n` modes' frequencies and damping ratios at the first speed.
@@ -37,7 +40,7 @@ impl Quantity {
     /// The quantities `analysis` can collect, for messages.
     pub fn names(analysis: Analysis) -> &'static str {
         match analysis {
-            Analysis::Sweep => "peaks[:N], max_amplitude, joint",
+            Analysis::Sweep => "peaks[:N], max_amplitude, joint, not_steady",
             Analysis::Unbalance => "peaks[:N]",
             Analysis::Campbell => "critical_speeds[:N]",
             Analysis::Modes => "frequencies[:N]",
@@ -72,6 +75,7 @@ impl Quantity {
             (Analysis::Sweep | Analysis::Unbalance, "peaks") => Quantity::Peaks(count(2)?),
             (Analysis::Sweep, "max_amplitude") if arg.is_none() => Quantity::MaxAmplitude,
             (Analysis::Sweep, "joint") if arg.is_none() => Quantity::Joint,
+            (Analysis::Sweep, "not_steady") if arg.is_none() => Quantity::NotSteady,
             (Analysis::Campbell, "critical_speeds") => Quantity::CriticalSpeeds(count(3)?),
             (Analysis::Modes, "frequencies") => Quantity::Frequencies(count(4)?),
             (Analysis::Simulate, "peak") => Quantity::Peak(column()?),
@@ -94,6 +98,7 @@ impl Quantity {
             Quantity::Peaks(n) => format!("peaks:{n}"),
             Quantity::MaxAmplitude => "max_amplitude".into(),
             Quantity::Joint => "joint".into(),
+            Quantity::NotSteady => "not_steady".into(),
             Quantity::CriticalSpeeds(n) => format!("critical_speeds:{n}"),
             Quantity::Frequencies(n) => format!("frequencies:{n}"),
             Quantity::Peak(c) => format!("peak:{c}"),
@@ -120,6 +125,7 @@ impl Quantity {
                 "joint_phi_max_rad".into(),
                 "joint_k_secant_min_nm_per_rad".into(),
             ],
+            Quantity::NotSteady => vec!["not_steady_speeds".into()],
             Quantity::CriticalSpeeds(n) => (1..=*n).map(|k| format!("critical{k}_rpm")).collect(),
             Quantity::Frequencies(n) => (1..=*n)
                 .flat_map(|k| [format!("mode{k}_hz"), format!("mode{k}_damping_ratio")])
@@ -202,6 +208,11 @@ pub fn collect(
                     .fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.min(v))));
                 cells.push(phi);
                 cells.push(k);
+            }
+            Quantity::NotSteady => {
+                // Empty for a sweep.json written before the speeds were checked.
+                let d = json("sweep.json")?;
+                cells.push(d["not_steady_rpm"].as_array().map(|a| a.len() as f64));
             }
             Quantity::CriticalSpeeds(n) => {
                 let d = json("campbell.json")?;

@@ -254,6 +254,9 @@ pub fn quantity_label(column: &str) -> String {
     let named = match column {
         "max_half_pp_um" => Some("largest half peak-to-peak, µm".to_string()),
         "max_half_pp_rpm" => Some("speed of the largest amplitude, rpm".to_string()),
+        "not_steady_speeds" => {
+            Some("speeds not steady over their record window, count".to_string())
+        }
         "joint_phi_max_rad" => Some("joint's largest relative angle Φ, rad".to_string()),
         "joint_k_secant_min_nm_per_rad" => {
             Some("joint's lowest secant bending stiffness, N·m/rad".to_string())

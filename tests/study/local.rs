@@ -483,6 +483,10 @@ fn a_cases_quantities_are_what_its_command_gives_directly() {
     let mine: serde_json::Value =
         serde_json::from_str(&read(&out.join("cases/00005/sweep.json"))).unwrap();
     assert_eq!(mine["rows"], sweep["rows"]);
+    // The last column counts the speeds the sweep marked not steady (0.1 s settles: some are).
+    let unsteady = sweep["not_steady_rpm"].as_array().map(Vec::len).unwrap();
+    assert!(unsteady > 0, "{sweep}");
+    assert_eq!(case["quantities"][6].as_f64(), Some(unsteady as f64));
 }
 
 /// An unbalance study of the Jeffcott rotor: its one resonance is at the critical speed (to

@@ -58,7 +58,7 @@ pub fn small_sweep_study(name: &str) -> String {
         r#"name = {name}
 scenario = "paper-study"
 analysis = "sweep"
-collect = ["peaks:1", "max_amplitude", "joint"]
+collect = ["peaks:1", "max_amplitude", "joint", "not_steady"]
 
 [options]
 from = 1400
