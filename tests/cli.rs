@@ -415,6 +415,17 @@ fn compare_overlays_a_sweep_and_the_linear_response_and_says_where_they_part() {
         .unwrap();
     assert!(!(0.5..2.0).contains(&ratio), "{line}");
     assert!(fig.with_extension("png").exists() && fig.with_extension("svg").exists());
+    // The motion falling off the resonance's upper branch is not steady at the default
+    // settle (docs/accuracy.md); the overlay rings those speeds too, one ring each and one in
+    // the legend.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(sw.join("sweep.json")).unwrap()).unwrap();
+    let unsteady = json["not_steady_rpm"].as_array().unwrap().len();
+    assert!(unsteady > 0, "{json}");
+    let svg = std::fs::read_to_string(fig.with_extension("svg")).unwrap();
+    assert!(svg.contains("not steady"));
+    let rings = svg.matches(r#"r="6" opacity="1" fill="none""#).count();
+    assert_eq!(rings, unsteady + 1, "{unsteady} speeds not steady");
 }
 
 #[test]

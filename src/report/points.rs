@@ -136,6 +136,20 @@ pub fn not_steady(pts: &[SpeedPoint]) -> Vec<f64> {
         .collect()
 }
 
+/// Rings around the points (rpm, µm) of speeds that were not steady, with their legend entry.
+pub(crate) fn not_steady_series(points: Vec<(f64, f64)>) -> Series {
+    Series {
+        name: format!(
+            "not steady (moved > {:.0}% in its window)",
+            STEADY_TOLERANCE * 100.0
+        ),
+        points,
+        mark: Mark::Rings,
+        color: -2,
+        edge_label: false,
+    }
+}
+
 /// Speeds as a list, `1890, 1900, 2290`.
 fn rpm_list(rpm: &[f64]) -> String {
     rpm.iter()
@@ -364,16 +378,7 @@ fn write_figures(
         .map(|p| (p.rpm, p.half_pp * 1e6))
         .collect();
     if !unsteady.is_empty() {
-        chart.series.push(Series {
-            name: format!(
-                "not steady (moved > {:.0}% in its window)",
-                STEADY_TOLERANCE * 100.0
-            ),
-            points: unsteady,
-            mark: Mark::Rings,
-            color: -2,
-            edge_label: false,
-        });
+        chart.series.push(not_steady_series(unsteady));
     }
     line_chart(&out.join("amplitude"), &chart)?;
     // The figure shows up to four times the fastest rotor's speed at the top of the sweep

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use super::ReportError;
 use super::plot::{Chart, Series, line_chart, small_multiples};
 use crate::analysis::spectrum::{amplitude_spectrum, full_spectrum};
+use crate::analysis::sweep::STEADY_TOLERANCE;
 
 fn read_err(path: &Path, message: String) -> ReportError {
     ReportError::Read {
@@ -565,6 +566,7 @@ fn sweep_chart(
     let mut nodes: Vec<String> = Vec::new();
     let mut names = Vec::new();
     let mut curves = Vec::new();
+    let mut unsteady = Vec::new();
     for d in dirs {
         let (header, cols) = read_csv(&d.join("sweep.csv"))?;
         let rpm = &cols[0];
@@ -579,6 +581,17 @@ fn sweep_chart(
             .unwrap_or_default();
         let lo = from.unwrap_or(f64::NEG_INFINITY);
         let hi = to.unwrap_or(f64::INFINITY);
+        // Speeds the sweep marked not steady (a sweep.csv from before session 13 has no
+        // such column, and none is marked).
+        if let Some(c) = header.iter().position(|h| h.ends_with("_x_half_pp_change")) {
+            unsteady.extend(
+                rpm.iter()
+                    .zip(&cols[j])
+                    .zip(&cols[c])
+                    .filter(|((r, _), ch)| **r >= lo && **r <= hi && ch.abs() > STEADY_TOLERANCE)
+                    .map(|((r, a), _)| (*r, a * 1e6)),
+            );
+        }
         names.push((name.clone(), node.clone()));
         curves.push((
             name,
@@ -607,6 +620,11 @@ fn sweep_chart(
         } else {
             name
         };
+    }
+    if !unsteady.is_empty() {
+        chart
+            .series
+            .push(super::points::not_steady_series(unsteady));
     }
     chart.title = if nodes.len() > 1 {
         format!("amplitude-frequency curves at {} (x)", nodes.join(", "))
