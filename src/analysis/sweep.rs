@@ -473,14 +473,17 @@ pub struct HysteresisBand {
 /// The bands of speeds where the up-sweep `up` and the down-sweep `down` (points at the same
 /// speeds, any order) differ by more than `share` of the larger amplitude: where the
 /// response has two stable branches (the up-sweep stays on the upper one past the jump the
-/// down-sweep makes lower down). Speeds that failed in either are gaps.
+/// down-sweep makes lower down). Speeds that failed in either are gaps, and so are speeds
+/// not steady in either ([`SpeedPoint::is_steady`]): a response still moving (the jump itself)
+/// is no evidence of a stable branch, nor of one response. A band's edges are steady speeds.
 pub fn hysteresis_bands(up: &[SpeedPoint], down: &[SpeedPoint], share: f64) -> Vec<HysteresisBand> {
+    let usable = |p: &SpeedPoint| p.error.is_none() && p.half_pp.is_finite() && p.is_steady();
     let mut pairs: Vec<(f64, f64, f64)> = up
         .iter()
-        .filter(|p| p.error.is_none() && p.half_pp.is_finite())
+        .filter(|p| usable(p))
         .filter_map(|p| {
             down.iter()
-                .find(|q| q.rpm == p.rpm && q.error.is_none() && q.half_pp.is_finite())
+                .find(|q| q.rpm == p.rpm && usable(q))
                 .map(|q| (p.rpm, p.half_pp, q.half_pp))
         })
         .collect();

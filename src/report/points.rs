@@ -598,6 +598,15 @@ pub fn write_both(
             edge_label: false,
         });
     }
+    let unsteady: Vec<(f64, f64)> = up
+        .iter()
+        .chain(down)
+        .filter(|p| p.error.is_none() && !p.is_steady())
+        .map(|p| (p.rpm, p.half_pp * 1e6))
+        .collect();
+    if !unsteady.is_empty() {
+        chart.series.push(not_steady_series(unsteady));
+    }
     line_chart(&out.join("both"), &chart)?;
     Ok(())
 }

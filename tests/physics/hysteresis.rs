@@ -113,15 +113,28 @@ fn a_hardening_resonance_jumps_lower_on_the_way_down_and_the_band_lies_between()
     let bands = hysteresis_bands(&up, &down, HYSTERESIS_SHARE);
     assert_eq!(bands.len(), 1, "{bands:?}");
     let b = &bands[0];
+    // The band lies strictly between the jumps: the speeds where a sweep jumps are not steady
+    // (the motion is moving between branches over the window), so they are no evidence of two
+    // stable responses, and the band's edges are the steady speeds inside them.
     assert!(
-        b.from_rpm >= jd - 25.0 && b.to_rpm <= ju + 25.0 && b.from_rpm < b.to_rpm,
+        b.from_rpm > jd && b.to_rpm < ju && b.from_rpm < b.to_rpm,
         "band {}–{} rpm, jumps at {jd} and {ju} rpm",
         b.from_rpm,
         b.to_rpm
     );
-    // Outside the band, one response: up and down agree within the share.
+    for (p, k) in [(&down, jd), (&up, ju)] {
+        let at = p
+            .iter()
+            .find(|q| (q.rpm - k).abs() < 12.5 + 1e-9 && !q.is_steady());
+        assert!(
+            at.is_some(),
+            "no speed beside the jump at {k} rpm is marked not steady"
+        );
+    }
+    // Outside the band, one response: up and down agree within the share wherever both are
+    // steady.
     for (u, d) in up.iter().zip(&down) {
-        if u.rpm < b.from_rpm || u.rpm > b.to_rpm {
+        if (u.rpm < b.from_rpm || u.rpm > b.to_rpm) && u.is_steady() && d.is_steady() {
             assert!(
                 (u.half_pp - d.half_pp).abs() <= HYSTERESIS_SHARE * u.half_pp.max(d.half_pp),
                 "{} rpm: up {:e}, down {:e}",
