@@ -422,6 +422,18 @@ fn compare_overlays_a_sweep_and_the_linear_response_and_says_where_they_part() {
         serde_json::from_str(&std::fs::read_to_string(sw.join("sweep.json")).unwrap()).unwrap();
     let unsteady = json["not_steady_rpm"].as_array().unwrap().len();
     assert!(unsteady > 0, "{json}");
+    // Each peak says whether the speed it was measured at was steady, as that speed's row.
+    let peaks = json["peaks"].as_array().unwrap();
+    assert!(!peaks.is_empty());
+    for p in peaks {
+        let row = json["rows"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["half_pp_m"] == p["amplitude_m"])
+            .unwrap_or_else(|| panic!("no row for {p}"));
+        assert_eq!(p["steady"], row["steady"], "{p}");
+    }
     let svg = std::fs::read_to_string(fig.with_extension("svg")).unwrap();
     assert!(svg.contains("not steady"));
     let rings = svg.matches(r#"r="6" opacity="1" fill="none""#).count();

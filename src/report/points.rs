@@ -30,7 +30,7 @@ struct SweepJson<'a> {
     /// Speeds at which the run failed, with why.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     failed: Vec<Failed>,
-    peaks: Vec<Peak>,
+    peaks: Vec<PeakRow>,
     /// A sweep's largest change of the half peak-to-peak between its record window's halves
     /// for a speed to count as steady (share of the window's); not for a run-up.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -39,6 +39,15 @@ struct SweepJson<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     not_steady_rpm: Option<Vec<f64>>,
     rows: Vec<SweepRow>,
+}
+
+/// A resonance peak, and for a sweep whether the speed it was measured at was steady.
+#[derive(Serialize)]
+struct PeakRow {
+    #[serde(flatten)]
+    peak: Peak,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    steady: Option<bool>,
 }
 
 #[derive(Serialize)]
@@ -495,7 +504,18 @@ fn write_json(
                 error: f.error.clone(),
             })
             .collect(),
-        peaks: peaks.to_vec(),
+        peaks: peaks
+            .iter()
+            .map(|p| PeakRow {
+                peak: p.clone(),
+                // The speed whose amplitude the peak is (its vertex lies between speeds).
+                steady: (meta.kind == "sweep").then(|| {
+                    pts.iter()
+                        .find(|q| q.half_pp == p.amplitude_m)
+                        .is_none_or(SpeedPoint::is_steady)
+                }),
+            })
+            .collect(),
         steady_tolerance: (meta.kind == "sweep").then_some(STEADY_TOLERANCE),
         not_steady_rpm: (meta.kind == "sweep").then(|| not_steady(pts)),
         rows,
