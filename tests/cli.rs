@@ -52,6 +52,12 @@ fn interrupted_simulate(out: &std::path::Path) {
     );
 }
 
+/// A JSON file the command wrote, parsed.
+fn read_json(path: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
 fn tmp_dir(name: &str) -> std::path::PathBuf {
     let dir = tmp(name);
     std::fs::create_dir_all(&dir).unwrap();
@@ -195,8 +201,7 @@ fn check_dt_and_accuracy_say_how_accurate_the_run_is() {
     assert!(out.status.success(), "{stderr}");
     assert!(line(&stderr, "time-step error at dt").contains("speeds run again"));
     assert!(line(&stderr, "peak at").contains("its speed"), "{stderr}");
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(sd.join("sweep.json")).unwrap()).unwrap();
+    let j: serde_json::Value = read_json(&sd.join("sweep.json"));
     let check = &j["settings"]["dt_check"];
     assert_eq!(check["verdict"]["verdict"], "trusted", "{check}");
     assert!(
@@ -219,8 +224,7 @@ fn check_dt_and_accuracy_say_how_accurate_the_run_is() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(line(&stderr, "time-step error at dt").contains("windows run again"));
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(rd.join("runup.json")).unwrap()).unwrap();
+    let j: serde_json::Value = read_json(&rd.join("runup.json"));
     assert!(
         j["settings"]["dt_check"]["points"]
             .as_array()
@@ -323,9 +327,7 @@ fn unbalance_writes_the_linear_response_its_figures_and_margins() {
     ] {
         assert!(dir.join(f).exists(), "{f}");
     }
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("unbalance.json")).unwrap())
-            .unwrap();
+    let j: serde_json::Value = read_json(&dir.join("unbalance.json"));
     assert_eq!(j["spools"], serde_json::json!(["LP", "HP"]));
     let peaks = j["peaks"].as_array().unwrap();
     assert!(peaks.iter().any(|p| p["margin"]["position"] == "inside"));
@@ -418,8 +420,7 @@ fn compare_overlays_a_sweep_and_the_linear_response_and_says_where_they_part() {
     // The motion falling off the resonance's upper branch is not steady at the default
     // settle (docs/accuracy.md); the overlay rings those speeds too, one ring each and one in
     // the legend.
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(sw.join("sweep.json")).unwrap()).unwrap();
+    let json: serde_json::Value = read_json(&sw.join("sweep.json"));
     let unsteady = json["not_steady_rpm"].as_array().unwrap().len();
     assert!(unsteady > 0, "{json}");
     // Each peak says whether the speed it was measured at was steady, as that speed's row.
@@ -476,8 +477,7 @@ fn simulate_writes_csv_and_json_with_provenance() {
         json.to_str().unwrap(),
     ]);
     assert!(out.status.success());
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let v: serde_json::Value = read_json(&json);
     assert_eq!(v["scenario"], "paper-study");
     let hp = v["data"]["speed_HP_rpm"].as_array().unwrap();
     assert!((hp.last().unwrap().as_f64().unwrap() - 1200.0).abs() < 1e-6);
@@ -568,8 +568,7 @@ fn sweep_campbell_and_plot_write_their_files() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("sweep.json")).unwrap()).unwrap();
+    let v: serde_json::Value = read_json(&dir.join("sweep.json"));
     assert_eq!(v["rows"].as_array().unwrap().len(), 4);
     assert_eq!(v["complete"], true);
     for f in [
@@ -644,8 +643,7 @@ fn sweep_campbell_and_plot_write_their_files() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(ru.join("runup.json")).unwrap()).unwrap();
+    let v: serde_json::Value = read_json(&ru.join("runup.json"));
     let rows = v["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 8, "0.4 s in 0.05 s windows");
     let first = rows[0]["reference_rpm"].as_f64().unwrap();
@@ -995,9 +993,7 @@ fn a_sweep_whose_speeds_fail_says_so_and_exits_nonzero() {
             text.contains("# INCOMPLETE") || text.contains("failed"),
             "{text}"
         );
-        let j: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out_dir.join("sweep.json")).unwrap())
-                .unwrap();
+        let j: serde_json::Value = read_json(&out_dir.join("sweep.json"));
         assert_eq!(j["complete"], false);
     }
 }
@@ -1087,9 +1083,7 @@ fn ctrl_c_keeps_what_finished_marks_it_and_exits_130() {
     );
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(130), "{err}");
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(sweep_dir.join("sweep.json")).unwrap())
-            .unwrap();
+    let j: serde_json::Value = read_json(&sweep_dir.join("sweep.json"));
     assert_eq!(j["complete"], false);
     let missing = j["missing_rpm"].as_array().unwrap();
     assert!(!missing.is_empty(), "some speeds were not run");
@@ -1142,8 +1136,7 @@ fn ctrl_c_keeps_what_finished_marks_it_and_exits_130() {
     // and no temporary left beside it.
     let run = tmp_dir("sigint-json").join("run.json");
     interrupted_simulate(&run);
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&run).unwrap()).unwrap();
+    let j: serde_json::Value = read_json(&run);
     let status = j["settings"]
         .as_array()
         .unwrap()
@@ -1172,8 +1165,7 @@ fn ctrl_c_keeps_what_finished_marks_it_and_exits_130() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(cd.join("campbell.json")).unwrap()).unwrap();
+    let j: serde_json::Value = read_json(&cd.join("campbell.json"));
     assert_eq!(j["complete"], false);
     let done = j["campbell"]["rpm"].as_array().unwrap().len();
     assert!(done > 0 && done < 24001, "{done} speeds done");
@@ -1194,8 +1186,7 @@ fn ctrl_c_keeps_what_finished_marks_it_and_exits_130() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(ru.join("runup.json")).unwrap()).unwrap();
+    let j: serde_json::Value = read_json(&ru.join("runup.json"));
     assert_eq!(j["complete"], false);
     assert!(
         !j["rows"].as_array().unwrap().is_empty(),
@@ -1333,8 +1324,7 @@ fn a_down_sweep_and_both_directions_are_written() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(down.join("sweep.json")).unwrap()).unwrap();
+    let v: serde_json::Value = read_json(&down.join("sweep.json"));
     let text = v.to_string();
     assert!(
         text.contains("down (speeds run from the highest)"),
@@ -1372,10 +1362,7 @@ fn a_down_sweep_and_both_directions_are_written() {
             rows(&direct.join("sweep.csv")),
             "{name}"
         );
-        let v: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.join(name).join("sweep.json")).unwrap(),
-        )
-        .unwrap();
+        let v: serde_json::Value = read_json(&dir.join(name).join("sweep.json"));
         assert_eq!(v["settings"]["chunks"], 1, "{name}");
     }
 }
@@ -1571,9 +1558,7 @@ fn a_sweep_says_which_speeds_were_not_steady_in_its_tables_figure_and_console() 
             "{}",
             String::from_utf8_lossy(&out.stderr)
         );
-        let json: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out_dir.join("sweep.json")).unwrap())
-                .unwrap();
+        let json: serde_json::Value = read_json(&out_dir.join("sweep.json"));
         let csv = std::fs::read_to_string(out_dir.join("sweep.csv")).unwrap();
         let svg = std::fs::read_to_string(out_dir.join("amplitude.svg")).unwrap();
         (

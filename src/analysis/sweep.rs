@@ -408,6 +408,14 @@ pub struct Peak {
     pub prominence: f64,
 }
 
+impl Peak {
+    /// The speed of `pts` whose amplitude this peak is (the peak's speed is the vertex of a
+    /// parabola, between speeds).
+    pub fn measured_at<'a>(&self, pts: &'a [SpeedPoint]) -> Option<&'a SpeedPoint> {
+        pts.iter().find(|q| q.half_pp == self.amplitude_m)
+    }
+}
+
 /// Fewest samples a record window may hold.
 pub const MIN_WINDOW_SAMPLES: usize = 16;
 

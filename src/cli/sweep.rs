@@ -406,6 +406,16 @@ fn sweep_spec(a: &SweepArgs, speeds: Vec<f64>, output: GlobalNode) -> SweepSpec 
     }
 }
 
+/// Speeds (rpm) as a list for the console, `1400, 1420, …, 2600`: at most `max` entries, the
+/// last always shown.
+fn elided(rpm: &[f64], max: usize) -> String {
+    let mut list: Vec<String> = rpm.iter().map(|r| show(*r)).collect();
+    if list.len() > max {
+        list.splice(max - 2..list.len() - 1, ["…".to_string()]);
+    }
+    list.join(", ")
+}
+
 /// What the written sweep holds, on the console, and how it ended: an error where speeds are
 /// missing (interrupted) or failed. `secs` is its wall time.
 #[allow(clippy::too_many_arguments)]
@@ -423,15 +433,12 @@ fn say_outcome(
 ) -> Result<()> {
     let missing = n - pts.len();
     let n_failed = pts.iter().filter(|p| p.error.is_some()).count();
-    let mut starts: Vec<String> = chunk_starts.iter().map(|r| show(*r)).collect();
-    if starts.len() > 8 {
-        // The whole list is in sweep.csv's header and sweep.json.
-        starts.splice(6..starts.len() - 1, ["…".to_string()]);
-    }
+    // The whole lists are in sweep.csv's header and sweep.json.
+    let starts = elided(chunk_starts, 8);
     let starts = match chunk_starts.len() {
         _ if !continuation => "every speed from rest (--no-continuation)".to_string(),
-        1 => format!("one unbroken sweep from rest at {} rpm", starts.join("")),
-        k => format!("{k} chunks, each from rest at {} rpm", starts.join(", ")),
+        1 => format!("one unbroken sweep from rest at {starts} rpm"),
+        k => format!("{k} chunks, each from rest at {starts} rpm"),
     };
     // A chunk runs on one thread: more threads than chunks wait.
     let busy = threads.min(chunk_starts.len()).max(1);
@@ -447,10 +454,9 @@ fn say_outcome(
         }
     );
     for p in peaks {
-        // The speed the peak's amplitude was measured at (the vertex lies between speeds).
-        let moved = pts
-            .iter()
-            .find(|q| q.half_pp == p.amplitude_m && !q.is_steady())
+        let moved = p
+            .measured_at(pts)
+            .filter(|q| !q.is_steady())
             .map_or(String::new(), |q| {
                 format!(
                     " — not steady: {:.2} then {:.2} µm over the window's halves",
@@ -467,10 +473,6 @@ fn say_outcome(
     }
     let unsteady = not_steady(pts);
     if !unsteady.is_empty() {
-        let mut list: Vec<String> = unsteady.iter().map(|r| show(*r)).collect();
-        if list.len() > 12 {
-            list.splice(10..list.len() - 1, ["…".to_string()]);
-        }
         outln!(
             "{} of {} speeds not steady (half peak-to-peak moved by more than {:.0}% between the \
              record window's halves: a jump, a transient still settling or a slow beat): {} rpm; \
@@ -479,7 +481,7 @@ fn say_outcome(
             unsteady.len(),
             pts.iter().filter(|p| p.error.is_none()).count(),
             STEADY_TOLERANCE * 100.0,
-            list.join(", ")
+            elided(&unsteady, 12)
         );
     }
     for l in check_lines {

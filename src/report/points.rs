@@ -137,12 +137,30 @@ pub fn write_points(
     write_figures(out, model, &label, &good, &gaps, peaks, meta)
 }
 
+impl PointsMeta {
+    /// Whether the tables and figures say which speeds were steady: a sweep's do.
+    fn checks_steadiness(&self) -> bool {
+        self.kind == "sweep"
+    }
+}
+
+/// The finished speeds of `pts` whose amplitude was not steady over the window.
+fn unsteady<'a>(
+    pts: impl IntoIterator<Item = &'a SpeedPoint>,
+) -> impl Iterator<Item = &'a SpeedPoint> {
+    pts.into_iter()
+        .filter(|p| p.error.is_none() && !p.is_steady())
+}
+
 /// The speeds of `pts` (finished ones) whose amplitude was not steady over the window, rpm.
 pub fn not_steady(pts: &[SpeedPoint]) -> Vec<f64> {
-    pts.iter()
-        .filter(|p| p.error.is_none() && !p.is_steady())
-        .map(|p| p.rpm)
-        .collect()
+    unsteady(pts).map(|p| p.rpm).collect()
+}
+
+/// Rings on the curve at the speeds of `pts` that were not steady; `None` if all were.
+fn not_steady_rings<'a>(pts: impl IntoIterator<Item = &'a SpeedPoint>) -> Option<Series> {
+    let points: Vec<(f64, f64)> = unsteady(pts).map(|p| (p.rpm, p.half_pp * 1e6)).collect();
+    (!points.is_empty()).then(|| not_steady_series(points))
 }
 
 /// Rings around the points (rpm, µm) of speeds that were not steady, with their legend entry.
@@ -230,7 +248,7 @@ fn write_tables(
             f.error.replace('\n', " ")
         ));
     }
-    let steadiness = meta.kind == "sweep";
+    let steadiness = meta.checks_steadiness();
     if steadiness {
         let unsteady = not_steady(pts);
         csv.push_str(&format!(
@@ -381,13 +399,8 @@ fn write_figures(
         color: 3,
         edge_label: false,
     });
-    let unsteady: Vec<(f64, f64)> = pts
-        .iter()
-        .filter(|p| meta.kind == "sweep" && !p.is_steady())
-        .map(|p| (p.rpm, p.half_pp * 1e6))
-        .collect();
-    if !unsteady.is_empty() {
-        chart.series.push(not_steady_series(unsteady));
+    if meta.checks_steadiness() {
+        chart.series.extend(not_steady_rings(pts));
     }
     line_chart(&out.join("amplitude"), &chart)?;
     // The figure shows up to four times the fastest rotor's speed at the top of the sweep
@@ -508,16 +521,13 @@ fn write_json(
             .iter()
             .map(|p| PeakRow {
                 peak: p.clone(),
-                // The speed whose amplitude the peak is (its vertex lies between speeds).
-                steady: (meta.kind == "sweep").then(|| {
-                    pts.iter()
-                        .find(|q| q.half_pp == p.amplitude_m)
-                        .is_none_or(SpeedPoint::is_steady)
-                }),
+                steady: meta
+                    .checks_steadiness()
+                    .then(|| p.measured_at(pts).is_none_or(SpeedPoint::is_steady)),
             })
             .collect(),
-        steady_tolerance: (meta.kind == "sweep").then_some(STEADY_TOLERANCE),
-        not_steady_rpm: (meta.kind == "sweep").then(|| not_steady(pts)),
+        steady_tolerance: meta.checks_steadiness().then_some(STEADY_TOLERANCE),
+        not_steady_rpm: meta.checks_steadiness().then(|| not_steady(pts)),
         rows,
     };
     write_atomic(
@@ -618,15 +628,7 @@ pub fn write_both(
             edge_label: false,
         });
     }
-    let unsteady: Vec<(f64, f64)> = up
-        .iter()
-        .chain(down)
-        .filter(|p| p.error.is_none() && !p.is_steady())
-        .map(|p| (p.rpm, p.half_pp * 1e6))
-        .collect();
-    if !unsteady.is_empty() {
-        chart.series.push(not_steady_series(unsteady));
-    }
+    chart.series.extend(not_steady_rings(up.iter().chain(down)));
     line_chart(&out.join("both"), &chart)?;
     Ok(())
 }

@@ -1,8 +1,8 @@
 //! The quantities a study collects from each case, read back from the files the case's command
-//! wrote (so a finished case folder is all that `study merge` needs): resonance peaks and
-//! joint extremes of a sweep and how many of its speeds were not steady, critical speeds of a Campbell diagram, natural frequencies of
-//! `modes`, unbalance-response peaks, and a channel's peak, half peak-to-peak or RMS of a
-//! time history. A quantity that a case does not have (a third peak where there are two) is
+//! wrote (so a finished case folder is all that `study merge` needs): resonance peaks, joint
+//! extremes and the count of speeds not steady of a sweep, critical speeds of a Campbell
+//! diagram, natural frequencies of `modes`, unbalance-response peaks, and a channel's peak,
+//! half peak-to-peak or RMS of a time history. A quantity that a case does not have (a third peak where there are two) is
 //! empty in the table, never invented.
 
 use std::path::Path;
