@@ -157,3 +157,30 @@ fn steps_with_speed_dependent_bearings_do_not_allocate() {
     });
     assert_eq!(info.count_total, 0);
 }
+
+#[test]
+fn watched_steps_on_the_modal_form_do_not_allocate() {
+    // A sweep's speed: only a few displacements kept current at each step (the output and
+    // the joint's relative rotations), on the modal form; the periodic check of every
+    // displacement (every 32 steps) is inside the 5000 steps counted.
+    let model = presets::load("paper-study", &[]).unwrap();
+    let mut integ = Integrator::new(&model, SpeedProfile::Constant { rpm: 3000.0 }).unwrap();
+    let watch = [(48, None), (2, Some(6)), (3, Some(7))];
+    let mut run = integ.watching(&watch).unwrap();
+    assert!(run.is_modal());
+    for _ in 0..200 {
+        run.step().unwrap();
+    }
+    let mut result = Ok(());
+    let info = allocation_counter::measure(|| {
+        for _ in 0..5000 {
+            if let Err(e) = run.step() {
+                result = Err(e);
+                break;
+            }
+        }
+    });
+    result.unwrap();
+    assert!(run.values()[0].abs() > 0.0, "the output moved");
+    assert_eq!(info.count_total, 0);
+}

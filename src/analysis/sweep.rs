@@ -15,8 +15,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use super::spectrum::SpectrumPlan;
-use crate::model::{DOF_PER_NODE, GlobalNode, Model, joint_angle_between, show};
-use crate::solver::newmark::{Integrator, SolverError, SpeedProfile};
+use crate::model::{DOF_PER_NODE, GlobalNode, Model, joint_angle, show};
+use crate::solver::newmark::{Integrator, SolverError, SpeedProfile, WatchDof};
 
 /// What a sweep does.
 #[derive(Debug, Clone, PartialEq)]
@@ -168,16 +168,65 @@ impl JointWatch {
         self.phi_max = if none { f64::NAN } else { 0.0 };
     }
 
+    /// The displacements a step's observation needs: the output DOF `out_dof`, then the
+    /// joint's two relative rotations (if there is a joint), for [`Integrator::watching`].
+    pub fn watch_dofs(&self, out_dof: usize) -> Vec<WatchDof> {
+        let mut w = vec![(out_dof, None)];
+        if let Some((a, b, _)) = &self.joint {
+            w.push((a + 2, Some(b + 2)));
+            w.push((a + 3, Some(b + 3)));
+        }
+        w
+    }
+
     /// Takes in the displacements `q` of one step.
     pub fn observe(&mut self, q: &nalgebra::DVector<f64>) {
-        if let Some((a, b, j)) = &self.joint {
-            let phi = joint_angle_between(q.as_slice(), *a, *b);
+        if let Some((a, b, _)) = &self.joint {
+            let (a, b) = (*a, *b);
+            self.observe_relative([q[a + 2] - q[b + 2], q[a + 3] - q[b + 3]]);
+        }
+    }
+
+    /// Takes in the joint's relative rotations (rad) of one step, as
+    /// [`JointWatch::watch_dofs`] lists them after the output.
+    pub fn observe_relative(&mut self, rel: [f64; 2]) {
+        if let Some((_, _, j)) = &self.joint {
+            let phi = joint_angle(rel);
             let k = j.secant_stiffness(phi);
             self.k_min = self.k_min.min(k);
             self.k_max = self.k_max.max(k);
             self.phi_max = self.phi_max.max(phi);
         }
     }
+}
+
+/// Settles `settle_s` (s) at the integrator's constant speed, then records the output DOF's
+/// displacement of every step into `xbuf` and shows the joint to `watch` (reset first): on
+/// the modal form where it applies ([`Integrator::watching`]), which keeps only those
+/// displacements current at each step.
+fn record_window(
+    integ: &mut Integrator,
+    settle_s: f64,
+    dt: f64,
+    out_dof: usize,
+    xbuf: &mut [f64],
+    watch: &mut JointWatch,
+) -> Result<(), SolverError> {
+    let dofs = watch.watch_dofs(out_dof);
+    let mut run = integ.watching(&dofs)?;
+    for _ in 0..(settle_s / dt).round() as usize {
+        run.step()?;
+    }
+    watch.reset();
+    for x in xbuf.iter_mut() {
+        run.step()?;
+        let v = run.values();
+        *x = v[0];
+        if let [_, a, b] = *v {
+            watch.observe_relative([a, b]);
+        }
+    }
+    Ok(())
 }
 
 /// Amplitude of a sinusoid at `f` Hz in `x` (sampled every `dt`), from a Hann-windowed DFT at
@@ -357,15 +406,7 @@ fn run_chunk(
                 theta0,
                 settle_s: settle,
             };
-            for _ in 0..(settle / dt).round() as usize {
-                integ.step()?;
-            }
-            watch.reset();
-            for x in xbuf.iter_mut() {
-                integ.step()?;
-                *x = integ.q()[out_dof];
-                watch.observe(integ.q());
-            }
+            record_window(integ, settle, dt, out_dof, &mut xbuf, &mut watch)?;
             let mut point = reduce_window(model, rpm, &xbuf, dt, spec.fmax_hz, &watch, &mut plan);
             point.start = Some(start);
             Ok(point)
@@ -647,19 +688,19 @@ fn rerun_from(
         Some((q, v)) => integ.restart(profile, Some((q, v)))?,
         None => integ.restart(profile, None)?,
     }
-    for _ in 0..(start.settle_s / dt).round() as usize {
-        integ.step()?;
-    }
     let n_rec = (spec.record_s / dt).round() as usize;
     let mut xbuf = vec![0.0; n_rec];
     let mut plan = SpectrumPlan::new(n_rec);
     let mut watch = JointWatch::new(&m);
     let out_dof = spec.output.index * DOF_PER_NODE;
-    for x in xbuf.iter_mut() {
-        integ.step()?;
-        *x = integ.q()[out_dof];
-        watch.observe(integ.q());
-    }
+    record_window(
+        &mut integ,
+        start.settle_s,
+        dt,
+        out_dof,
+        &mut xbuf,
+        &mut watch,
+    )?;
     Ok(reduce_window(
         &m,
         rpm,

@@ -685,3 +685,86 @@ mod tests {
         }
     }
 }
+
+/// One step of a block's modal state (see `solver::modal`): `w_new = λ ∘ w_old + Σ_k g_k b_k`,
+/// for `nm` modes (a multiple of 8), every complex vector stored as `[re(0..nm) | im(0..nm)]`:
+/// `lam` and `w_old`, `w_new` (`2·nm`), `b` (its `g.len() / 2` columns one after the other);
+/// `g` holds the inputs' complex coefficients as `(re, im)` pairs.
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub fn modal_advance(lam: &[f64], b: &[f64], g: &[f64], w_old: &[f64], w_new: &mut [f64]) {
+    const L: usize = 8;
+    let nm = lam.len() / 2;
+    debug_assert!(nm.is_multiple_of(L));
+    debug_assert_eq!(b.len(), nm * g.len());
+    let (lr, li) = lam.split_at(nm);
+    let (wr, wi) = w_old[..2 * nm].split_at(nm);
+    let (nr, ni) = w_new[..2 * nm].split_at_mut(nm);
+    let (lr, li, wr, wi) = (
+        lr.as_chunks::<L>().0,
+        li.as_chunks::<L>().0,
+        wr.as_chunks::<L>().0,
+        wi.as_chunks::<L>().0,
+    );
+    let (nr, ni) = (nr.as_chunks_mut::<L>().0, ni.as_chunks_mut::<L>().0);
+    for (c, (((((lr, li), wr), wi), nr), ni)) in lr
+        .iter()
+        .zip(li)
+        .zip(wr)
+        .zip(wi)
+        .zip(nr.iter_mut())
+        .zip(ni.iter_mut())
+        .enumerate()
+    {
+        let (mut xr, mut xi) = ([0.0; L], [0.0; L]);
+        for l in 0..L {
+            xr[l] = lr[l].mul_add(wr[l], -(li[l] * wi[l]));
+            xi[l] = lr[l].mul_add(wi[l], li[l] * wr[l]);
+        }
+        for (col, gk) in b.chunks_exact(2 * nm).zip(g.chunks_exact(2)) {
+            let (gr, gi) = (gk[0], gk[1]);
+            let (br, bi) = col.split_at(nm);
+            let (br, bi) = (&br.as_chunks::<L>().0[c], &bi.as_chunks::<L>().0[c]);
+            for l in 0..L {
+                xr[l] = br[l].mul_add(gr, xr[l]);
+                xi[l] = br[l].mul_add(gi, xi[l]);
+            }
+            for l in 0..L {
+                xr[l] = (-bi[l]).mul_add(gi, xr[l]);
+                xi[l] = bi[l].mul_add(gr, xi[l]);
+            }
+        }
+        *nr = xr;
+        *ni = xi;
+    }
+}
+
+/// The outputs of a block's modal state: `out[r] = c_r · w` (complex, as `(re, im)` pairs), for
+/// the rows `c_r` of `c` one after the other, each and `w` stored as `[re(0..nm) | im(0..nm)]`
+/// with `nm` a multiple of 8 (8 independent chains per part, each element loaded once).
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub fn modal_outputs(c: &[f64], w: &[f64], out: &mut [f64]) {
+    const L: usize = 8;
+    let nm = w.len() / 2;
+    debug_assert!(nm.is_multiple_of(L));
+    debug_assert_eq!(c.len() * 2, out.len() * 2 * nm);
+    let (wr, wi) = w.split_at(nm);
+    let (wr, wi) = (wr.as_chunks::<L>().0, wi.as_chunks::<L>().0);
+    for (row, o) in c.chunks_exact(2 * nm).zip(out.chunks_exact_mut(2)) {
+        let (cr, ci) = row.split_at(nm);
+        let (cr, ci) = (cr.as_chunks::<L>().0, ci.as_chunks::<L>().0);
+        let (mut re, mut im) = ([0.0; L], [0.0; L]);
+        for (((cr, ci), wr), wi) in cr.iter().zip(ci).zip(wr).zip(wi) {
+            for l in 0..L {
+                re[l] = cr[l].mul_add(wr[l], re[l]);
+                im[l] = cr[l].mul_add(wi[l], im[l]);
+            }
+            for l in 0..L {
+                re[l] = (-ci[l]).mul_add(wi[l], re[l]);
+                im[l] = ci[l].mul_add(wr[l], im[l]);
+            }
+        }
+        let sum = |x: [f64; L]| ((x[0] + x[4]) + (x[1] + x[5])) + ((x[2] + x[6]) + (x[3] + x[7]));
+        o[0] = sum(re);
+        o[1] = sum(im);
+    }
+}

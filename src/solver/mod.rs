@@ -5,6 +5,7 @@ pub mod assembly;
 pub mod dense;
 pub mod excitation;
 pub mod kernels;
+mod modal;
 pub mod newmark;
 pub mod nonlinear;
 pub mod profile;

@@ -32,6 +32,8 @@ use super::dense::invert_into;
 use super::excitation::{
     Unbalance, add_forcing, add_unbalance_turned, gravity_load, spmv_add, unbalances,
 };
+pub use super::modal::WatchDof;
+use super::modal::{BlockMatrices, Modal, Sources};
 pub use super::profile::SpeedProfile;
 use super::turning::Turning;
 use crate::model::{BearingKind, DOF_PER_NODE, IntegratorSettings, Model};
@@ -85,6 +87,14 @@ pub enum SolverError {
         what: String,
         /// Where (DOF or element).
         location: String,
+    },
+    /// A watched displacement names a DOF the model does not have.
+    #[error("cannot watch DOF {dof} of a model of {model} DOF")]
+    Watch {
+        /// The DOF asked for.
+        dof: usize,
+        /// DOF of the model.
+        model: usize,
     },
     /// A matrix that must be invertible was not.
     #[error("the effective stiffness matrix of {rotor} is singular")]
@@ -393,6 +403,78 @@ pub struct Integrator {
     dense_only: bool,
     /// The mass matrix's Cholesky factor, for the accelerations of a (re)start.
     mass_chol: Option<nalgebra::Cholesky<f64, nalgebra::Dyn>>,
+    /// The modal form of the blocks at the speed of the last [`Integrator::watching`] run
+    /// (`solver::modal`), kept for the next run at that speed.
+    modal: Option<Box<Modal>>,
+    /// The speed (rad/s) at which the modal form was last found unfit (not tried again there).
+    modal_unfit_at: f64,
+    /// The elements' relative coordinates, rates and accelerations (`P q`, `P q̇`, `P q̈`) in a
+    /// run on the modal form.
+    rel: [Vec<f64>; 3],
+}
+
+/// Steps between two checks of every displacement in a [`Watching`] run on the modal form
+/// (the elements' coordinates and the watched displacements are checked at every step).
+const MODAL_CHECK_EVERY: u64 = 32;
+
+/// A run at constant speed that keeps only some displacements current at each step, from
+/// [`Integrator::watching`]. Where every rotor block is isotropic and its Newmark map is well
+/// conditioned in its eigenvectors (`solver::modal`), a step costs about half the dense
+/// propagator's multiply-adds; elsewhere it is [`Integrator::step`]. The results are those of
+/// [`Integrator::step`] to round-off (the convergence tests compare them). When the run is
+/// dropped, the integrator's whole state is the run's last.
+pub struct Watching<'a> {
+    integ: &'a mut Integrator,
+    watch: Vec<WatchDof>,
+    modal: bool,
+    values: Vec<f64>,
+}
+
+impl Watching<'_> {
+    /// Advances one step of `dt`.
+    pub fn step(&mut self) -> Result<(), SolverError> {
+        if self.modal {
+            self.integ.step_modal()?;
+            if let Some(m) = &self.integ.modal {
+                self.values.copy_from_slice(m.values());
+            }
+        } else {
+            self.integ.step()?;
+            self.read_physical();
+        }
+        Ok(())
+    }
+
+    fn read_physical(&mut self) {
+        let q = &self.integ.q;
+        for (x, &(p, m)) in self.values.iter_mut().zip(&self.watch) {
+            *x = q[p] - m.map(|m| q[m]).unwrap_or(0.0);
+        }
+    }
+
+    /// The watched displacements `q[plus] − q[minus]` (m, rad) after the last step, in the
+    /// order they were given.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// Whether the steps run on the modal form.
+    pub fn is_modal(&self) -> bool {
+        self.modal
+    }
+
+    /// Time, s.
+    pub fn time(&self) -> f64 {
+        self.integ.t
+    }
+}
+
+impl Drop for Watching<'_> {
+    fn drop(&mut self) {
+        if self.modal {
+            self.integ.materialize();
+        }
+    }
 }
 
 /// What each global DOF is, kept from the model for the error messages of a step.
@@ -591,6 +673,9 @@ impl Integrator {
             history: [vec![0.0; nr], vec![0.0; nr], vec![0.0; nr]],
             history_len: 0,
             mass_chol: None,
+            modal: None,
+            modal_unfit_at: f64::NAN,
+            rel: [vec![0.0; nr], vec![0.0; nr], vec![0.0; nr]],
         };
         me.factor(profile.omega(0.0))?;
         me.initial_acceleration()?;
@@ -834,13 +919,31 @@ impl Integrator {
             self.iterations = 0;
             return Ok(());
         }
-        let a1 = self.c[1];
         Self::relative_into(&self.elements, &self.qlin, &mut self.dlin);
         // Relative velocity: ḋ = a1 d − P z2.
         Self::relative_into(&self.elements, &self.z2, &mut self.vrel);
         for v in &mut self.vrel {
             *v = -*v;
         }
+        self.newton(t1)?;
+        self.q_new.copy_from(&self.qlin);
+        gemv_colmajor(
+            self.w.as_slice(),
+            self.n,
+            self.phi.as_slice(),
+            self.q_new.as_mut_slice(),
+            -1.0,
+            true,
+        );
+        Ok(())
+    }
+
+    /// Newton on the relative coordinates `d` from the linear prediction `dlin` and the rates'
+    /// known part `vrel` (`ḋ = a1 d + vrel`): leaves the converged `d`, the forces `phi` and
+    /// the elements' states.
+    fn newton(&mut self, t1: f64) -> Result<(), SolverError> {
+        let nr = self.d.len();
+        let a1 = self.c[1];
         // Initial guess: cubic extrapolation of the last three converged coordinates, which
         // leaves an error of order (ωΔt)³ so that one Newton correction usually converges;
         // before there is a history, the linear predictor corrected by the last forces.
@@ -919,15 +1022,6 @@ impl Integrator {
                 element: worst,
             });
         }
-        self.q_new.copy_from(&self.qlin);
-        gemv_colmajor(
-            self.w.as_slice(),
-            self.n,
-            self.phi.as_slice(),
-            self.q_new.as_mut_slice(),
-            -1.0,
-            true,
-        );
         Ok(())
     }
 
@@ -1198,6 +1292,19 @@ impl Integrator {
         if !self.tables.is_empty() {
             self.update_tables(self.profile.omega(self.t));
         }
+        self.set_cages(self.profile.theta(self.t));
+        Self::relative_into(&self.elements, &self.q, &mut self.d);
+        Self::relative_into(&self.elements, &self.v, &mut self.vrel);
+        // With a1 = 0 the element rate is the velocity itself.
+        self.evaluate(0.0, true);
+        self.acceleration_from_forces()?;
+        self.history_len = 0;
+        Ok(())
+    }
+
+    /// The acceleration from the equations of motion at the current time, state and element
+    /// forces `phi`.
+    fn acceleration_from_forces(&mut self) -> Result<(), SolverError> {
         let mut f = DVector::zeros(self.n);
         add_forcing(
             &self.profile,
@@ -1209,11 +1316,6 @@ impl Integrator {
         spmv_add(&self.k, &self.q, &mut f, -1.0);
         let c_now = &self.c_struct + &(&self.g_ref * self.profile.omega(self.t));
         spmv_add(&c_now, &self.v, &mut f, -1.0);
-        self.set_cages(self.profile.theta(self.t));
-        Self::relative_into(&self.elements, &self.q, &mut self.d);
-        Self::relative_into(&self.elements, &self.v, &mut self.vrel);
-        // With a1 = 0 the element rate is the velocity itself.
-        self.evaluate(0.0, true);
         for (k, e) in self.elements.iter().enumerate() {
             for r in 0..2 {
                 f[e.a[r]] -= self.phi[2 * k + r];
@@ -1223,8 +1325,168 @@ impl Integrator {
             }
         }
         self.a = self.mass_solve(&f)?;
-        self.history_len = 0;
         Ok(())
+    }
+
+    /// A run at the current constant speed that keeps the displacements `watch` current at
+    /// each step (see [`Watching`]); the whole state is current again when it is dropped.
+    pub fn watching(&mut self, watch: &[WatchDof]) -> Result<Watching<'_>, SolverError> {
+        for &(p, m) in watch {
+            for d in std::iter::once(p).chain(m) {
+                if d >= self.n {
+                    return Err(SolverError::Watch {
+                        dof: d,
+                        model: self.n,
+                    });
+                }
+            }
+        }
+        let modal = self.start_modal(watch);
+        let mut run = Watching {
+            integ: self,
+            watch: watch.to_vec(),
+            modal,
+            values: vec![0.0; watch.len()],
+        };
+        run.read_physical();
+        Ok(run)
+    }
+
+    /// Builds (or reuses) the modal form at the current speed and starts it from the state;
+    /// false where it does not apply (a varying speed, an anisotropic block, eigenvectors
+    /// unfit), and the steps are then [`Integrator::step`]'s.
+    fn start_modal(&mut self, watch: &[WatchDof]) -> bool {
+        let Some(omega) = self.profile.constant_omega() else {
+            return false;
+        };
+        let complex = self
+            .blocks
+            .iter()
+            .all(|b| matches!(b.prop, Propagator::Complex { .. }));
+        if !complex || omega != self.omega_factored || omega == self.modal_unfit_at {
+            return false;
+        }
+        let reuse = self
+            .modal
+            .as_ref()
+            .is_some_and(|m| m.omega == omega && m.watch == watch);
+        if !reuse {
+            let blocks: Vec<BlockMatrices<'_>> = self
+                .blocks
+                .iter()
+                .map(|b| BlockMatrices {
+                    off: b.offset,
+                    len: b.len,
+                    inv: &b.inv,
+                })
+                .collect();
+            let src = Sources {
+                m: &self.dense.m,
+                k: &self.dense.k,
+                c_eff: &self.dense.c_eff,
+                gravity: &self.gravity,
+                unbalance: &self.unbalance,
+                elements: &self.elements,
+                c: self.c,
+            };
+            let built = Modal::build(omega, &blocks, &src, watch);
+            match built {
+                Some(m) => self.modal = Some(Box::new(m)),
+                None => {
+                    self.modal = None;
+                    self.modal_unfit_at = omega;
+                    return false;
+                }
+            }
+        }
+        let theta = self.profile.theta(self.t);
+        let Some(modal) = self.modal.as_mut() else {
+            return false;
+        };
+        modal.set_angles(|r| (r * theta).sin_cos());
+        modal.start(&self.q, &self.v, self.phi.as_slice());
+        let [rd, rv, ra] = &mut self.rel;
+        Self::relative_into(&self.elements, &self.q, rd);
+        Self::relative_into(&self.elements, &self.v, rv);
+        Self::relative_into(&self.elements, &self.a, ra);
+        true
+    }
+
+    /// One step on the modal form (see [`Watching`]).
+    fn step_modal(&mut self) -> Result<(), SolverError> {
+        let Some(mut modal) = self.modal.take() else {
+            return self.step();
+        };
+        let result = self.step_modal_with(&mut modal);
+        self.modal = Some(modal);
+        result
+    }
+
+    fn step_modal_with(&mut self, modal: &mut Modal) -> Result<(), SolverError> {
+        let t1 = self.t + self.dt;
+        if !self.tables.is_empty() {
+            self.update_tables(self.profile.omega(t1));
+        }
+        let theta1 = self.profile.theta(t1);
+        self.turning.advance(theta1);
+        self.set_cages(theta1);
+        let turning = &self.turning;
+        modal.set_angles(|r| turning.sin_cos(r, theta1));
+        modal.predict(&mut self.dlin);
+        // The rates' known part `−P z2` from the elements' own Newmark state (P is linear).
+        let [a0, a1, a2, a3, a4, a5, a6, a7] = self.c;
+        let [rd, rv, ra] = &self.rel;
+        for (((x, d), v), a) in self.vrel.iter_mut().zip(rd).zip(rv).zip(ra) {
+            *x = -(a1 * d + a4 * v + a5 * a);
+        }
+        if self.d.is_empty() {
+            self.iterations = 0;
+        } else {
+            self.newton(t1)?;
+        }
+        // `P q_{n+1} = d_lin − T φ = d − ρ`, and Newmark's update of its rate and acceleration.
+        let [rd, rv, ra] = &mut self.rel;
+        for ((((d, r), pd), pv), pa) in self
+            .d
+            .iter()
+            .zip(&self.rho)
+            .zip(rd.iter_mut())
+            .zip(rv.iter_mut())
+            .zip(ra.iter_mut())
+        {
+            let dq = d - r;
+            let acc = a0 * (dq - *pd) - a2 * *pv - a3 * *pa;
+            *pv += a6 * *pa + a7 * acc;
+            *pa = acc;
+            *pd = dq;
+        }
+        modal.advance(self.phi.as_slice());
+        self.t = t1;
+        self.step += 1;
+        let small = |x: &[f64]| x.iter().all(|x| x.abs() <= DIVERGENCE_LIMIT);
+        if !small(&self.d) || !small(modal.values()) || self.step.is_multiple_of(MODAL_CHECK_EVERY)
+        {
+            modal.read_out(&mut self.q, None, a1);
+            self.check_finite()?;
+        }
+        Ok(())
+    }
+
+    /// Writes the whole state (displacements, velocities, accelerations) after a run on the
+    /// modal form.
+    fn materialize(&mut self) {
+        let Some(mut modal) = self.modal.take() else {
+            return;
+        };
+        if modal.stepped {
+            let a1 = self.c[1];
+            modal.read_out(&mut self.q, Some(&mut self.v), a1);
+            if self.acceleration_from_forces().is_err() {
+                // Only the mass matrix's factor can fail, and it was computed when the
+                // integrator was built: keep Newmark's last acceleration.
+            }
+        }
+        self.modal = Some(modal);
     }
 
     /// The undamped energy `½ q̇ᵀMq̇ + ½ qᵀKq` (J), without the nonlinear elements' energy.
@@ -1268,6 +1530,78 @@ mod tests {
         // Pedestals stiffer in one direction than the other: their blocks are not isotropic.
         let ped = Integrator::new(&presets::load("friswell-pedestals", &[])?, profile);
         assert_eq!(kinds(&ped?), ["complex", "dense", "dense"]);
+        Ok(())
+    }
+
+    /// Runs `model` at `rpm` for `steps` steps once with [`Integrator::step`] and once in a
+    /// [`super::Watching`] run watching `watch`, and returns the largest differences of the
+    /// watched values and then of the whole final state, each relative to the largest
+    /// displacement, and whether the watched run was modal.
+    fn modal_against_plain(
+        model: &crate::model::Model,
+        rpm: f64,
+        steps: usize,
+        watch: &[super::WatchDof],
+    ) -> Result<(f64, f64, f64, bool), Box<dyn std::error::Error>> {
+        let profile = SpeedProfile::Constant { rpm };
+        let mut plain = Integrator::new(model, profile)?;
+        let mut fast = Integrator::new(model, profile)?;
+        let (mut peak, mut diff) = (0.0f64, 0.0f64);
+        let modal;
+        {
+            let mut run = fast.watching(watch)?;
+            modal = run.is_modal();
+            for _ in 0..steps {
+                plain.step()?;
+                run.step()?;
+                let q = plain.q();
+                peak = peak.max(q.amax());
+                for (x, &(p, m)) in run.values().iter().zip(watch) {
+                    let want = q[p] - m.map(|m| q[m]).unwrap_or(0.0);
+                    diff = diff.max((x - want).abs());
+                }
+            }
+        }
+        let dq = (fast.q() - plain.q()).amax() / peak;
+        let dv = (fast.v() - plain.v()).amax() / plain.v().amax();
+        assert_eq!(fast.time(), plain.time());
+        Ok((diff / peak, dq, dv, modal))
+    }
+
+    #[test]
+    fn a_watched_run_on_the_modal_form_follows_the_plain_steps_to_round_off() -> TestResult {
+        // paper-study at 3000 and 1530 rpm: all bearings and the joint in the Newton set. The
+        // watched values are an LP and an HP displacement and the joint's two relative
+        // rotations; a wrong sign, a swapped pair or a missing input shows at the size of the
+        // response itself.
+        let model = presets::load("paper-study", &[])?;
+        let (ja, jb) = model
+            .first_joint()
+            .map(|(ri, n, _)| (model.node(ri, n).dof(), model.node(ri, n + 1).dof()))
+            .ok_or("paper-study has a joint")?;
+        let lp = model.node(0, 3).dof();
+        let watch = [
+            (lp, None),
+            (ja + 2, Some(jb + 2)),
+            (ja + 3, Some(jb + 3)),
+            (jb + 1, None),
+        ];
+        // The intershaft bearing damped (the elements' rates then enter their forces).
+        let damped = presets::load(
+            "paper-study",
+            &[
+                "bearing.bearing 4.cxx=2000".into(),
+                "bearing.bearing 4.cyy=2000".into(),
+            ],
+        )?;
+        for (model, rpm) in [(&model, 3000.0), (&model, 1530.0), (&damped, 3000.0)] {
+            let (dw, dq, dv, modal) = modal_against_plain(model, rpm, 1600, &watch)?;
+            assert!(modal, "paper-study runs on the modal form");
+            assert!(
+                dw <= 1e-9 && dq <= 1e-9 && dv <= 1e-9,
+                "{dw:e} {dq:e} {dv:e}"
+            );
+        }
         Ok(())
     }
 
