@@ -53,6 +53,15 @@ fn interrupted_simulate(out: &std::path::Path) {
 }
 
 /// A JSON file the command wrote, parsed.
+/// Fails the test, showing the command's standard error, unless it exited with success.
+fn assert_succeeded(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn read_json(path: &std::path::Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
@@ -293,11 +302,7 @@ fn unbalance_writes_the_linear_response_its_figures_and_margins() {
         dir.to_str().unwrap(),
     ]);
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     assert!(
         stdout.contains("Hertz bearings at their tangent stiffness"),
         "{stdout}"
@@ -453,11 +458,7 @@ fn simulate_writes_csv_and_json_with_provenance() {
         "--out",
         csv.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     let text = std::fs::read_to_string(&csv).unwrap();
     assert!(text.starts_with("# rotorscope "));
     assert!(text.contains("# scenario: paper-study"));
@@ -563,11 +564,7 @@ fn sweep_campbell_and_plot_write_their_files() {
         "--out",
         dir.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     let v: serde_json::Value = read_json(&dir.join("sweep.json"));
     assert_eq!(v["rows"].as_array().unwrap().len(), 4);
     assert_eq!(v["complete"], true);
@@ -613,11 +610,7 @@ fn sweep_campbell_and_plot_write_their_files() {
         "--out",
         plots.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     for f in ["orbit", "time", "spectrum", "full_spectrum", "stiffness"] {
         assert!(
             non_white_fraction(&plots.join(format!("{f}.png"))) > 0.01,
@@ -638,11 +631,7 @@ fn sweep_campbell_and_plot_write_their_files() {
         "--out",
         ru.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     let v: serde_json::Value = read_json(&ru.join("runup.json"));
     let rows = v["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 8, "0.4 s in 0.05 s windows");
@@ -1319,11 +1308,7 @@ fn a_down_sweep_and_both_directions_are_written() {
     assert!(!out.status.success());
     let down = dir.join("down");
     let out = short_sweep("1480", "1520", &["--both", "--out", dir.to_str().unwrap()]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     let v: serde_json::Value = read_json(&down.join("sweep.json"));
     let text = v.to_string();
     assert!(
@@ -1421,11 +1406,7 @@ fn bench_against_another_build_compares_pair_by_pair() {
     );
     let out = bench_against(&other, &["--no-render", "--repeat", "3", "--json"]);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(v["pairs"], 3);
     let steps = &v["figures"][0];
@@ -1499,11 +1480,7 @@ fn a_sweep_writes_the_same_numbers_on_any_number_of_threads() {
             "1500",
             &["--threads", threads, "--out", dir.to_str().unwrap()],
         );
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_succeeded(&out);
         (dir, String::from_utf8_lossy(&out.stdout).into_owned())
     };
     let (one, said) = run("1");
@@ -1553,11 +1530,7 @@ fn a_sweep_says_which_speeds_were_not_steady_in_its_tables_figure_and_console() 
             "--out",
             out_dir.to_str().unwrap(),
         ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        assert_succeeded(&out);
         let json: serde_json::Value = read_json(&out_dir.join("sweep.json"));
         let csv = std::fs::read_to_string(out_dir.join("sweep.csv")).unwrap();
         let svg = std::fs::read_to_string(out_dir.join("amplitude.svg")).unwrap();

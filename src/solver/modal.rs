@@ -157,26 +157,6 @@ fn complex_block(x: &DMatrix<f64>, r0: usize, c0: usize, m: usize) -> Mat<c64> {
     })
 }
 
-fn frobenius(x: &Mat<c64>) -> f64 {
-    let mut s = 0.0;
-    for j in 0..x.ncols() {
-        for i in 0..x.nrows() {
-            s += x[(i, j)].norm_sqr();
-        }
-    }
-    s.sqrt()
-}
-
-fn max_abs(x: &Mat<c64>) -> f64 {
-    let mut s = 0.0f64;
-    for j in 0..x.ncols() {
-        for i in 0..x.nrows() {
-            s = s.max(x[(i, j)].norm());
-        }
-    }
-    s
-}
-
 /// Newmark's step of one block applied to columns: from displacements `q`, velocities `v`,
 /// accelerations `acc` and the load `f` of the new step, the new displacements and velocities.
 #[allow(clippy::too_many_arguments)]
@@ -214,28 +194,23 @@ fn local(dof: usize, off: usize, len: usize) -> Option<usize> {
     (off..off + len).contains(&dof).then(|| (dof - off) / 2)
 }
 
-/// `+1` at the element's first node and `−1` at its second, where they lie in the block:
-/// the block's part of `P`, as `(complex index, sign)`.
-fn element_taps(e: &NlElement, off: usize, len: usize) -> Vec<(usize, f64)> {
+/// The block's part of `P` for a relative coordinate `pair = (plus, minus)` of complex
+/// (`DOF / 2`) indices: `(local index, +1)` for `plus` and `(local index, −1)` for `minus`,
+/// where they lie in the block at `off` of `len` DOF.
+fn taps(pair: (usize, Option<usize>), off: usize, len: usize) -> Vec<(usize, f64)> {
     let mut taps = Vec::new();
-    if let Some(i) = local(e.a[0], off, len) {
+    if let Some(i) = local(2 * pair.0, off, len) {
         taps.push((i, 1.0));
     }
-    if let Some(i) = e.b.and_then(|b| local(b[0], off, len)) {
+    if let Some(i) = pair.1.and_then(|b| local(2 * b, off, len)) {
         taps.push((i, -1.0));
     }
     taps
 }
 
-fn entry_taps(entry: (usize, Option<usize>), off: usize, len: usize) -> Vec<(usize, f64)> {
-    let mut taps = Vec::new();
-    if let Some(i) = local(2 * entry.0, off, len) {
-        taps.push((i, 1.0));
-    }
-    if let Some(i) = entry.1.and_then(|b| local(2 * b, off, len)) {
-        taps.push((i, -1.0));
-    }
-    taps
+/// An element's relative coordinate as a pair of complex indices (see [`taps`]).
+fn element_pair(e: &NlElement) -> (usize, Option<usize>) {
+    (e.a[0] / 2, e.b.map(|b| b[0] / 2))
 }
 
 /// `Σ sign · x[(i, ·)]` over the taps, as a row.
@@ -357,7 +332,7 @@ impl Modal {
         let u = eig.U().to_owned();
         let lam_c: Vec<c64> = (0..2 * m).map(|i| s[i]).collect();
         let vinv = u.partial_piv_lu().inverse();
-        let cond = frobenius(&u) * frobenius(&vinv);
+        let cond = u.as_ref().norm_l2() * vinv.as_ref().norm_l2();
         // `V Λ V⁻¹ x` against `A x` for one full vector (O(n²), not the O(n³) of rebuilding A).
         let x = Mat::from_fn(2 * m, 1, |i, _| c64::new(1.0, (i as f64 + 1.0).sqrt()));
         let y = &vinv * &x;
@@ -366,7 +341,7 @@ impl Modal {
         let ax = &a * &x;
         if !cond.is_finite()
             || cond > MAX_CONDITION
-            || max_abs(&rebuilt) > MAX_RECONSTRUCTION * max_abs(&ax)
+            || rebuilt.as_ref().norm_max() > MAX_RECONSTRUCTION * ax.as_ref().norm_max()
         {
             return None;
         }
@@ -402,7 +377,7 @@ impl Modal {
             fcols.push(grav);
         }
         for (ei, e) in src.elements.iter().enumerate() {
-            let taps = element_taps(e, off, len);
+            let taps = taps(element_pair(e), off, len);
             if !taps.is_empty() {
                 // The element's force φ acts as −Pᵀφ.
                 let mut f = vec![zero; m];
@@ -420,7 +395,7 @@ impl Modal {
         // The forcing's direct part `K̂⁻¹F` on the elements and the entries.
         for (k, inp) in inputs.iter().enumerate() {
             for (ei, e) in src.elements.iter().enumerate() {
-                let x = tap_row(&kif, &element_taps(e, off, len), k);
+                let x = tap_row(&kif, &taps(element_pair(e), off, len), k);
                 match *inp {
                     Input::Unbalance(gi) => self.du[ei * self.ratios.len() + gi] += x,
                     Input::Gravity => self.dg[ei] += x,
@@ -428,7 +403,7 @@ impl Modal {
                 }
             }
             for (en, &entry) in self.entries.iter().enumerate() {
-                let x = tap_row(&kif, &entry_taps(entry, off, len), k);
+                let x = tap_row(&kif, &taps(entry, off, len), k);
                 match *inp {
                     Input::Unbalance(gi) => self.ku[en * self.ratios.len() + gi] += x,
                     Input::Gravity => self.kg[en] += x,
@@ -442,7 +417,7 @@ impl Modal {
         let mut rows = Vec::new();
         let mut crow: Vec<Vec<c64>> = Vec::new();
         for (ei, e) in src.elements.iter().enumerate() {
-            let taps = element_taps(e, off, len);
+            let taps = taps(element_pair(e), off, len);
             if taps.is_empty() {
                 continue;
             }
@@ -450,7 +425,7 @@ impl Modal {
             crow.push((0..2 * m).map(|j| tap_row(&uq, &taps, j)).collect());
         }
         for (en, &entry) in self.entries.iter().enumerate() {
-            let taps = entry_taps(entry, off, len);
+            let taps = taps(entry, off, len);
             if taps.is_empty() {
                 continue;
             }

@@ -462,11 +462,6 @@ impl Watching<'_> {
     pub fn is_modal(&self) -> bool {
         self.modal
     }
-
-    /// Time, s.
-    pub fn time(&self) -> f64 {
-        self.integ.t
-    }
 }
 
 impl Drop for Watching<'_> {
