@@ -26,7 +26,8 @@ use super::nonlinear::NlElement;
 
 /// Largest `‖V‖_F ‖V⁻¹‖_F` of a block's eigenvectors (in the scaled state) for which the
 /// modal form is used: a bound on how much more round-off a step makes than the dense path.
-/// paper-study's blocks are at 2·10⁶ and 1·10⁷ between 900 and 6000 rpm.
+/// paper-study's blocks are at 1·10⁶ – 6·10⁶ (LP) and 8·10⁶ – 1.2·10⁷ (HP) between 900 and 6000
+/// rpm (every 100 rpm).
 const MAX_CONDITION: f64 = 1e8;
 
 /// Largest error of `V Λ V⁻¹ x` against `A x` for a full vector `x`, relative to `A x`'s
