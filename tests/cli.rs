@@ -1372,6 +1372,38 @@ fn bench_viewer_without_a_display_says_how_to_run_it() {
     assert!(String::from_utf8_lossy(&out.stdout).is_empty());
 }
 
+/// `bench --json` times the sweep's step beside the plain one: paper-study's sweep watches its
+/// output and the joint's two relative rotations, and every block of paper-study has a modal
+/// form at 3000 rpm, so the sweep's steps are the modal ones; the text report says so too.
+#[test]
+fn bench_times_the_sweeps_modal_step_beside_the_plain_one() {
+    let out = rotorscope(&["bench", "--json", "--no-render", "--seconds", "0.1"]);
+    assert_succeeded(&out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    let v: serde_json::Value = serde_json::from_str(&text[text.find('{').unwrap()..]).unwrap();
+    let w = &v["sweep_step"];
+    assert_eq!(w["modal"], true, "{v}");
+    assert_eq!(w["watched"], 3, "{v}");
+    assert!(w["steps"].as_u64().unwrap() >= 2000, "{v}");
+    let (sps, us) = (
+        w["steps_per_second"].as_f64().unwrap(),
+        w["microseconds_per_step"].as_f64().unwrap(),
+    );
+    assert!(sps > 0.0 && (sps * us - 1e6).abs() <= 1e-6 * 1e6, "{v}");
+    let best = w["best_microseconds_per_step"].as_f64().unwrap();
+    let worst = w["worst_microseconds_per_step"].as_f64().unwrap();
+    assert!(best <= us && us <= worst, "{v}");
+    let out = rotorscope(&["bench", "--no-render", "--seconds", "0.1"]);
+    assert_succeeded(&out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains(
+            "the sweep's step (the same run watching 3 displacements, on the modal form)"
+        ),
+        "{text}"
+    );
+}
+
 /// Writes an executable shell script standing in for another rotorscope build.
 fn fake_build(name: &str, body: &str) -> std::path::PathBuf {
     use std::os::unix::fs::PermissionsExt;
@@ -1420,9 +1452,24 @@ fn bench_against_another_build_compares_pair_by_pair() {
         assert!((ratio - this / 1000.0).abs() <= 1e-12 * ratio, "{k}: {v}");
     }
     assert_eq!(v["figures"].as_array().unwrap().len(), 1, "{v}");
-    let missing = v["missing"][0].as_str().unwrap();
+    let missing: Vec<&str> = v["missing"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m.as_str().unwrap())
+        .collect();
+    assert_eq!(missing.len(), 2, "{v}");
     assert!(
-        missing.contains("export with PNG") && missing.contains("the other build reported it"),
+        missing
+            .iter()
+            .any(|m| m.contains("export with PNG") && m.contains("the other build reported it")),
+        "{v}"
+    );
+    // The stand-in knows nothing of the sweep's step, which this build measures.
+    assert!(
+        missing
+            .iter()
+            .any(|m| m.contains("the sweep's steps/s") && m.contains("this build reported it")),
         "{v}"
     );
     // Without --json, the comparison reads as a sentence per figure.

@@ -6,8 +6,8 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use serde::Serialize;
 
-use rotorscope::analysis::sweep::{DEFAULT_CHUNKS, SweepSpec, run_sweep};
-use rotorscope::model::{Model, presets, show};
+use rotorscope::analysis::sweep::{DEFAULT_CHUNKS, JointWatch, SweepSpec, run_sweep};
+use rotorscope::model::{DOF_PER_NODE, Model, presets, show};
 use rotorscope::solver::newmark::SpeedProfile;
 
 use super::outln;
@@ -86,6 +86,7 @@ struct BenchReport {
     machine: String,
     threads: usize,
     newmark: NewmarkBench,
+    sweep_step: SweepStepBench,
     #[serde(skip_serializing_if = "Option::is_none")]
     sweep: Option<SweepBench>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -462,6 +463,79 @@ struct NewmarkBench {
     mean_newton_iterations: f64,
 }
 
+/// Per-step times of windows of 2000 steps, run for a wall time.
+struct StepWindows {
+    /// Seconds per step of each window, sorted.
+    windows: Vec<f64>,
+    steps: u64,
+    /// Wall time of all the windows, s.
+    seconds: f64,
+}
+
+impl StepWindows {
+    /// Runs `step` in windows of 2000 until `seconds` of wall time have passed (at least one
+    /// window).
+    fn time(seconds: f64, mut step: impl FnMut() -> Result<()>) -> Result<Self> {
+        let start = std::time::Instant::now();
+        let mut windows = Vec::new();
+        let mut steps = 0;
+        while windows.is_empty() || start.elapsed().as_secs_f64() < seconds {
+            let w = std::time::Instant::now();
+            for _ in 0..2000 {
+                step()?;
+            }
+            windows.push(w.elapsed().as_secs_f64() / 2000.0);
+            steps += 2000;
+        }
+        windows.sort_by(f64::total_cmp);
+        Ok(Self {
+            windows,
+            steps,
+            seconds: start.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// The step a sweep's speeds take: the same integration, watching only what a sweep reads at
+/// each step (the output displacement and the joint's relative rotations), on the modal form
+/// of Newmark's map where the model allows it.
+#[derive(Serialize)]
+struct SweepStepBench {
+    /// Whether the steps ran on the modal form (false: the plain step, as in `newmark`).
+    modal: bool,
+    /// Displacements kept current at each step.
+    watched: usize,
+    steps: u64,
+    steps_per_second: f64,
+    microseconds_per_step: f64,
+    best_microseconds_per_step: f64,
+    worst_microseconds_per_step: f64,
+}
+
+/// Times the sweep's step (see [`SweepStepBench`]) on `integ`, already past its start
+/// transient, watching what `bench_sweep`'s sweep watches.
+fn bench_sweep_step(
+    model: &Model,
+    integ: &mut rotorscope::solver::newmark::Integrator,
+    seconds: f64,
+) -> Result<SweepStepBench> {
+    let (ri, n, _) = model.first_joint().context("paper-study has a joint")?;
+    let dofs = JointWatch::new(model).watch_dofs(model.node(ri, n).index * DOF_PER_NODE);
+    let mut run = integ.watching(&dofs)?;
+    let modal = run.is_modal();
+    let t = StepWindows::time(seconds, || Ok(run.step()?))?;
+    let median = t.windows[t.windows.len() / 2];
+    Ok(SweepStepBench {
+        modal,
+        watched: dofs.len(),
+        steps: t.steps,
+        steps_per_second: 1.0 / median,
+        microseconds_per_step: 1e6 * median,
+        best_microseconds_per_step: 1e6 * t.windows[0],
+        worst_microseconds_per_step: 1e6 * t.windows[t.windows.len() - 1],
+    })
+}
+
 fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
@@ -529,21 +603,14 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     // Windows of 2000 steps; the median window is reported (robust to other load on the
     // machine), with the best and worst windows beside it.
-    let start = std::time::Instant::now();
-    let mut steps = 0u64;
     let mut iters = 0u64;
-    let mut windows = Vec::new();
-    while start.elapsed().as_secs_f64() < seconds {
-        let w = std::time::Instant::now();
-        for _ in 0..2000 {
-            integ.step()?;
-            iters += integ.last_iterations() as u64;
-        }
-        windows.push(w.elapsed().as_secs_f64() / 2000.0);
-        steps += 2000;
-    }
-    let secs = start.elapsed().as_secs_f64();
-    windows.sort_by(f64::total_cmp);
+    let plain = StepWindows::time(seconds, || {
+        integ.step()?;
+        iters += integ.last_iterations() as u64;
+        Ok(())
+    })?;
+    let sweep_step = bench_sweep_step(&model, &mut integ, seconds)?;
+    let (steps, secs, windows) = (plain.steps, plain.seconds, plain.windows);
     let median = windows[windows.len() / 2];
     let sps = 1.0 / median;
     let sweep = if sweep {
@@ -583,6 +650,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         machine: machine(),
         threads: 1,
         sweep,
+        sweep_step,
         newmark: NewmarkBench {
             scenario: model.name.clone(),
             hp_rpm: rpm,
@@ -625,6 +693,21 @@ fn print_report(report: &BenchReport) -> Result<()> {
         n.worst_microseconds_per_step,
         n.real_time_factor,
         n.mean_newton_iterations
+    );
+    let w = &report.sweep_step;
+    outln!(
+        "the sweep's step (the same run watching {} displacements, {}): {:.0} steps/s, {:.2} \
+         us/step (best {:.2}, worst {:.2})",
+        w.watched,
+        if w.modal {
+            "on the modal form"
+        } else {
+            "the plain step: this model has no modal form"
+        },
+        w.steps_per_second,
+        w.microseconds_per_step,
+        w.best_microseconds_per_step,
+        w.worst_microseconds_per_step
     );
     if let Some(s) = &report.sweep {
         outln!(

@@ -24,11 +24,17 @@ struct Figure {
     higher_is_better: bool,
 }
 
-const FIGURES: [Figure; 5] = [
+const FIGURES: [Figure; 6] = [
     Figure {
         name: "Newmark steps/s (paper-study 3000 rpm, 1 thread, median window)",
         unit: "steps/s",
         pointer: "/newmark/steps_per_second",
+        higher_is_better: true,
+    },
+    Figure {
+        name: "the sweep's steps/s (the same run, watching a sweep's outputs)",
+        unit: "steps/s",
+        pointer: "/sweep_step/steps_per_second",
         higher_is_better: true,
     },
     Figure {
