@@ -336,6 +336,159 @@ fn lu_solve_n<const N: usize>(a: &[f64], pivots: &[usize], b: &mut [f64]) {
     }
 }
 
+/// The shape `[n0, n1, nb]` of a Newton Jacobian in *arrowhead* form: two diagonal blocks of
+/// `n0` and `n1` unknowns with no coupling between them (the relative coordinates of two
+/// rotors' own bearings and joints: the rotors' linear parts are separate blocks of `K̂`), and a
+/// border of `nb` unknowns coupled to both (the intershaft bearings),
+/// `J = [[A₀, 0, B₀], [0, A₁, B₁], [E₀, E₁, F]]`.
+pub type ArrowShape = [usize; 3];
+
+/// Whether [`arrow_lu_factor`] is compiled for `shape` (the sizes of two-rotor models with
+/// one or two bearings or joints per rotor and one intershaft bearing).
+pub fn arrow_supported(shape: ArrowShape) -> bool {
+    matches!(shape, [2 | 4, 2 | 4, 2])
+}
+
+/// Length of the factors' buffer of [`arrow_lu_factor`] for `shape`.
+pub fn arrow_lu_len([n0, n1, nb]: ArrowShape) -> usize {
+    n0 * n0 + n1 * n1 + (n0 + n1) * nb + nb * nb
+}
+
+/// Factors the column-major arrowhead Jacobian `j` (`n × n`, `n = n0 + n1 + nb`, see
+/// [`ArrowShape`]; its blocks between the two rotors are taken as zero) by block elimination:
+/// `A₀ = L₀U₀` and `A₁ = L₁U₁` (partial pivoting within each), `X₀ = A₀⁻¹B₀`, `X₁ = A₁⁻¹B₁`
+/// and the border's Schur complement `S = F − E₀X₀ − E₁X₁ = L_S U_S`, into `lu`
+/// (`[A₀ | A₁ | X₀ | X₁ | S]`, [`arrow_lu_len`] long) and `pivots` (`n`). `j` is left as it is
+/// (the solves read `E₀`, `E₁` from it). Returns false if a block or `S` is singular, or if
+/// `shape` is not one [`arrow_supported`] accepts. Costs about a third of the dense LU of the
+/// same `n` (no elimination across the zero blocks).
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub fn arrow_lu_factor(shape: ArrowShape, j: &[f64], lu: &mut [f64], pivots: &mut [usize]) -> bool {
+    match shape {
+        [2, 2, 2] => arrow_factor_n::<2, 2, 2>(j, lu, pivots),
+        [2, 4, 2] => arrow_factor_n::<2, 4, 2>(j, lu, pivots),
+        [4, 2, 2] => arrow_factor_n::<4, 2, 2>(j, lu, pivots),
+        [4, 4, 2] => arrow_factor_n::<4, 4, 2>(j, lu, pivots),
+        _ => false,
+    }
+}
+
+/// Solves `j x = b` in place with the factors of [`arrow_lu_factor`] (same `shape`, `j`).
+#[multiversion(targets("x86_64+avx2+fma"))]
+pub fn arrow_lu_solve(shape: ArrowShape, j: &[f64], lu: &[f64], pivots: &[usize], b: &mut [f64]) {
+    match shape {
+        [2, 2, 2] => arrow_solve_n::<2, 2, 2>(j, lu, pivots, b),
+        [2, 4, 2] => arrow_solve_n::<2, 4, 2>(j, lu, pivots, b),
+        [4, 2, 2] => arrow_solve_n::<4, 2, 2>(j, lu, pivots, b),
+        [4, 4, 2] => arrow_solve_n::<4, 4, 2>(j, lu, pivots, b),
+        _ => {}
+    }
+}
+
+/// The factors' parts `(A₀, A₁, X₀, X₁, S)` in `lu` (see [`arrow_lu_factor`]).
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn arrow_parts<const N0: usize, const N1: usize, const NB: usize>(
+    lu: &mut [f64],
+) -> (&mut [f64], &mut [f64], &mut [f64], &mut [f64], &mut [f64]) {
+    let (a0, rest) = lu.split_at_mut(N0 * N0);
+    let (a1, rest) = rest.split_at_mut(N1 * N1);
+    let (x0, rest) = rest.split_at_mut(N0 * NB);
+    let (x1, rest) = rest.split_at_mut(N1 * NB);
+    (a0, a1, x0, x1, &mut rest[..NB * NB])
+}
+
+#[inline(always)]
+fn arrow_factor_n<const N0: usize, const N1: usize, const NB: usize>(
+    j: &[f64],
+    lu: &mut [f64],
+    pivots: &mut [usize],
+) -> bool {
+    let n = N0 + N1 + NB;
+    let (j, lu, pivots) = (&j[..n * n], &mut lu[..], &mut pivots[..n]);
+    let (a0, a1, x0, x1, s) = arrow_parts::<N0, N1, NB>(lu);
+    let (p0, rest) = pivots.split_at_mut(N0);
+    let (p1, pb) = rest.split_at_mut(N1);
+    for c in 0..N0 {
+        a0[c * N0..][..N0].copy_from_slice(&j[c * n..][..N0]);
+    }
+    for c in 0..N1 {
+        a1[c * N1..][..N1].copy_from_slice(&j[(N0 + c) * n + N0..][..N1]);
+    }
+    if !lu_factor_n::<N0>(a0, p0) || !lu_factor_n::<N1>(a1, p1) {
+        return false;
+    }
+    let ob = N0 + N1;
+    for c in 0..NB {
+        let col = &j[(ob + c) * n..][..n];
+        let (x0c, x1c, sc) = (
+            &mut x0[c * N0..][..N0],
+            &mut x1[c * N1..][..N1],
+            &mut s[c * NB..][..NB],
+        );
+        x0c.copy_from_slice(&col[..N0]);
+        x1c.copy_from_slice(&col[N0..ob]);
+        sc.copy_from_slice(&col[ob..]);
+        lu_solve_n::<N0>(a0, p0, x0c);
+        lu_solve_n::<N1>(a1, p1, x1c);
+        for k in 0..N0 {
+            let e = &j[k * n + ob..][..NB];
+            for i in 0..NB {
+                sc[i] = (-e[i]).mul_add(x0c[k], sc[i]);
+            }
+        }
+        for k in 0..N1 {
+            let e = &j[(N0 + k) * n + ob..][..NB];
+            for i in 0..NB {
+                sc[i] = (-e[i]).mul_add(x1c[k], sc[i]);
+            }
+        }
+    }
+    lu_factor_n::<NB>(s, pb)
+}
+
+#[inline(always)]
+fn arrow_solve_n<const N0: usize, const N1: usize, const NB: usize>(
+    j: &[f64],
+    lu: &[f64],
+    pivots: &[usize],
+    b: &mut [f64],
+) {
+    let n = N0 + N1 + NB;
+    let ob = N0 + N1;
+    let (j, pivots, b) = (&j[..n * n], &pivots[..n], &mut b[..n]);
+    let (a0, rest) = lu.split_at(N0 * N0);
+    let (a1, rest) = rest.split_at(N1 * N1);
+    let (x0, rest) = rest.split_at(N0 * NB);
+    let (x1, s) = rest.split_at(N1 * NB);
+    let (b0, rest) = b.split_at_mut(N0);
+    let (b1, bb) = rest.split_at_mut(N1);
+    lu_solve_n::<N0>(a0, &pivots[..N0], b0);
+    lu_solve_n::<N1>(a1, &pivots[N0..ob], b1);
+    for k in 0..N0 {
+        let e = &j[k * n + ob..][..NB];
+        for i in 0..NB {
+            bb[i] = (-e[i]).mul_add(b0[k], bb[i]);
+        }
+    }
+    for k in 0..N1 {
+        let e = &j[(N0 + k) * n + ob..][..NB];
+        for i in 0..NB {
+            bb[i] = (-e[i]).mul_add(b1[k], bb[i]);
+        }
+    }
+    lu_solve_n::<NB>(s, &pivots[ob..], bb);
+    for c in 0..NB {
+        let (x0c, x1c) = (&x0[c * N0..][..N0], &x1[c * N1..][..N1]);
+        for i in 0..N0 {
+            b0[i] = (-x0c[i]).mul_add(bb[c], b0[i]);
+        }
+        for i in 0..N1 {
+            b1[i] = (-x1c[i]).mul_add(bb[c], b1[i]);
+        }
+    }
+}
+
 /// [`lu_factor_colmajor`] for any size.
 #[inline(always)]
 fn lu_factor_any(a: &mut [f64], pivots: &mut [usize]) -> bool {
@@ -555,6 +708,69 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn the_arrowhead_lu_solves_what_the_dense_lu_solves() {
+        // Every compiled shape; zero diagonals inside the blocks force pivoting there, and the
+        // blocks between the two rotors are zero as in a Jacobian of that form.
+        for shape in [[2, 2, 2], [2, 4, 2], [4, 2, 2], [4, 4, 2]] {
+            assert!(arrow_supported(shape));
+            let [n0, n1, _] = shape;
+            let n: usize = shape.iter().sum();
+            let group = |i: usize| usize::from(i >= n0) + usize::from(i >= n0 + n1);
+            let j0: Vec<f64> = (0..n * n)
+                .map(|k| {
+                    let (i, j) = (k % n, k / n);
+                    let (gi, gj) = (group(i), group(j));
+                    if gi + gj == 1 && gi != 2 && gj != 2 || i == j && gi < 2 {
+                        0.0
+                    } else {
+                        ((k as f64) * 0.731).sin() + if i == j { 2.0 } else { 0.0 }
+                    }
+                })
+                .collect();
+            let x: Vec<f64> = (0..n).map(|i| (i as f64 * 1.7).cos()).collect();
+            let b: Vec<f64> = (0..n)
+                .map(|i| (0..n).map(|j| j0[j * n + i] * x[j]).sum())
+                .collect();
+            let (mut lu, mut piv) = (vec![0.0; arrow_lu_len(shape)], vec![0; n]);
+            assert!(arrow_lu_factor(shape, &j0, &mut lu, &mut piv), "{shape:?}");
+            let mut y = b.clone();
+            arrow_lu_solve(shape, &j0, &lu, &piv, &mut y);
+            let (mut a, mut dpiv, mut z) = (j0.clone(), vec![0; n], b.clone());
+            assert!(lu_factor_colmajor(&mut a, &mut dpiv));
+            lu_solve_colmajor(&a, &dpiv, &mut z);
+            for i in 0..n {
+                assert!(
+                    (y[i] - x[i]).abs() < 1e-12,
+                    "{shape:?}: x[{i}] = {} not {}",
+                    y[i],
+                    x[i]
+                );
+                assert!(
+                    (y[i] - z[i]).abs() < 1e-12,
+                    "{shape:?}: {} against {}",
+                    y[i],
+                    z[i]
+                );
+            }
+        }
+        // A singular block (a zero column in A₁) and a shape it is not compiled for.
+        let shape = [2, 2, 2];
+        let mut j: Vec<f64> = (0..36)
+            .map(|k| if k % 7 == 0 { 1.0 } else { 0.0 })
+            .collect();
+        j[2 * 6 + 2] = 0.0;
+        let (mut lu, mut piv) = (vec![0.0; arrow_lu_len(shape)], vec![0; 6]);
+        assert!(!arrow_lu_factor(shape, &j, &mut lu, &mut piv));
+        assert!(!arrow_supported([6, 2, 2]));
+        assert!(!arrow_lu_factor(
+            [6, 2, 2],
+            &vec![0.0; 100],
+            &mut [0.0; 200],
+            &mut [0; 10]
+        ));
     }
 
     #[test]

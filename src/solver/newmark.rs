@@ -23,8 +23,9 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::kernels::{
-    complex_propagate, gemv_colmajor, jacobian_colmajor, lu_factor_colmajor, lu_solve_colmajor,
-    newmark_correct, newmark_predict,
+    ArrowShape, arrow_lu_factor, arrow_lu_len, arrow_lu_solve, arrow_supported, complex_propagate,
+    gemv_colmajor, jacobian_colmajor, lu_factor_colmajor, lu_solve_colmajor, newmark_correct,
+    newmark_predict,
 };
 use nalgebra_sparse::CsrMatrix;
 
@@ -385,9 +386,18 @@ pub struct Integrator {
     vrel: Vec<f64>,
     rho: Vec<f64>,
     delta: Vec<f64>,
-    /// Newton's Jacobian, column-major; its LU factors after a correction.
+    /// Newton's Jacobian, column-major; its LU factors after a correction that took the dense
+    /// LU.
     jac: Vec<f64>,
     pivots: Vec<usize>,
+    /// The Jacobian's arrowhead shape, where the elements were put in that order (see
+    /// [`arrow_order`]): its LU then skips the zero blocks between the rotors.
+    arrow: Option<ArrowShape>,
+    /// The arrowhead LU's factors ([`arrow_lu_factor`]).
+    arrow_lu: Vec<f64>,
+    /// Whether the last factorisation was the dense one (in `jac`): an arrowhead whose block
+    /// was singular, or a Jacobian of no arrowhead shape.
+    dense_factors: bool,
     /// Each element's ball directions at the step's cage angle (empty but for Hertz bearings).
     balls: Vec<BallDirs>,
     /// Sines and cosines of the rotors' and cages' angles, turned step by step.
@@ -554,6 +564,61 @@ fn nonlinear_elements(model: &Model) -> Vec<NlElement> {
     elements
 }
 
+/// The elements in the order that makes Newton's Jacobian an arrowhead ([`ArrowShape`]), with
+/// its shape: first those acting within the first linear block that has any (a rotor's bearings
+/// to ground and its joints), then those within a second one, then those between blocks (the
+/// intershaft bearings). The relative coordinates of elements on different blocks are not
+/// coupled by `K̂⁻¹`, whose blocks are separate, so `J = I + T ∂φ/∂d` is zero between the two
+/// groups. `Err` gives the elements back in their order where the model has no such form (one
+/// rotor, a third block with elements, nothing between the blocks) or no kernel of its size.
+fn arrow_order(
+    elements: Vec<NlElement>,
+    blocks: &[(usize, usize)],
+) -> Result<(Vec<NlElement>, ArrowShape), Vec<NlElement>> {
+    let block_of = |dof: usize| {
+        blocks
+            .iter()
+            .position(|&(off, len)| (off..off + len).contains(&dof))
+    };
+    // The block an element acts within, or None for one between two blocks.
+    let within: Vec<Option<usize>> = elements
+        .iter()
+        .map(|e| {
+            let a = block_of(e.a[0]);
+            match e.b {
+                None => a,
+                Some(b) if block_of(b[0]) == a => a,
+                Some(_) => None,
+            }
+        })
+        .collect();
+    let mut groups: Vec<usize> = Vec::new();
+    for &b in within.iter().flatten() {
+        if !groups.contains(&b) {
+            groups.push(b);
+        }
+    }
+    let count = |g: Option<usize>| 2 * within.iter().filter(|w| **w == g).count();
+    let &[g0, g1] = groups.as_slice() else {
+        return Err(elements);
+    };
+    let shape = [count(Some(g0)), count(Some(g1)), count(None)];
+    if !arrow_supported(shape) {
+        return Err(elements);
+    }
+    let mut keyed: Vec<(usize, NlElement)> = within
+        .iter()
+        .map(|w| match *w {
+            Some(b) if b == g0 => 0,
+            Some(_) => 1,
+            None => 2,
+        })
+        .zip(elements)
+        .collect();
+    keyed.sort_by_key(|(k, _)| *k);
+    Ok((keyed.into_iter().map(|(_, e)| e).collect(), shape))
+}
+
 impl Integrator {
     /// Prepares a run of `model` under `profile`, starting at rest (q = q̇ = 0) at t = 0.
     pub fn new(model: &Model, profile: SpeedProfile) -> Result<Self, SolverError> {
@@ -576,7 +641,16 @@ impl Integrator {
             g_ref = &g_ref + &(g * r.speed_ratio);
         }
 
-        let elements = nonlinear_elements(model);
+        let block_dofs: Vec<(usize, usize)> = sys
+            .rotor_dofs
+            .iter()
+            .chain(&sys.support_dofs)
+            .copied()
+            .collect();
+        let (elements, arrow) = match arrow_order(nonlinear_elements(model), &block_dofs) {
+            Ok((e, shape)) => (e, Some(shape)),
+            Err(e) => (e, None),
+        };
         let nr = 2 * elements.len();
         let tables = model
             .bearings
@@ -622,12 +696,7 @@ impl Integrator {
             omega_factored: f64::NAN,
             blocks: Vec::new(),
             dense_only: false,
-            block_dofs: sys
-                .rotor_dofs
-                .iter()
-                .chain(&sys.support_dofs)
-                .copied()
-                .collect(),
+            block_dofs,
             block_names: model
                 .rotors
                 .iter()
@@ -665,6 +734,9 @@ impl Integrator {
             delta: vec![0.0; nr],
             jac: vec![0.0; nr * nr],
             pivots: vec![0; nr],
+            arrow,
+            arrow_lu: vec![0.0; arrow.map(arrow_lu_len).unwrap_or(0)],
+            dense_factors: true,
             history: [vec![0.0; nr], vec![0.0; nr], vec![0.0; nr]],
             history_len: 0,
             mass_chol: None,
@@ -944,8 +1016,9 @@ impl Integrator {
         // before there is a history, the linear predictor corrected by the last forces.
         if self.history_len >= 3 {
             let [h0, h1, h2] = &self.history;
+            let (d, h0, h1, h2) = (&mut self.d[..nr], &h0[..nr], &h1[..nr], &h2[..nr]);
             for i in 0..nr {
-                self.d[i] = 3.0 * h0[i] - 3.0 * h1[i] + h2[i];
+                d[i] = 3.0 * h0[i] - 3.0 * h1[i] + h2[i];
             }
         } else {
             self.d.copy_from_slice(&self.dlin);
@@ -966,8 +1039,9 @@ impl Integrator {
             // check's, forces only, and the tangent is evaluated only if Newton goes on.
             self.evaluate(a1, it == 0);
             // ρ(d) = d − d_lin + T φ(d)
-            for ((r, d), dl) in self.rho.iter_mut().zip(&self.d).zip(&self.dlin) {
-                *r = d - dl;
+            let (r, d, dl) = (&mut self.rho[..nr], &self.d[..nr], &self.dlin[..nr]);
+            for i in 0..nr {
+                r[i] = d[i] - dl[i];
             }
             gemv_colmajor(
                 &self.t_mat,
@@ -1003,7 +1077,9 @@ impl Integrator {
         }
         self.iterations = it;
         if converged {
-            self.history.rotate_right(1);
+            // `rotate_right(1)` by two swaps of the buffers (the general rotation costs more).
+            self.history.swap(1, 2);
+            self.history.swap(0, 1);
             self.history[0].copy_from_slice(&self.d);
             self.history_len = (self.history_len + 1).min(3);
         } else {
@@ -1024,9 +1100,21 @@ impl Integrator {
     /// elements with zero tangent (a bearing out of contact, a joint below Φ0) are unit
     /// columns of `J`; the LU takes them as they are.
     fn newton_correction(&mut self) -> bool {
-        if !lu_factor_colmajor(&mut self.jac, &mut self.pivots) {
-            return false;
-        }
+        self.dense_factors = match self.arrow {
+            Some(shape)
+                if arrow_lu_factor(shape, &self.jac, &mut self.arrow_lu, &mut self.pivots) =>
+            {
+                false
+            }
+            // A singular block of the arrowhead need not make `J` singular: the dense LU
+            // pivots across the blocks.
+            _ => {
+                if !lu_factor_colmajor(&mut self.jac, &mut self.pivots) {
+                    return false;
+                }
+                true
+            }
+        };
         self.solve_with_factors();
         for (d, dl) in self.d.iter_mut().zip(&self.delta) {
             *d += dl;
@@ -1039,7 +1127,18 @@ impl Integrator {
         for (x, r) in self.delta.iter_mut().zip(&self.rho) {
             *x = -r;
         }
-        lu_solve_colmajor(&self.jac, &self.pivots, &mut self.delta);
+        match self.arrow {
+            Some(shape) if !self.dense_factors => {
+                arrow_lu_solve(
+                    shape,
+                    &self.jac,
+                    &self.arrow_lu,
+                    &self.pivots,
+                    &mut self.delta,
+                );
+            }
+            _ => lu_solve_colmajor(&self.jac, &self.pivots, &mut self.delta),
+        }
     }
 
     /// `J = I + T ∂φ/∂d` (column-major), from the elements' 2×2 tangents.
@@ -1050,26 +1149,25 @@ impl Integrator {
     /// Evaluates every element at the current `d`; fills `phi` and `evals` (a Hertz bearing's
     /// tangent only if `tangent`).
     fn evaluate(&mut self, a1: f64, tangent: bool) {
-        for (k, ((e, out), sc)) in self
+        for (((((e, out), sc), d), vr), phi) in self
             .elements
             .iter()
             .zip(self.evals.iter_mut())
             .zip(&self.balls)
-            .enumerate()
+            .zip(self.d.chunks_exact(2))
+            .zip(self.vrel.chunks_exact(2))
+            .zip(self.phi.as_mut_slice().chunks_exact_mut(2))
         {
-            let d = [self.d[2 * k], self.d[2 * k + 1]];
-            let dd = [
-                a1 * d[0] + self.vrel[2 * k],
-                a1 * d[1] + self.vrel[2 * k + 1],
-            ];
+            let d = [d[0], d[1]];
+            let dd = [a1 * d[0] + vr[0], a1 * d[1] + vr[1]];
             match e.kind {
                 // Forces alone: the tangent stays that of the last full evaluation.
                 NlKind::Hertz { .. } if !tangent => out.f = e.eval_force(d, dd, sc),
                 // A joint or linear element costs no more whole (and the joint's Φ is kept).
                 _ => *out = e.eval(d, dd, sc, a1),
             }
-            self.phi[2 * k] = out.f[0];
-            self.phi[2 * k + 1] = out.f[1];
+            phi[0] = out.f[0];
+            phi[1] = out.f[1];
         }
     }
 
@@ -1430,9 +1528,11 @@ impl Integrator {
         modal.predict(&mut self.dlin);
         // The rates' known part `−P z2` from the elements' own Newmark state (P is linear).
         let [a0, a1, a2, a3, a4, a5, a6, a7] = self.c;
+        let nr = self.d.len();
         let [rd, rv, ra] = &self.rel;
-        for (((x, d), v), a) in self.vrel.iter_mut().zip(rd).zip(rv).zip(ra) {
-            *x = -(a1 * d + a4 * v + a5 * a);
+        let (x, rd, rv, ra) = (&mut self.vrel[..nr], &rd[..nr], &rv[..nr], &ra[..nr]);
+        for i in 0..nr {
+            x[i] = -(a1 * rd[i] + a4 * rv[i] + a5 * ra[i]);
         }
         if self.d.is_empty() {
             self.iterations = 0;
@@ -1441,19 +1541,14 @@ impl Integrator {
         }
         // `P q_{n+1} = d_lin − T φ = d − ρ`, and Newmark's update of its rate and acceleration.
         let [rd, rv, ra] = &mut self.rel;
-        for ((((d, r), pd), pv), pa) in self
-            .d
-            .iter()
-            .zip(&self.rho)
-            .zip(rd.iter_mut())
-            .zip(rv.iter_mut())
-            .zip(ra.iter_mut())
-        {
-            let dq = d - r;
-            let acc = a0 * (dq - *pd) - a2 * *pv - a3 * *pa;
-            *pv += a6 * *pa + a7 * acc;
-            *pa = acc;
-            *pd = dq;
+        let (d, r) = (&self.d[..nr], &self.rho[..nr]);
+        let (pd, pv, pa) = (&mut rd[..nr], &mut rv[..nr], &mut ra[..nr]);
+        for i in 0..nr {
+            let dq = d[i] - r[i];
+            let acc = a0 * (dq - pd[i]) - a2 * pv[i] - a3 * pa[i];
+            pv[i] += a6 * pa[i] + a7 * acc;
+            pa[i] = acc;
+            pd[i] = dq;
         }
         modal.advance(self.phi.as_slice());
         self.t = t1;
@@ -1494,8 +1589,11 @@ impl Integrator {
     }
 }
 
+/// The largest `|a_i|` (0 for none; NaNs are passed over, as `f64::max` does, but in one
+/// `max` instruction per entry).
 fn amax(a: &[f64]) -> f64 {
-    a.iter().fold(0.0, |m, x| m.max(x.abs()))
+    a.iter()
+        .fold(0.0, |m, x| if x.abs() > m { x.abs() } else { m })
 }
 
 #[cfg(test)]
@@ -1597,6 +1695,64 @@ mod tests {
                 "{dw:e} {dq:e} {dv:e}"
             );
         }
+        Ok(())
+    }
+
+    #[test]
+    fn newtons_arrowhead_lu_follows_the_dense_one_to_round_off() -> TestResult {
+        // paper-study's elements: the LP's two bearings, the HP's bearing and joint, and the
+        // intershaft bearing between them, in that order for the arrowhead LU.
+        let model = presets::load("paper-study", &[])?;
+        let profile = SpeedProfile::Constant { rpm: 3000.0 };
+        let mut arrow = Integrator::new(&model, profile)?;
+        let names: Vec<&str> = arrow.elements().iter().map(|e| e.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "bearing 1",
+                "bearing 2",
+                "bearing 3",
+                "bolted joint HP:3-4",
+                "bearing 4"
+            ]
+        );
+        assert_eq!(arrow.arrow, Some([4, 4, 2]));
+        // The same elements, every Newton correction by the dense LU.
+        let mut dense = Integrator::new(&model, profile)?;
+        dense.arrow = None;
+        let (mut peak, mut diff, mut fdiff, mut fpeak) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        for _ in 0..1600 {
+            arrow.step()?;
+            dense.step()?;
+            assert!(!arrow.dense_factors, "the arrowhead LU was not taken");
+            peak = peak.max(dense.q().amax());
+            diff = diff.max((arrow.q() - dense.q()).amax());
+            fpeak = fpeak.max(dense.phi.amax());
+            fdiff = fdiff.max((&arrow.phi - &dense.phi).amax());
+        }
+        assert!(
+            peak > 1e-6 && fpeak > 1.0,
+            "it moved: {peak:e} m, {fpeak:e} N"
+        );
+        assert!(diff <= 1e-9 * peak, "q differ by {diff:e} m of {peak:e} m");
+        assert!(fdiff <= 1e-9 * fpeak, "φ differ by {fdiff:e} of {fpeak:e}");
+        Ok(())
+    }
+
+    #[test]
+    fn a_model_of_no_arrowhead_shape_keeps_its_element_order_and_the_dense_lu() -> TestResult {
+        // One rotor on two pedestals: both bearings act between two blocks (the shaft and a
+        // pedestal), and no block has elements of its own.
+        let model = presets::load("friswell-pedestals", &[])?;
+        let integ = Integrator::new(&model, SpeedProfile::Constant { rpm: 3000.0 })?;
+        assert_eq!(integ.arrow, None);
+        let names: Vec<&str> = integ.elements().iter().map(|e| e.name.as_str()).collect();
+        let original: Vec<String> = super::nonlinear_elements(&model)
+            .into_iter()
+            .map(|e| e.name)
+            .collect();
+        assert_eq!(names, ["bearing 1", "bearing 2"]);
+        assert_eq!(names, original);
         Ok(())
     }
 
