@@ -85,6 +85,11 @@ struct ModalBlock {
     uq: Vec<f64>,
     uv: Vec<f64>,
     kif: Vec<c64>,
+    /// The largest `|V_ij|` of each mode `j` over the displacements `i`, and the largest
+    /// `|K̂⁻¹F_ik|` of each input `k` over them: the displacements' bound of
+    /// [`Modal::bounded`].
+    uq_colmax: Vec<f64>,
+    kif_colmax: Vec<f64>,
     /// `V⁻¹`, `V⁻¹B₀`.
     vinv: Mat<c64>,
     vinv_b0: Mat<c64>,
@@ -475,6 +480,12 @@ impl Modal {
             w: [vec![0.0; 2 * nm], vec![0.0; 2 * nm]],
             cur: 0,
             lam_c,
+            uq_colmax: (0..2 * m)
+                .map(|j| (0..m).fold(0.0, |a: f64, i| a.max(uq[(i, j)].norm())))
+                .collect(),
+            kif_colmax: (0..nin)
+                .map(|k| (0..m).fold(0.0, |a: f64, i| a.max(kif[(i, k)].norm())))
+                .collect(),
             uq: split_rows(&uq),
             uv: split_rows(&uv),
             kif: (0..m)
@@ -608,6 +619,48 @@ impl Modal {
     /// The watched displacements after the last step, in the order they were given.
     pub(super) fn values(&self) -> &[f64] {
         &self.values
+    }
+
+    /// Whether every displacement after the last step is finite and at most `limit` in size,
+    /// by a bound that needs no read-out: `|q_i| ≤ Σ_j max_i|V_ij| |w_j| + Σ_k max_i|K̂⁻¹F_ik|
+    /// |g_k|` (complex moduli, each at least the size of its `x` and `y`). False where the bound
+    /// is above `limit` (or not finite): then only [`Modal::read_out`] tells. Only after a step.
+    pub(super) fn bounded(&self, limit: f64) -> bool {
+        self.bound() <= limit
+    }
+
+    /// The bound of [`Modal::bounded`] on every displacement (m or rad; NaN if the state is).
+    pub(super) fn bound(&self) -> f64 {
+        self.blocks.iter().fold(0.0, |worst, b| {
+            let prev = &b.w[1 - b.cur];
+            let (wr, wi) = prev.split_at(b.nm);
+            let modes = b
+                .uq_colmax
+                .iter()
+                .zip(wr)
+                .zip(wi)
+                .fold(0.0, |s, ((c, r), i)| s + c * (r * r + i * i).sqrt());
+            let inputs = b
+                .kif_colmax
+                .iter()
+                .zip(b.g.chunks_exact(2))
+                .fold(0.0, |s, (c, g)| s + c * (g[0] * g[0] + g[1] * g[1]).sqrt());
+            let here: f64 = modes + inputs;
+            if here.is_nan() || here > worst {
+                here
+            } else {
+                worst
+            }
+        })
+    }
+
+    /// Makes one mode's state NaN (to test the checks).
+    #[cfg(test)]
+    pub(super) fn poison(&mut self) {
+        for b in &mut self.blocks {
+            b.w[0][1] = f64::NAN;
+            b.w[1][1] = f64::NAN;
+        }
     }
 
     /// Writes the displacements (and, if `v` is given, the velocities) after the last step

@@ -1554,7 +1554,9 @@ impl Integrator {
         self.t = t1;
         self.step += 1;
         let small = |x: &[f64]| x.iter().all(|x| x.abs() <= DIVERGENCE_LIMIT);
-        if !small(&self.d) || !small(modal.values()) || self.step.is_multiple_of(MODAL_CHECK_EVERY)
+        if !small(&self.d)
+            || !small(modal.values())
+            || self.step.is_multiple_of(MODAL_CHECK_EVERY) && !modal.bounded(DIVERGENCE_LIMIT)
         {
             modal.read_out(&mut self.q, None, a1);
             self.check_finite()?;
@@ -1695,6 +1697,45 @@ mod tests {
                 "{dw:e} {dq:e} {dv:e}"
             );
         }
+        Ok(())
+    }
+
+    #[test]
+    fn the_modal_forms_bound_holds_every_displacement_and_spares_the_read_out() -> TestResult {
+        // paper-study from rest at 3000 rpm (the start transient, then steady whirl), watched
+        // as a sweep watches it: at every step the bound is at least every displacement, and
+        // small enough that the periodic divergence check needs no read-out of them.
+        let model = presets::load("paper-study", &[])?;
+        let mut integ = Integrator::new(&model, SpeedProfile::Constant { rpm: 3000.0 })?;
+        let mut run = integ.watching(&[(8, None)])?;
+        assert!(run.is_modal());
+        let (mut worst_ratio, mut peak) = (f64::INFINITY, 0.0f64);
+        for _ in 0..3000 {
+            run.step()?;
+            let i = &mut *run.integ;
+            let mut modal = i.modal.take().ok_or("the modal form")?;
+            let bound = modal.bound();
+            modal.read_out(&mut i.q, None, i.c[1]);
+            i.modal = Some(modal);
+            let q = i.q.amax();
+            peak = peak.max(q);
+            assert!(
+                bound >= q,
+                "the bound {bound:e} is below a displacement {q:e}"
+            );
+            assert!(
+                bound <= super::DIVERGENCE_LIMIT,
+                "{bound:e}: a read-out every check"
+            );
+            worst_ratio = worst_ratio.min(q / bound);
+        }
+        assert!(peak > 1e-6, "the rotor moved: {peak:e} m");
+        // A state that is not finite is never taken as bounded.
+        let i = &mut *run.integ;
+        let modal = i.modal.as_mut().ok_or("the modal form")?;
+        modal.poison();
+        assert!(!modal.bounded(super::DIVERGENCE_LIMIT));
+        eprintln!("the largest displacement over the bound: at least {worst_ratio:.3e}");
         Ok(())
     }
 
