@@ -23,9 +23,8 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::kernels::{
-    ArrowShape, arrow_lu_factor, arrow_lu_len, arrow_lu_solve, arrow_supported, complex_propagate,
-    gemv_colmajor, jacobian_colmajor, lu_factor_colmajor, lu_solve_colmajor, newmark_correct,
-    newmark_predict,
+    complex_propagate, gemv_colmajor, jacobian_colmajor, lu_factor_colmajor, lu_solve_colmajor,
+    newmark_correct, newmark_predict,
 };
 use nalgebra_sparse::CsrMatrix;
 
@@ -386,18 +385,9 @@ pub struct Integrator {
     vrel: Vec<f64>,
     rho: Vec<f64>,
     delta: Vec<f64>,
-    /// Newton's Jacobian, column-major; its LU factors after a correction that took the dense
-    /// LU.
+    /// Newton's Jacobian, column-major; its LU factors after a correction.
     jac: Vec<f64>,
     pivots: Vec<usize>,
-    /// The Jacobian's arrowhead shape, where the elements were put in that order (see
-    /// [`arrow_order`]): its LU then skips the zero blocks between the rotors.
-    arrow: Option<ArrowShape>,
-    /// The arrowhead LU's factors ([`arrow_lu_factor`]).
-    arrow_lu: Vec<f64>,
-    /// Whether the last factorisation was the dense one (in `jac`): an arrowhead whose block
-    /// was singular, or a Jacobian of no arrowhead shape.
-    dense_factors: bool,
     /// Each element's ball directions at the step's cage angle (empty but for Hertz bearings).
     balls: Vec<BallDirs>,
     /// Sines and cosines of the rotors' and cages' angles, turned step by step.
@@ -564,61 +554,6 @@ fn nonlinear_elements(model: &Model) -> Vec<NlElement> {
     elements
 }
 
-/// The elements in the order that makes Newton's Jacobian an arrowhead ([`ArrowShape`]), with
-/// its shape: first those acting within the first linear block that has any (a rotor's bearings
-/// to ground and its joints), then those within a second one, then those between blocks (the
-/// intershaft bearings). The relative coordinates of elements on different blocks are not
-/// coupled by `K̂⁻¹`, whose blocks are separate, so `J = I + T ∂φ/∂d` is zero between the two
-/// groups. `Err` gives the elements back in their order where the model has no such form (one
-/// rotor, a third block with elements, nothing between the blocks) or no kernel of its size.
-fn arrow_order(
-    elements: Vec<NlElement>,
-    blocks: &[(usize, usize)],
-) -> Result<(Vec<NlElement>, ArrowShape), Vec<NlElement>> {
-    let block_of = |dof: usize| {
-        blocks
-            .iter()
-            .position(|&(off, len)| (off..off + len).contains(&dof))
-    };
-    // The block an element acts within, or None for one between two blocks.
-    let within: Vec<Option<usize>> = elements
-        .iter()
-        .map(|e| {
-            let a = block_of(e.a[0]);
-            match e.b {
-                None => a,
-                Some(b) if block_of(b[0]) == a => a,
-                Some(_) => None,
-            }
-        })
-        .collect();
-    let mut groups: Vec<usize> = Vec::new();
-    for &b in within.iter().flatten() {
-        if !groups.contains(&b) {
-            groups.push(b);
-        }
-    }
-    let count = |g: Option<usize>| 2 * within.iter().filter(|w| **w == g).count();
-    let &[g0, g1] = groups.as_slice() else {
-        return Err(elements);
-    };
-    let shape = [count(Some(g0)), count(Some(g1)), count(None)];
-    if !arrow_supported(shape) {
-        return Err(elements);
-    }
-    let mut keyed: Vec<(usize, NlElement)> = within
-        .iter()
-        .map(|w| match *w {
-            Some(b) if b == g0 => 0,
-            Some(_) => 1,
-            None => 2,
-        })
-        .zip(elements)
-        .collect();
-    keyed.sort_by_key(|(k, _)| *k);
-    Ok((keyed.into_iter().map(|(_, e)| e).collect(), shape))
-}
-
 impl Integrator {
     /// Prepares a run of `model` under `profile`, starting at rest (q = q̇ = 0) at t = 0.
     pub fn new(model: &Model, profile: SpeedProfile) -> Result<Self, SolverError> {
@@ -641,16 +576,7 @@ impl Integrator {
             g_ref = &g_ref + &(g * r.speed_ratio);
         }
 
-        let block_dofs: Vec<(usize, usize)> = sys
-            .rotor_dofs
-            .iter()
-            .chain(&sys.support_dofs)
-            .copied()
-            .collect();
-        let (elements, arrow) = match arrow_order(nonlinear_elements(model), &block_dofs) {
-            Ok((e, shape)) => (e, Some(shape)),
-            Err(e) => (e, None),
-        };
+        let elements = nonlinear_elements(model);
         let nr = 2 * elements.len();
         let tables = model
             .bearings
@@ -696,7 +622,12 @@ impl Integrator {
             omega_factored: f64::NAN,
             blocks: Vec::new(),
             dense_only: false,
-            block_dofs,
+            block_dofs: sys
+                .rotor_dofs
+                .iter()
+                .chain(&sys.support_dofs)
+                .copied()
+                .collect(),
             block_names: model
                 .rotors
                 .iter()
@@ -734,9 +665,6 @@ impl Integrator {
             delta: vec![0.0; nr],
             jac: vec![0.0; nr * nr],
             pivots: vec![0; nr],
-            arrow,
-            arrow_lu: vec![0.0; arrow.map(arrow_lu_len).unwrap_or(0)],
-            dense_factors: true,
             history: [vec![0.0; nr], vec![0.0; nr], vec![0.0; nr]],
             history_len: 0,
             mass_chol: None,
@@ -1100,21 +1028,9 @@ impl Integrator {
     /// elements with zero tangent (a bearing out of contact, a joint below Φ0) are unit
     /// columns of `J`; the LU takes them as they are.
     fn newton_correction(&mut self) -> bool {
-        self.dense_factors = match self.arrow {
-            Some(shape)
-                if arrow_lu_factor(shape, &self.jac, &mut self.arrow_lu, &mut self.pivots) =>
-            {
-                false
-            }
-            // A singular block of the arrowhead need not make `J` singular: the dense LU
-            // pivots across the blocks.
-            _ => {
-                if !lu_factor_colmajor(&mut self.jac, &mut self.pivots) {
-                    return false;
-                }
-                true
-            }
-        };
+        if !lu_factor_colmajor(&mut self.jac, &mut self.pivots) {
+            return false;
+        }
         self.solve_with_factors();
         for (d, dl) in self.d.iter_mut().zip(&self.delta) {
             *d += dl;
@@ -1127,18 +1043,7 @@ impl Integrator {
         for (x, r) in self.delta.iter_mut().zip(&self.rho) {
             *x = -r;
         }
-        match self.arrow {
-            Some(shape) if !self.dense_factors => {
-                arrow_lu_solve(
-                    shape,
-                    &self.jac,
-                    &self.arrow_lu,
-                    &self.pivots,
-                    &mut self.delta,
-                );
-            }
-            _ => lu_solve_colmajor(&self.jac, &self.pivots, &mut self.delta),
-        }
+        lu_solve_colmajor(&self.jac, &self.pivots, &mut self.delta);
     }
 
     /// `J = I + T ∂φ/∂d` (column-major), from the elements' 2×2 tangents.
@@ -1736,64 +1641,6 @@ mod tests {
         modal.poison();
         assert!(!modal.bounded(super::DIVERGENCE_LIMIT));
         eprintln!("the largest displacement over the bound: at least {worst_ratio:.3e}");
-        Ok(())
-    }
-
-    #[test]
-    fn newtons_arrowhead_lu_follows_the_dense_one_to_round_off() -> TestResult {
-        // paper-study's elements: the LP's two bearings, the HP's bearing and joint, and the
-        // intershaft bearing between them, in that order for the arrowhead LU.
-        let model = presets::load("paper-study", &[])?;
-        let profile = SpeedProfile::Constant { rpm: 3000.0 };
-        let mut arrow = Integrator::new(&model, profile)?;
-        let names: Vec<&str> = arrow.elements().iter().map(|e| e.name.as_str()).collect();
-        assert_eq!(
-            names,
-            [
-                "bearing 1",
-                "bearing 2",
-                "bearing 3",
-                "bolted joint HP:3-4",
-                "bearing 4"
-            ]
-        );
-        assert_eq!(arrow.arrow, Some([4, 4, 2]));
-        // The same elements, every Newton correction by the dense LU.
-        let mut dense = Integrator::new(&model, profile)?;
-        dense.arrow = None;
-        let (mut peak, mut diff, mut fdiff, mut fpeak) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-        for _ in 0..1600 {
-            arrow.step()?;
-            dense.step()?;
-            assert!(!arrow.dense_factors, "the arrowhead LU was not taken");
-            peak = peak.max(dense.q().amax());
-            diff = diff.max((arrow.q() - dense.q()).amax());
-            fpeak = fpeak.max(dense.phi.amax());
-            fdiff = fdiff.max((&arrow.phi - &dense.phi).amax());
-        }
-        assert!(
-            peak > 1e-6 && fpeak > 1.0,
-            "it moved: {peak:e} m, {fpeak:e} N"
-        );
-        assert!(diff <= 1e-9 * peak, "q differ by {diff:e} m of {peak:e} m");
-        assert!(fdiff <= 1e-9 * fpeak, "φ differ by {fdiff:e} of {fpeak:e}");
-        Ok(())
-    }
-
-    #[test]
-    fn a_model_of_no_arrowhead_shape_keeps_its_element_order_and_the_dense_lu() -> TestResult {
-        // One rotor on two pedestals: both bearings act between two blocks (the shaft and a
-        // pedestal), and no block has elements of its own.
-        let model = presets::load("friswell-pedestals", &[])?;
-        let integ = Integrator::new(&model, SpeedProfile::Constant { rpm: 3000.0 })?;
-        assert_eq!(integ.arrow, None);
-        let names: Vec<&str> = integ.elements().iter().map(|e| e.name.as_str()).collect();
-        let original: Vec<String> = super::nonlinear_elements(&model)
-            .into_iter()
-            .map(|e| e.name)
-            .collect();
-        assert_eq!(names, ["bearing 1", "bearing 2"]);
-        assert_eq!(names, original);
         Ok(())
     }
 
