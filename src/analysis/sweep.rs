@@ -15,7 +15,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use super::spectrum::SpectrumPlan;
-use crate::model::{DOF_PER_NODE, GlobalNode, Model, joint_angle, show};
+use crate::model::{DOF_PER_NODE, GlobalNode, Model, joint_angle, joint_angle_between, show};
 use crate::solver::newmark::{Integrator, SolverError, SpeedProfile, WatchDof};
 
 /// What a sweep does.
@@ -181,17 +181,20 @@ impl JointWatch {
 
     /// Takes in the displacements `q` of one step.
     pub fn observe(&mut self, q: &nalgebra::DVector<f64>) {
-        if let Some((a, b, _)) = &self.joint {
-            let (a, b) = (*a, *b);
-            self.observe_relative([q[a + 2] - q[b + 2], q[a + 3] - q[b + 3]]);
+        if let Some(&(a, b, _)) = self.joint.as_ref() {
+            self.observe_angle(joint_angle_between(q.as_slice(), a, b));
         }
     }
 
     /// Takes in the joint's relative rotations (rad) of one step, as
     /// [`JointWatch::watch_dofs`] lists them after the output.
     pub fn observe_relative(&mut self, rel: [f64; 2]) {
+        self.observe_angle(joint_angle(rel));
+    }
+
+    /// Takes in the joint's relative angle Φ (rad) of one step.
+    fn observe_angle(&mut self, phi: f64) {
         if let Some((_, _, j)) = &self.joint {
-            let phi = joint_angle(rel);
             let k = j.secant_stiffness(phi);
             self.k_min = self.k_min.min(k);
             self.k_max = self.k_max.max(k);

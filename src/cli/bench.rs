@@ -395,14 +395,13 @@ fn peak_rss_mib() -> f64 {
 fn bench_sweep(model: &Model, repeat: usize) -> Result<SweepBench> {
     let speeds: Vec<f64> = (0..511).map(|i| 900.0 + 10.0 * i as f64).collect();
     let threads = threads(None).min(DEFAULT_CHUNKS);
-    let (ri, n, _) = model.first_joint().context("paper-study has a joint")?;
     let spec = SweepSpec {
         speeds_rpm: speeds.clone(),
         settle_s: 0.4,
         first_settle_s: 3.0,
         record_s: 1.0,
         continuation: true,
-        output: model.node(ri, n),
+        output: sweep_output(model)?,
         fmax_hz: 500.0,
         chunks: DEFAULT_CHUNKS,
     };
@@ -494,6 +493,18 @@ impl StepWindows {
             seconds: start.elapsed().as_secs_f64(),
         })
     }
+
+    /// The median, best and worst window's time per step, µs.
+    fn microseconds(&self) -> [f64; 3] {
+        let w = &self.windows;
+        [w[w.len() / 2], w[0], w[w.len() - 1]].map(|x| 1e6 * x)
+    }
+}
+
+/// The node whose displacement the benchmarks' sweeps record: paper-study's joint's first node.
+fn sweep_output(model: &Model) -> Result<rotorscope::model::GlobalNode> {
+    let (ri, n, _) = model.first_joint().context("paper-study has a joint")?;
+    Ok(model.node(ri, n))
 }
 
 /// The step a sweep's speeds take: the same integration, watching only what a sweep reads at
@@ -519,20 +530,19 @@ fn bench_sweep_step(
     integ: &mut rotorscope::solver::newmark::Integrator,
     seconds: f64,
 ) -> Result<SweepStepBench> {
-    let (ri, n, _) = model.first_joint().context("paper-study has a joint")?;
-    let dofs = JointWatch::new(model).watch_dofs(model.node(ri, n).index * DOF_PER_NODE);
+    let dofs = JointWatch::new(model).watch_dofs(sweep_output(model)?.index * DOF_PER_NODE);
     let mut run = integ.watching(&dofs)?;
     let modal = run.is_modal();
     let t = StepWindows::time(seconds, || Ok(run.step()?))?;
-    let median = t.windows[t.windows.len() / 2];
+    let [median, best, worst] = t.microseconds();
     Ok(SweepStepBench {
         modal,
         watched: dofs.len(),
         steps: t.steps,
-        steps_per_second: 1.0 / median,
-        microseconds_per_step: 1e6 * median,
-        best_microseconds_per_step: 1e6 * t.windows[0],
-        worst_microseconds_per_step: 1e6 * t.windows[t.windows.len() - 1],
+        steps_per_second: 1e6 / median,
+        microseconds_per_step: median,
+        best_microseconds_per_step: best,
+        worst_microseconds_per_step: worst,
     })
 }
 
@@ -610,9 +620,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         Ok(())
     })?;
     let sweep_step = bench_sweep_step(&model, &mut integ, seconds)?;
-    let (steps, secs, windows) = (plain.steps, plain.seconds, plain.windows);
-    let median = windows[windows.len() / 2];
-    let sps = 1.0 / median;
+    let [median, best, worst] = plain.microseconds();
+    let (steps, secs, sps) = (plain.steps, plain.seconds, 1e6 / median);
     let sweep = if sweep {
         Some(bench_sweep(&model, args.repeat)?)
     } else {
@@ -660,9 +669,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             steps,
             seconds: secs,
             steps_per_second: sps,
-            microseconds_per_step: 1e6 * median,
-            best_microseconds_per_step: 1e6 * windows[0],
-            worst_microseconds_per_step: 1e6 * windows[windows.len() - 1],
+            microseconds_per_step: median,
+            best_microseconds_per_step: best,
+            worst_microseconds_per_step: worst,
             real_time_factor: sps * model.integrator.dt,
             mean_newton_iterations: iters as f64 / steps as f64,
         },

@@ -219,6 +219,13 @@ fn element_pair(e: &NlElement) -> (usize, Option<usize>) {
     (e.a[0] / 2, e.b.map(|b| b[0] / 2))
 }
 
+/// The largest modulus of each column of `x`.
+fn column_max(x: &Mat<c64>) -> Vec<f64> {
+    (0..x.ncols())
+        .map(|j| (0..x.nrows()).fold(0.0, |a: f64, i| a.max(x[(i, j)].norm())))
+        .collect()
+}
+
 /// `Σ sign · x[(i, ·)]` over the taps, as a row.
 fn tap_row(x: &Mat<c64>, taps: &[(usize, f64)], col: usize) -> c64 {
     taps.iter()
@@ -480,12 +487,8 @@ impl Modal {
             w: [vec![0.0; 2 * nm], vec![0.0; 2 * nm]],
             cur: 0,
             lam_c,
-            uq_colmax: (0..2 * m)
-                .map(|j| (0..m).fold(0.0, |a: f64, i| a.max(uq[(i, j)].norm())))
-                .collect(),
-            kif_colmax: (0..nin)
-                .map(|k| (0..m).fold(0.0, |a: f64, i| a.max(kif[(i, k)].norm())))
-                .collect(),
+            uq_colmax: column_max(&uq),
+            kif_colmax: column_max(&kif),
             uq: split_rows(&uq),
             uv: split_rows(&uv),
             kif: (0..m)
