@@ -44,6 +44,9 @@ impl Spectrum {
     }
 }
 
+/// Samples between fresh evaluations of [`SpectrumPlan::tone_amplitude`]'s phasor.
+pub const TONE_RESYNC: usize = 64;
+
 /// A Hann-windowed, amplitude-corrected FFT of a fixed length, planned once and reused (its
 /// buffers are sized up front, so a transform does not allocate). Every spectrum in rotorscope
 /// — the sweep's and run-up's windows, `plot`, and the live picture — goes through it.
@@ -141,6 +144,35 @@ impl SpectrumPlan {
         out.extend(self.buf[..=n / 2].iter().map(|c| c.norm() / gain));
     }
 
+    /// Amplitude of a sinusoid at `f` Hz in `x` (`len()` samples every `dt` s), from the
+    /// Hann-windowed DFT at exactly that frequency (off the bins), mean removed: a sinusoid of
+    /// amplitude A at `f` shows A (within the window's leakage from other frequencies). The
+    /// phasor `e^{−i 2π f dt k}` turns by one rotation a sample and is evaluated afresh every
+    /// [`TONE_RESYNC`] samples, so that its round-off stays within a few ulp.
+    pub fn tone_amplitude(&self, x: &[f64], dt: f64, f: f64) -> f64 {
+        let n = self.len();
+        debug_assert_eq!(x.len(), n);
+        let x = &x[..n.min(x.len())];
+        let mean = x.iter().sum::<f64>() / n as f64;
+        let w0 = std::f64::consts::TAU * f * dt;
+        let (sd, cd) = w0.sin_cos();
+        let (mut re, mut im) = (0.0, 0.0);
+        for (k, (xs, ws)) in x
+            .chunks(TONE_RESYNC)
+            .zip(self.window.chunks(TONE_RESYNC))
+            .enumerate()
+        {
+            let (mut s, mut c) = (w0 * (k * TONE_RESYNC) as f64).sin_cos();
+            for (&xi, &wi) in xs.iter().zip(ws) {
+                let v = wi * (xi - mean);
+                re += v * c;
+                im -= v * s;
+                (s, c) = (s * cd + c * sd, c * cd - s * sd);
+            }
+        }
+        2.0 * (re * re + im * im).sqrt() / self.gain
+    }
+
     /// The (negative) bin index of the first entry of [`SpectrumPlan::full_into`].
     pub fn first_full_bin(&self) -> i64 {
         let n = self.len() as i64;
@@ -192,6 +224,8 @@ pub fn full_spectrum(x: &[f64], y: &[f64], dt: f64) -> Spectrum {
 
 #[cfg(test)]
 mod tests {
+    use std::f64::consts::TAU;
+
     use super::*;
 
     #[test]
@@ -204,6 +238,41 @@ mod tests {
         let s = amplitude_spectrum(&x, dt);
         let (f, a) = s.peak_in(1.0, 400.0).unwrap();
         assert!((f - f0).abs() < 1e-9 && (a - 2.5).abs() < 1e-9, "{f} {a}");
+    }
+
+    #[test]
+    fn the_tone_by_rotation_is_the_direct_dft_to_round_off() {
+        // 16 000 samples (a sweep's second at its time step), two tones off the bins, an
+        // offset: the turned phasor against `sin_cos` at every sample, and the amplitudes read.
+        let (n, dt) = (16_000, 6.25e-5);
+        let (f1, f2) = (57.123, 83.41);
+        let x: Vec<f64> = (0..n)
+            .map(|i| {
+                let t = i as f64 * dt;
+                4e-6 + 3e-5 * (TAU * f1 * t + 0.3).cos() + 1e-5 * (TAU * f2 * t).sin()
+            })
+            .collect();
+        let direct = |f: f64| {
+            let mean = x.iter().sum::<f64>() / n as f64;
+            let (mut re, mut im, mut gain) = (0.0, 0.0, 0.0);
+            for (i, &xi) in x.iter().enumerate() {
+                let w = 0.5 - 0.5 * (TAU * i as f64 / n as f64).cos();
+                let (s, c) = (TAU * f * dt * i as f64).sin_cos();
+                re += w * (xi - mean) * c;
+                im -= w * (xi - mean) * s;
+                gain += w;
+            }
+            2.0 * (re * re + im * im).sqrt() / gain
+        };
+        let plan = SpectrumPlan::new(n);
+        for (f, amp) in [(f1, 3e-5), (f2, 1e-5)] {
+            let (turned, exact) = (plan.tone_amplitude(&x, dt, f), direct(f));
+            assert!(
+                (turned - exact).abs() <= 1e-12 * exact,
+                "{f} Hz: {turned:e} against {exact:e}"
+            );
+            assert!((turned - amp).abs() < 1e-3 * amp, "{f} Hz: {turned:e}");
+        }
     }
 
     #[test]

@@ -233,23 +233,12 @@ fn record_window(
 }
 
 /// Amplitude of a sinusoid at `f` Hz in `x` (sampled every `dt`), from a Hann-windowed DFT at
-/// exactly that frequency.
+/// exactly that frequency (see [`SpectrumPlan::tone_amplitude`], which reuses a plan's window).
 pub fn tone_amplitude(x: &[f64], dt: f64, f: f64) -> f64 {
-    let n = x.len();
-    if n < 2 {
+    if x.len() < 2 {
         return 0.0;
     }
-    let mean = x.iter().sum::<f64>() / n as f64;
-    let (mut re, mut im, mut gain) = (0.0, 0.0, 0.0);
-    let w0 = std::f64::consts::TAU * f * dt;
-    for (i, &xi) in x.iter().enumerate() {
-        let w = 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos();
-        let (s, c) = (w0 * i as f64).sin_cos();
-        re += w * (xi - mean) * c;
-        im -= w * (xi - mean) * s;
-        gain += w;
-    }
-    2.0 * (re * re + im * im).sqrt() / gain
+    SpectrumPlan::new(x.len()).tone_amplitude(x, dt, f)
 }
 
 /// Reduces one recorded window of the output's x (`x`, m, sampled every `dt` s) at reference
@@ -276,7 +265,7 @@ pub fn reduce_window(
     let one_x = model
         .rotors
         .iter()
-        .map(|r| tone_amplitude(x, dt, (r.speed_ratio * w).abs()))
+        .map(|r| plan.tone_amplitude(x, dt, (r.speed_ratio * w).abs()))
         .collect();
     let mut spectrum = Vec::with_capacity(plan.len() / 2 + 1);
     plan.half_into(|i| x[i], &mut spectrum);

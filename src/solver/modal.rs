@@ -16,7 +16,7 @@
 //! The eigenvectors are checked: a block whose `V` is ill-conditioned (a near-defective map)
 //! or whose decomposition does not rebuild `A` is left to the dense path.
 
-use faer::linalg::solvers::DenseSolveCore;
+use faer::linalg::solvers::{DenseSolveCore, Solve};
 use faer::{Mat, c64};
 use nalgebra::{DMatrix, DVector};
 
@@ -33,6 +33,25 @@ const MAX_CONDITION: f64 = 1e8;
 /// Largest error of `V Λ V⁻¹ x` against `A x` for a full vector `x`, relative to `A x`'s
 /// largest entry.
 const MAX_RECONSTRUCTION: f64 = 1e-10;
+
+/// Largest `|Ã_ij / (Ã_jj − Ã_ii)|` of the previous speed's eigenvectors applied to this
+/// speed's map (`Ã = V₀⁻¹ A V₀`) for which they are refined instead of decomposing `A` afresh.
+/// In paper-study a 10 rpm step starts at 6·10⁻³ at most and converges in 2 – 3 refinements;
+/// a 510 rpm step starts at up to 0.24 and converges in 3 – 4.
+const MAX_WARM_COUPLING: f64 = 0.3;
+
+/// Refinements of a warm start, at most (each about squares the coupling).
+const MAX_REFINEMENTS: usize = 8;
+
+/// Eigenvalues of the map closer than this (their moduli are near 1) are one cluster in
+/// [`refine`]: the two modes of a rigid rotor's translation and tilt, equal but for round-off
+/// (10⁻¹¹ apart in paper-study, where the next closest pair is 6·10⁻⁵ apart). A cluster's
+/// modes are separated by a decomposition of its own small block, so a cluster of distinct
+/// eigenvalues costs a little more but is as exact.
+const CLUSTER_GAP: f64 = 1e-5;
+
+/// Coupling below which a refinement has converged (round-off).
+const REFINED: f64 = 1e-14;
 
 /// The time (s) by which the velocities are scaled in the state the eigenvectors are computed
 /// in, `(q, h q̇)`.
@@ -78,8 +97,9 @@ struct ModalBlock {
     out: Vec<f64>,
     w: [Vec<f64>; 2],
     cur: usize,
-    /// Eigenvalues.
+    /// Eigenvalues, and the eigenvectors `V` (columns of unit length, in the scaled state).
     lam_c: Vec<c64>,
+    u: Mat<c64>,
     /// Rows of `V` for the displacements and for the velocities (`m` rows each, split as
     /// the outputs), and `K̂⁻¹` of each input vector (`m × inputs`, row-major).
     uq: Vec<f64>,
@@ -128,6 +148,9 @@ pub(super) struct Modal {
     values: Vec<f64>,
     /// Whether a step was taken since [`Modal::start`].
     pub(super) stepped: bool,
+    /// How many blocks took their eigenvectors from the nearby form given to
+    /// [`Modal::build`] (the rest were decomposed afresh).
+    pub(super) refined_blocks: usize,
 }
 
 /// The matrices of one block that a modal form is built from, real and block-local or global.
@@ -232,15 +255,109 @@ fn tap_row(x: &Mat<c64>, taps: &[(usize, f64)], col: usize) -> c64 {
         .fold(c64::new(0.0, 0.0), |s, &(i, sgn)| s + x[(i, col)] * sgn)
 }
 
+/// The eigenvectors (unit columns) and eigenvalues of `a` from those of a nearby matrix:
+/// `v0` and its inverse `v0inv`. `Ã = V₀⁻¹ a V₀` is then nearly diagonal, and each refinement
+/// `X = I + F`, `F_ij = Ã_ij / (Ã_jj − Ã_ii)` (i ≠ j), `Ã ← X⁻¹ Ã X`, `V ← V X` squares its
+/// off-diagonal coupling (Jacobi's method for a nearly diagonal matrix, in the form of
+/// Newton's method for the eigenvectors).
+///
+/// Eigenvalues equal to within [`CLUSTER_GAP`] (a free rotor's rigid-body modes: two at 1 and
+/// two at `1 − αh` in each block) are a cluster: only the coupling between clusters is
+/// refined away, and each cluster's small block of `Ã` is decomposed at the end, as a full
+/// decomposition resolves them.
+///
+/// `None` where `v0` is not close enough (a coupling above [`MAX_WARM_COUPLING`] between
+/// clusters) or the coupling does not reach round-off in [`MAX_REFINEMENTS`]: then `a` is
+/// decomposed afresh. The caller's checks of the result (its condition, and that it rebuilds
+/// `a`) hold either way.
+fn refine(a: &Mat<c64>, v0: &Mat<c64>, v0inv: &Mat<c64>) -> Option<(Mat<c64>, Vec<c64>)> {
+    let n = a.nrows();
+    let mut t = v0inv * (a * v0);
+    let mut v = v0.to_owned();
+    // Each index's cluster: that of the first earlier index whose eigenvalue is within the
+    // gap, else its own.
+    let mut cluster: Vec<usize> = Vec::with_capacity(n);
+    for i in 0..n {
+        let near = (0..i).find(|&j| (t[(i, i)] - t[(j, j)]).norm() <= CLUSTER_GAP);
+        cluster.push(near.map_or(i, |j| cluster[j]));
+    }
+    let mut converged = false;
+    for _ in 0..MAX_REFINEMENTS {
+        let mut coupling: f64 = 0.0;
+        let x = Mat::from_fn(n, n, |i, j| {
+            if i == j {
+                return c64::new(1.0, 0.0);
+            }
+            if cluster[i] == cluster[j] {
+                return c64::new(0.0, 0.0);
+            }
+            let f = t[(i, j)] / (t[(j, j)] - t[(i, i)]);
+            let size = f.norm();
+            // NaN is not close either.
+            coupling = if size.is_nan() {
+                f64::INFINITY
+            } else {
+                coupling.max(size)
+            };
+            f
+        });
+        if coupling > MAX_WARM_COUPLING {
+            return None;
+        }
+        if coupling <= REFINED {
+            converged = true;
+            break;
+        }
+        t = x.partial_piv_lu().solve(&t * &x);
+        v = &v * &x;
+    }
+    if !converged {
+        return None;
+    }
+    let mut lam: Vec<c64> = (0..n).map(|i| t[(i, i)]).collect();
+    for c in 0..n {
+        let idx: Vec<usize> = (0..n).filter(|&i| cluster[i] == c).collect();
+        if idx.len() < 2 {
+            continue;
+        }
+        let k = idx.len();
+        let sub = Mat::from_fn(k, k, |p, q| t[(idx[p], idx[q])]);
+        let eig = sub.eigen().ok()?;
+        let s = eig.S().column_vector();
+        let y = eig.U();
+        let cols = Mat::from_fn(n, k, |i, p| v[(i, idx[p])]);
+        let turned = &cols * y;
+        for (p, &j) in idx.iter().enumerate() {
+            lam[j] = s[p];
+            for i in 0..n {
+                v[(i, j)] = turned[(i, p)];
+            }
+        }
+    }
+    for j in 0..n {
+        let norm = (0..n).map(|i| v[(i, j)].norm_sqr()).sum::<f64>().sqrt();
+        if !(norm.is_finite() && norm > 0.0) {
+            return None;
+        }
+        for i in 0..n {
+            v[(i, j)] /= norm;
+        }
+    }
+    Some((v, lam))
+}
+
 impl Modal {
     /// The modal form of every block at reference speed `omega` (rad/s) with `watch` kept
     /// current, or `None` where a block is not isotropic or its eigenvectors are not fit
-    /// (ill-conditioned, or not rebuilding Newmark's map).
+    /// (ill-conditioned, or not rebuilding Newmark's map). `near`, the form of the same model
+    /// at a nearby speed (a sweep's previous one), lets each block refine that speed's
+    /// eigenvectors ([`refine`]) instead of decomposing its map afresh, where they are close.
     pub(super) fn build(
         omega: f64,
         blocks: &[BlockMatrices<'_>],
         src: &Sources<'_>,
         watch: &[WatchDof],
+        near: Option<&Modal>,
     ) -> Option<Self> {
         let a1 = src.c[1];
         // Watched displacements as complex entries.
@@ -281,9 +398,11 @@ impl Modal {
             entry_prev: vec![c64::new(0.0, 0.0); nent],
             values: vec![0.0; watch.len()],
             stepped: false,
+            refined_blocks: 0,
         };
-        for bm in blocks {
-            let b = me.build_block(omega, bm, src, a1)?;
+        for (i, bm) in blocks.iter().enumerate() {
+            let prev = near.and_then(|n| n.blocks.get(i));
+            let b = me.build_block(omega, bm, src, a1, prev)?;
             me.blocks.push(b);
         }
         Some(me)
@@ -295,6 +414,7 @@ impl Modal {
         bm: &BlockMatrices<'_>,
         src: &Sources<'_>,
         a1: f64,
+        prev: Option<&ModalBlock>,
     ) -> Option<ModalBlock> {
         let (off, len) = (bm.off, bm.len);
         if !len.is_multiple_of(2) || !off.is_multiple_of(2) {
@@ -340,10 +460,18 @@ impl Modal {
         let a = Mat::from_fn(2 * m, 2 * m, |i, j| a[(i, j)] * scale(i) / scale(j));
         let b0 = Mat::from_fn(2 * m, m, |i, j| b0[(i, j)] * scale(i));
         let b1 = Mat::from_fn(2 * m, m, |i, j| b1[(i, j)] * scale(i));
-        let eig = a.eigen().ok()?;
-        let s = eig.S().column_vector();
-        let u = eig.U().to_owned();
-        let lam_c: Vec<c64> = (0..2 * m).map(|i| s[i]).collect();
+        let warm = prev.filter(|p| p.u.nrows() == 2 * m && p.off == off);
+        let (u, lam_c) = match warm.and_then(|p| refine(&a, &p.u, &p.vinv)) {
+            Some(x) => {
+                self.refined_blocks += 1;
+                x
+            }
+            None => {
+                let eig = a.eigen().ok()?;
+                let s = eig.S().column_vector();
+                (eig.U().to_owned(), (0..2 * m).map(|i| s[i]).collect())
+            }
+        };
         let vinv = u.partial_piv_lu().inverse();
         let cond = u.as_ref().norm_l2() * vinv.as_ref().norm_l2();
         // `V Λ V⁻¹ x` against `A x` for one full vector (O(n²), not the O(n³) of rebuilding A).
@@ -487,6 +615,7 @@ impl Modal {
             w: [vec![0.0; 2 * nm], vec![0.0; 2 * nm]],
             cur: 0,
             lam_c,
+            u,
             uq_colmax: column_max(&uq),
             kif_colmax: column_max(&kif),
             uq: split_rows(&uq),
@@ -699,5 +828,87 @@ impl Modal {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A fixed, well-conditioned `n × n` mixing matrix with entries of size up to `scale`.
+    fn mixing(n: usize, scale: f64, seed: f64) -> Mat<c64> {
+        Mat::from_fn(n, n, |i, j| {
+            let x = ((i * 7 + j * 13) as f64 + seed).sin();
+            let y = ((i * 11 + j * 5) as f64 * 1.3 + seed).cos();
+            c64::new(x, y) * scale
+        })
+    }
+
+    fn eye(n: usize) -> Mat<c64> {
+        Mat::identity(n, n)
+    }
+
+    /// `A = V D V⁻¹` for the eigenvalues `d` and `V = I + 0.3·mixing`.
+    fn matrix(d: &[c64]) -> (Mat<c64>, Mat<c64>) {
+        let n = d.len();
+        let v = eye(n) + mixing(n, 0.3, 0.0);
+        let dv = Mat::from_fn(n, n, |i, j| v[(i, j)] * d[j]);
+        let a = &dv * v.partial_piv_lu().inverse();
+        (a, v)
+    }
+
+    fn eigenvalues() -> Vec<c64> {
+        // A pair equal but for round-off (as a rigid rotor's two modes at 1), the rest apart.
+        vec![
+            c64::new(0.9, 0.1),
+            c64::new(0.5, -0.3),
+            c64::new(-0.7, 0.2),
+            c64::new(1.0, 0.0),
+            c64::new(1.0 + 1e-13, 0.0),
+            c64::new(0.0, 0.2),
+        ]
+    }
+
+    #[test]
+    fn nearby_eigenvectors_are_refined_to_the_matrixs_own_clusters_included()
+    -> Result<(), Box<dyn std::error::Error>> {
+        let d = eigenvalues();
+        let n = d.len();
+        let (a, v) = matrix(&d);
+        // Eigenvectors a small step away (as a sweep's previous speed gives them).
+        let v0 = &v * (eye(n) + mixing(n, 1e-3, 2.0));
+        let v0inv = v0.partial_piv_lu().inverse();
+        let (u, lam) = refine(&a, &v0, &v0inv).ok_or("refined")?;
+        // Every eigenvalue found once, to round-off.
+        let mut left = d.clone();
+        for l in &lam {
+            let k = (0..left.len())
+                .min_by(|&p, &q| (left[p] - l).norm().total_cmp(&(left[q] - l).norm()))
+                .ok_or("an eigenvalue left")?;
+            assert!((left[k] - l).norm() < 1e-12, "{l:?} against {:?}", left[k]);
+            left.remove(k);
+        }
+        // Unit columns that are eigenvectors: A u = λ u.
+        for j in 0..n {
+            let norm = (0..n).map(|i| u[(i, j)].norm_sqr()).sum::<f64>().sqrt();
+            assert!((norm - 1.0).abs() < 1e-14, "column {j}: {norm}");
+            let au = &a * u.col(j);
+            let worst = (0..n).fold(0.0f64, |w, i| w.max((au[i] - u[(i, j)] * lam[j]).norm()));
+            assert!(worst < 1e-12, "column {j}: residual {worst:e}");
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn eigenvectors_far_from_the_matrixs_are_left_to_a_full_decomposition() {
+        let d = eigenvalues();
+        let n = d.len();
+        let (a, v) = matrix(&d);
+        let v0 = &v * (eye(n) + mixing(n, 0.5, 2.0));
+        let v0inv = v0.partial_piv_lu().inverse();
+        assert!(refine(&a, &v0, &v0inv).is_none());
+        // The matrix's own eigenvectors need no refinement at all.
+        let vinv = v.partial_piv_lu().inverse();
+        assert!(refine(&a, &v, &vinv).is_some());
     }
 }

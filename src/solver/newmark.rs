@@ -1387,7 +1387,7 @@ impl Integrator {
                 elements: &self.elements,
                 c: self.c,
             };
-            let built = Modal::build(omega, &blocks, &src, watch);
+            let built = Modal::build(omega, &blocks, &src, watch, self.modal.as_deref());
             match built {
                 Some(m) => self.modal = Some(Box::new(m)),
                 None => {
@@ -1602,6 +1602,65 @@ mod tests {
                 "{dw:e} {dq:e} {dv:e}"
             );
         }
+        Ok(())
+    }
+
+    #[test]
+    fn a_speed_after_a_nearby_one_refines_its_eigenvectors_and_steps_as_if_decomposed_afresh()
+    -> TestResult {
+        // paper-study 0.05 s at 3000 rpm, then on at 3010 rpm (a sweep's next speed): once
+        // after a watched run, whose modal form at 3000 rpm gives the new one its starting
+        // eigenvectors, and once after plain steps, so that the new form is decomposed afresh.
+        let model = presets::load("paper-study", &[])?;
+        let watch = [
+            (model.node(0, 3).dof(), None),
+            (model.node(1, 2).dof(), None),
+        ];
+        let first = SpeedProfile::Constant { rpm: 3000.0 };
+        let mut warm = Integrator::new(&model, first)?;
+        let mut cold = Integrator::new(&model, first)?;
+        {
+            let mut run = warm.watching(&watch)?;
+            for _ in 0..800 {
+                run.step()?;
+            }
+        }
+        for _ in 0..800 {
+            cold.step()?;
+        }
+        let next = SpeedProfile::ConstantFrom {
+            rpm: 3010.0,
+            theta0: warm.profile().theta(warm.time()),
+        };
+        for integ in [&mut warm, &mut cold] {
+            let (q, v) = (integ.q().clone(), integ.v().clone());
+            integ.restart(next, Some((&q, &v)))?;
+        }
+        let mut a = warm.watching(&watch)?;
+        let mut b = cold.watching(&watch)?;
+        let refined =
+            |run: &super::Watching<'_>| run.integ.modal.as_ref().map(|m| m.refined_blocks);
+        assert_eq!(refined(&a), Some(2), "both blocks refined from 3000 rpm");
+        assert_eq!(refined(&b), Some(0), "both blocks decomposed afresh");
+        let (mut peak, mut diff) = (0.0f64, 0.0f64);
+        for _ in 0..1600 {
+            a.step()?;
+            b.step()?;
+            for (x, y) in a.values().iter().zip(b.values()) {
+                peak = peak.max(y.abs());
+                diff = diff.max((x - y).abs());
+            }
+        }
+        assert!(peak > 1e-6, "the rotor moved: {peak:e} m");
+        assert!(
+            diff <= 1e-9 * peak,
+            "{:e} of the largest value",
+            diff / peak
+        );
+        eprintln!(
+            "refined against afresh: {:.2e} of the largest value",
+            diff / peak
+        );
         Ok(())
     }
 
