@@ -44,8 +44,45 @@ impl Spectrum {
     }
 }
 
-/// Samples between fresh evaluations of [`SpectrumPlan::tone_amplitude`]'s phasor.
+/// Samples between fresh evaluations of [`tone`]'s phasor.
 pub const TONE_RESYNC: usize = 64;
+
+/// The Hann window of `n` samples, `0.5 − 0.5 cos(2π i/n)`, and its sum (its coherent gain
+/// times `n`).
+pub fn hann(n: usize) -> (Vec<f64>, f64) {
+    let window: Vec<f64> = (0..n)
+        .map(|i| 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos())
+        .collect();
+    let gain = window.iter().sum();
+    (window, gain)
+}
+
+/// Amplitude of a sinusoid at `f` Hz in `x` (sampled every `dt` s), from the DFT at exactly
+/// that frequency (off the bins) of `x` less its mean, weighted by `window` (whose sum is
+/// `gain`; as long as `x`): a sinusoid of amplitude A at `f` shows A (within the window's
+/// leakage from other frequencies). The phasor `e^{−i 2π f dt k}` turns by one rotation a
+/// sample and is evaluated afresh every [`TONE_RESYNC`] samples, so that its round-off stays
+/// within a few ulp.
+pub fn tone(x: &[f64], window: &[f64], gain: f64, dt: f64, f: f64) -> f64 {
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    let w0 = std::f64::consts::TAU * f * dt;
+    let (sd, cd) = w0.sin_cos();
+    let (mut re, mut im) = (0.0, 0.0);
+    for (k, (xs, ws)) in x
+        .chunks(TONE_RESYNC)
+        .zip(window.chunks(TONE_RESYNC))
+        .enumerate()
+    {
+        let (mut s, mut c) = (w0 * (k * TONE_RESYNC) as f64).sin_cos();
+        for (&xi, &wi) in xs.iter().zip(ws) {
+            let v = wi * (xi - mean);
+            re += v * c;
+            im -= v * s;
+            (s, c) = (s * cd + c * sd, c * cd - s * sd);
+        }
+    }
+    2.0 * (re * re + im * im).sqrt() / gain
+}
 
 /// A Hann-windowed, amplitude-corrected FFT of a fixed length, planned once and reused (its
 /// buffers are sized up front, so a transform does not allocate). Every spectrum in rotorscope
@@ -73,10 +110,7 @@ impl SpectrumPlan {
         let n = n.max(2);
         let fft = FftPlanner::new().plan_fft_forward(n);
         let scratch = vec![Complex64::default(); fft.get_inplace_scratch_len()];
-        let window: Vec<f64> = (0..n)
-            .map(|i| 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos())
-            .collect();
-        let gain = window.iter().sum();
+        let (window, gain) = hann(n);
         Self {
             fft,
             window,
@@ -144,33 +178,11 @@ impl SpectrumPlan {
         out.extend(self.buf[..=n / 2].iter().map(|c| c.norm() / gain));
     }
 
-    /// Amplitude of a sinusoid at `f` Hz in `x` (`len()` samples every `dt` s), from the
-    /// Hann-windowed DFT at exactly that frequency (off the bins), mean removed: a sinusoid of
-    /// amplitude A at `f` shows A (within the window's leakage from other frequencies). The
-    /// phasor `e^{−i 2π f dt k}` turns by one rotation a sample and is evaluated afresh every
-    /// [`TONE_RESYNC`] samples, so that its round-off stays within a few ulp.
+    /// Amplitude of a sinusoid at `f` Hz in `x` (`len()` samples every `dt` s): [`tone`]
+    /// with this plan's window.
     pub fn tone_amplitude(&self, x: &[f64], dt: f64, f: f64) -> f64 {
-        let n = self.len();
-        debug_assert_eq!(x.len(), n);
-        let x = &x[..n.min(x.len())];
-        let mean = x.iter().sum::<f64>() / n as f64;
-        let w0 = std::f64::consts::TAU * f * dt;
-        let (sd, cd) = w0.sin_cos();
-        let (mut re, mut im) = (0.0, 0.0);
-        for (k, (xs, ws)) in x
-            .chunks(TONE_RESYNC)
-            .zip(self.window.chunks(TONE_RESYNC))
-            .enumerate()
-        {
-            let (mut s, mut c) = (w0 * (k * TONE_RESYNC) as f64).sin_cos();
-            for (&xi, &wi) in xs.iter().zip(ws) {
-                let v = wi * (xi - mean);
-                re += v * c;
-                im -= v * s;
-                (s, c) = (s * cd + c * sd, c * cd - s * sd);
-            }
-        }
-        2.0 * (re * re + im * im).sqrt() / self.gain
+        debug_assert_eq!(x.len(), self.len());
+        tone(x, &self.window, self.gain, dt, f)
     }
 
     /// The (negative) bin index of the first entry of [`SpectrumPlan::full_into`].

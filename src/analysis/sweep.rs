@@ -14,7 +14,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
 
-use super::spectrum::SpectrumPlan;
+use super::spectrum::{self, SpectrumPlan};
 use crate::model::{DOF_PER_NODE, GlobalNode, Model, joint_angle, joint_angle_between, show};
 use crate::solver::newmark::{Integrator, SolverError, SpeedProfile, WatchDof};
 
@@ -233,12 +233,13 @@ fn record_window(
 }
 
 /// Amplitude of a sinusoid at `f` Hz in `x` (sampled every `dt`), from a Hann-windowed DFT at
-/// exactly that frequency (see [`SpectrumPlan::tone_amplitude`], which reuses a plan's window).
+/// exactly that frequency ([`spectrum::tone`]; a sweep's windows reuse their plan's window).
 pub fn tone_amplitude(x: &[f64], dt: f64, f: f64) -> f64 {
     if x.len() < 2 {
         return 0.0;
     }
-    SpectrumPlan::new(x.len()).tone_amplitude(x, dt, f)
+    let (window, gain) = spectrum::hann(x.len());
+    spectrum::tone(x, &window, gain, dt, f)
 }
 
 /// Reduces one recorded window of the output's x (`x`, m, sampled every `dt` s) at reference

@@ -315,12 +315,12 @@ fn refine(a: &Mat<c64>, v0: &Mat<c64>, v0inv: &Mat<c64>) -> Option<(Mat<c64>, Ve
         return None;
     }
     let mut lam: Vec<c64> = (0..n).map(|i| t[(i, i)]).collect();
-    for c in 0..n {
-        let idx: Vec<usize> = (0..n).filter(|&i| cluster[i] == c).collect();
-        if idx.len() < 2 {
+    for c in (0..n).filter(|&c| cluster[c] == c) {
+        let idx: Vec<usize> = (c..n).filter(|&i| cluster[i] == c).collect();
+        let k = idx.len();
+        if k < 2 {
             continue;
         }
-        let k = idx.len();
         let sub = Mat::from_fn(k, k, |p, q| t[(idx[p], idx[q])]);
         let eig = sub.eigen().ok()?;
         let s = eig.S().column_vector();
