@@ -207,6 +207,16 @@ fn the_viewer_window_shows_the_rotor_like_the_headless_renderer() {
     // started from their backdrop, drawn again only when they change, where the twin draws
     // them whole; the picture reads the same, pixel for pixel.
     assert!(n[2] >= 1 && n[2] < n[3], "{line}");
+    // And the last frame, compared below, is one of those: started from the backdrop's copy,
+    // with the controls panel copied in from its layer (not drawn whole, as the frame the
+    // Campbell diagram arrives in is).
+    assert!(
+        stdout.contains(
+            "the last frame: started from the still panels' copy, the controls panel copied \
+             from its layer"
+        ),
+        "{stdout}"
+    );
     let (mut panel_worst, mut picture_worst) = (0, 0);
     for (x, y, p) in shot.enumerate_pixels() {
         let q = twin.get_pixel(x, y);

@@ -28,8 +28,9 @@ pub struct ViewArgs {
     /// Start in teaching mode (labels and explanations).
     #[arg(long)]
     pub teaching: bool,
-    /// Exit after this many frames (and not before the Campbell diagram is in, so that a
-    /// scripted last frame shows it)
+    /// Exit after this many frames (and not before the Campbell diagram is in and was drawn
+    /// in one frame before the last, so that a scripted last frame shows it as every later
+    /// frame would)
     #[arg(long)]
     pub exit_after: Option<u64>,
     /// Write the last frame (with --exit-after) to this PNG; the same frame rendered
@@ -120,6 +121,14 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             outln!("  {}", panel_line(&report));
         }
     } else if let Some(p) = &args.last_frame {
+        if !report.last_frame_written {
+            bail!(
+                "the viewer closed after {} frames without capturing its last frame for \
+                 --last-frame {}",
+                report.frames,
+                p.display()
+            );
+        }
         if let Some(b) = &report.banner {
             outln!("banner: {b}");
         }
@@ -138,6 +147,19 @@ pub fn run(args: &ViewArgs) -> Result<()> {
             }
         );
         outln!("{}", panel_line(&report));
+        outln!(
+            "the last frame: {}, the controls panel {}",
+            if report.last_from_backdrop {
+                "started from the still panels' copy"
+            } else {
+                "drew the still panels"
+            },
+            if report.last_panel_copied {
+                "copied from its layer"
+            } else {
+                "drawn in its pass"
+            }
+        );
     }
     Ok(())
 }

@@ -6,10 +6,14 @@
 //! when the user touches them. [`LayerCache::update`] hashes the layer's tessellated primitives
 //! (positions, texture coordinates, colours, indices, clip rectangles, textures) and draws them
 //! over the background into its texture only when the hash or the target's size changes; the
-//! frame then copies the texture inside the layer's rectangle, one texel per pixel (`shaders/
-//! blit.wgsl`), where egui would otherwise have drawn the same triangles over the same
-//! background. The live part of egui (anything that reaches outside the layer's rectangle:
-//! popups, windows, the picture's text) is drawn on top as before.
+//! frame then copies the texture inside the layer's rectangle, where egui would otherwise have
+//! drawn the same triangles over the same background. A frame that starts from the picture's
+//! backdrop (copied into a target that takes copies, see `backdrop`) copies the layer in the
+//! same way before its pass ([`LayerCache::copy_into`]: a memory copy, where a software
+//! rasteriser would shade every pixel of the rectangle); a frame that clears its target draws
+//! it in the pass, one texel per pixel (`shaders/blit.wgsl`). The live part of egui (anything
+//! that reaches outside the layer's rectangle: popups, windows, the picture's text) is drawn
+//! on top as before.
 
 use std::hash::{Hash, Hasher};
 
@@ -21,6 +25,7 @@ pub const BLIT_SHADER: &str = include_str!("../../shaders/blit.wgsl");
 /// The cached texture of a layer at one target size.
 struct Layer {
     size: [u32; 2],
+    texture: wgpu::Texture,
     view: wgpu::TextureView,
     bind_group: wgpu::BindGroup,
 }
@@ -213,6 +218,45 @@ impl LayerCache {
         }
     }
 
+    /// Records the copy of the layer's rectangle into `target` (of the frame's size and
+    /// format, `COPY_DST`) before the frame's pass, which then draws the rest over it and
+    /// leaves the rectangle to the copy ([`LayerCache::draw`] is then not called): the same
+    /// pixels as the blit, without a fragment for each of them. False (nothing recorded)
+    /// before the first update or where the layer is empty.
+    pub(crate) fn copy_into(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &wgpu::Texture,
+    ) -> bool {
+        let (Some(layer), [x, y, w, h]) = (&self.layer, self.rect) else {
+            return false;
+        };
+        if w == 0 || h == 0 {
+            return false;
+        }
+        let at = wgpu::Origin3d { x, y, z: 0 };
+        encoder.copy_texture_to_texture(
+            wgpu::TexelCopyTextureInfo {
+                texture: &layer.texture,
+                mip_level: 0,
+                origin: at,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyTextureInfo {
+                texture: target,
+                mip_level: 0,
+                origin: at,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+        );
+        true
+    }
+
     /// Copies the layer into `pass` inside its rectangle (nothing before the first update).
     pub(crate) fn draw(&self, pass: &mut wgpu::RenderPass<'static>) {
         let (Some(layer), [x, y, w, h]) = (&self.layer, self.rect) else {
@@ -239,7 +283,9 @@ impl LayerCache {
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
             format: self.format,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::TEXTURE_BINDING
+                | wgpu::TextureUsages::COPY_SRC,
             view_formats: &[],
         });
         let view = texture.create_view(&Default::default());
@@ -253,6 +299,7 @@ impl LayerCache {
         });
         Layer {
             size,
+            texture,
             view,
             bind_group,
         }

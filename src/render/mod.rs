@@ -166,6 +166,17 @@ pub struct Target<'a> {
     pub texture: Option<&'a wgpu::Texture>,
 }
 
+/// How [`Renderer::render`] started a frame: from copies of what earlier frames drew, or
+/// drawing everything (the default).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FrameStart {
+    /// The frame started from a copy of the still panels' backdrop instead of a clear.
+    pub backdrop: bool,
+    /// The cached layer ([`Overlay::cached`]) was copied into its rectangle before the
+    /// frame's pass instead of being drawn in it.
+    pub layer: bool,
+}
+
 /// egui's part of a frame: tessellated shapes, texture changes, scale.
 #[derive(Debug, Clone, Copy)]
 pub struct Overlay<'a> {
@@ -694,6 +705,7 @@ impl Renderer {
     /// in `layout.view3d`, the panels, then egui's `overlay`. With the still text apart
     /// (`overlay.backdrop`) and a target that can be copied into, the frame starts from a
     /// copy of the still panels when they are those of the frame before (see `backdrop`).
+    /// Returns how the frame was started ([`FrameStart`]).
     #[allow(clippy::too_many_arguments)]
     pub fn render(
         &mut self,
@@ -705,10 +717,10 @@ impl Renderer {
         drawing: &Drawing,
         camera: &Camera,
         overlay: Overlay<'_>,
-    ) {
+    ) -> FrameStart {
         let [w, h] = target.size;
         if w == 0 || h == 0 {
-            return;
+            return FrameStart::default();
         }
         self.ensure_depth(device, target.size);
         let v3 = layout.view3d;
@@ -781,6 +793,13 @@ impl Renderer {
             }
         }
 
+        // The cached layer over the backdrop's copy, copied too (the pass then loads the
+        // target and leaves the layer's rectangle alone); over a cleared target it is drawn.
+        let mut layer_copied = false;
+        if let (true, Some(layer), Some(t)) = (copied, overlay.cached, target.texture) {
+            layer_copied = layer.copy_into(encoder, t);
+        }
+
         // One pass (a software rasteriser pays for every extra load and store of the target):
         // the 3D scene in its viewport, then the panels and egui over the whole target.
         let mut pass = begin_pass(encoder, "frame", target.view, depth_view, !copied);
@@ -823,7 +842,7 @@ impl Renderer {
         if let (Some(still), Some(bd), false) = (overlay.backdrop, &self.backdrop, copied) {
             bd.egui.render(&mut pass, still.primitives, &screen);
         }
-        if let Some(layer) = overlay.cached {
+        if let (Some(layer), false) = (overlay.cached, layer_copied) {
             layer.draw(&mut pass);
             pass.set_scissor_rect(0, 0, w, h);
         }
@@ -836,6 +855,10 @@ impl Renderer {
             for id in &still.textures.free {
                 bd.egui.free_texture(id);
             }
+        }
+        FrameStart {
+            backdrop: copied,
+            layer: layer_copied,
         }
     }
 

@@ -60,6 +60,7 @@ impl App {
             drawing: Drawing::default(),
             camera: Camera::default(),
             frames: 0,
+            campbell_frames: 0,
             started: Instant::now(),
             fps: 0.0,
             rt_factor: 0.0,

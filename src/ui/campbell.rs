@@ -51,9 +51,19 @@ pub(super) fn compute_campbell(model: Model, max_rpm: f64) -> CampbellState {
 impl App {
     /// Whether `--exit-after` is due `ahead` frames from now: its frames are drawn, and the
     /// Campbell diagram is in (or failed), so that a scripted last frame shows the whole
-    /// picture.
+    /// picture. A diagram that arrived is first drawn in one frame before the last: the frame
+    /// it arrives in draws its still panels whole, the next starts from their backdrop (and
+    /// the controls panel's copy) as every later frame at a constant speed does, so that the
+    /// last frame is one of those.
     pub(super) fn exit_due(&self, ahead: u64) -> bool {
-        let settled = !matches!(self.campbell, CampbellState::Computing(_));
+        let settled = match self.campbell {
+            CampbellState::Computing(_) => false,
+            // `campbell_frames` counts the frames drawn so far: the frame being drawn
+            // (`ahead` 1) is last with one before it, the frame just drawn (`ahead` 0) with
+            // one before that.
+            CampbellState::Ready(_) => self.campbell_frames + ahead >= 2,
+            CampbellState::Failed(_) => true,
+        };
         settled
             && self
                 .opts

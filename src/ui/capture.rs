@@ -168,7 +168,7 @@ impl App {
                     textures,
                 }),
         };
-        gfx.renderer.render(
+        let start = gfx.renderer.render(
             &gfx.device,
             &gfx.queue,
             &mut encoder,
@@ -183,6 +183,10 @@ impl App {
             overlay,
         );
         gfx.panel.free(&textures);
+        (
+            self.report.last_from_backdrop,
+            self.report.last_panel_copied,
+        ) = (start.backdrop, start.layer);
         let last = self.exit_due(1);
         let capture =
             self.screenshot || self.recording.is_some() || (last && self.opts.last_frame.is_some());
@@ -238,6 +242,11 @@ impl App {
             )?;
         }
         self.frames += 1;
+        self.campbell_frames = if matches!(self.campbell, CampbellState::Ready(_)) {
+            self.campbell_frames + 1
+        } else {
+            0
+        };
         self.meter();
         Ok(())
     }
@@ -395,6 +404,7 @@ impl App {
             write_png(p, &rgba, size)?;
             write_png(&p.with_extension("offscreen.png"), &twin, size)?;
             self.report.captured_from_surface = from_surface;
+            self.report.last_frame_written = true;
         }
         Ok(())
     }

@@ -134,6 +134,14 @@ pub struct ViewerReport {
     pub backdrop_drawn: u64,
     /// Frames that started from the backdrop drawn for an earlier frame.
     pub backdrop_reused: u64,
+    /// Whether the last frame started from a copy of the picture's still panels (else it
+    /// drew them), and whether the controls panel was copied into it from its layer before
+    /// its pass (else it was drawn in the pass: blitted from the layer, or the whole panel).
+    pub last_from_backdrop: bool,
+    /// See [`ViewerReport::last_from_backdrop`].
+    pub last_panel_copied: bool,
+    /// Whether `--last-frame`'s PNG (and its offscreen twin) were written.
+    pub last_frame_written: bool,
 }
 
 /// Where the viewer's frames went: the mean per frame of each stage of a redraw, ms, over the
@@ -283,6 +291,8 @@ struct App {
     drawing: Drawing,
     camera: Camera,
     frames: u64,
+    /// Frames drawn since the Campbell diagram was last handed to the scene.
+    campbell_frames: u64,
     started: Instant,
     fps: f64,
     rt_factor: f64,
