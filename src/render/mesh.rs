@@ -1,6 +1,8 @@
 //! CPU meshing of a [`Drawing`](crate::scene::Drawing)'s 3D parts (tubes, annuli, balls) into
 //! triangle lists, and of the 2D panels into pixel-space triangles. Buffers are kept and
-//! cleared between frames, so a steady picture stops allocating.
+//! cleared between frames, so a steady picture stops allocating. The 3D solids are closed
+//! and their triangles wound counter-clockwise seen from outside (from where their outward
+//! normals point), so that the opaque pipeline can leave out the faces turned away.
 
 use bytemuck::{Pod, Zeroable};
 use glam::Vec3;
@@ -80,11 +82,29 @@ impl Mesh3 {
         i
     }
 
+    /// A triangle of vertices already pushed, wound counter-clockwise seen from outside the
+    /// solid, i.e. from the side its vertices' normals point to (they are the surface's
+    /// outward normals): the opaque pipeline culls the faces turned away from the eye, which
+    /// a closed surface always hides behind the faces turned to it.
+    fn tri(&mut self, a: u32, b: u32, c: u32) {
+        let v = |i: u32| &self.vertices[i as usize];
+        let p = |i: u32| Vec3::from_array(v(i).position);
+        let n = Vec3::from_array(v(a).normal)
+            + Vec3::from_array(v(b).normal)
+            + Vec3::from_array(v(c).normal);
+        let face = (p(b) - p(a)).cross(p(c) - p(a));
+        if face.dot(n) < 0.0 {
+            self.indices.extend_from_slice(&[a, c, b]);
+        } else {
+            self.indices.extend_from_slice(&[a, b, c]);
+        }
+    }
+
     fn quad_strip(&mut self, a0: u32, b0: u32, n: usize) {
         for k in 0..n {
             let (a, b) = (a0 + k as u32, b0 + k as u32);
-            self.indices
-                .extend_from_slice(&[a, b, a + 1, a + 1, b, b + 1]);
+            self.tri(a, b, a + 1);
+            self.tri(a + 1, b, b + 1);
         }
     }
 
@@ -98,8 +118,7 @@ impl Mesh3 {
             self.push(c + radius * (phi.cos() * u + phi.sin() * v), normal, color);
         }
         for k in 0..RING as u32 {
-            self.indices
-                .extend_from_slice(&[centre, first + k, first + k + 1]);
+            self.tri(centre, first + k, first + k + 1);
         }
     }
 
@@ -294,5 +313,98 @@ impl Mesh2 {
                 color,
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every triangle's winding normal `(b − a) × (c − a)` points out of the solid: away
+    /// from `inside(centroid)`, a point inside the solid near the triangle. Returns the
+    /// number of triangles checked.
+    fn outward(m: &Mesh3, inside: impl Fn(Vec3) -> Vec3) -> usize {
+        let p = |i: u32| Vec3::from_array(m.vertices[i as usize].position);
+        let mut n = 0;
+        for t in m.indices.chunks_exact(3) {
+            let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+            let face = (b - a).cross(c - a);
+            if face.length() < 1e-12 {
+                continue;
+            }
+            let g = (a + b + c) / 3.0;
+            let out = (g - inside(g)).normalize();
+            assert!(
+                face.normalize().dot(out) > 0.05,
+                "a triangle at {g} faces inwards: {face} against {out}"
+            );
+            n += 1;
+        }
+        n
+    }
+
+    #[test]
+    fn solids_are_wound_counter_clockwise_seen_from_outside() {
+        // A ball.
+        let mut m = Mesh3::default();
+        let centre = Vec3::new(0.1, -0.2, 0.3);
+        m.ball(&Ball {
+            center: centre.to_array(),
+            radius: 0.01,
+            color: [1.0; 4],
+        });
+        assert!(outward(&m, |_| centre) >= 100);
+        // An annulus on a tilted axis: inside, the circle through the middle of its cross
+        // section.
+        let mut m = Mesh3::default();
+        let axis = Vec3::new(1.0, 0.3, -0.2).normalize();
+        let (inner, outer) = (0.02, 0.05);
+        m.annulus(&Annulus {
+            center: centre.to_array(),
+            axis: axis.to_array(),
+            inner_radius: inner,
+            outer_radius: outer,
+            thickness: 0.01,
+            color: [1.0; 4],
+            spin: Some(0.4),
+        });
+        let core = |g: Vec3| {
+            let r = g - centre;
+            let radial = (r - axis * r.dot(axis)).normalize();
+            centre + radial * 0.5 * (inner + outer)
+        };
+        assert!(outward(&m, core) >= 4 * RING);
+        // A bent shaft of varying radius with its end caps: inside, the nearest point of the
+        // centreline a little in from its ends.
+        let mut m = Mesh3::default();
+        let points: Vec<[f32; 3]> = (0..9)
+            .map(|i| {
+                let x = i as f32 * 0.1;
+                [x, 0.02 * (3.0 * x).sin(), -0.01 * x * x]
+            })
+            .collect();
+        m.tube(&Tube {
+            points: points.clone(),
+            radius: (0..9).map(|i| 0.01 + 0.002 * i as f32).collect(),
+            color: [1.0; 4],
+            spin: 0.0,
+            translucent: false,
+        });
+        let line: Vec<Vec3> = points.iter().map(|p| Vec3::from_array(*p)).collect();
+        let axis_point = |g: Vec3| {
+            let mut best = (f32::INFINITY, line[0]);
+            for (k, w) in line.windows(2).enumerate() {
+                let d = w[1] - w[0];
+                let lo = if k == 0 { 0.05 } else { 0.0 };
+                let hi = if k == line.len() - 2 { 0.95 } else { 1.0 };
+                let s = ((g - w[0]).dot(d) / d.length_squared()).clamp(lo, hi);
+                let q = w[0] + d * s;
+                if (g - q).length() < best.0 {
+                    best = ((g - q).length(), q);
+                }
+            }
+            best.1
+        };
+        assert!(outward(&m, axis_point) >= 8 * 2 * RING + 2 * RING);
     }
 }

@@ -357,6 +357,10 @@ struct PipelineSpec<'a> {
     blend: Option<wgpu::BlendState>,
     depth_write: bool,
     depth_compare: wgpu::CompareFunction,
+    /// The faces left out: the opaque solids' back faces, which their front faces always
+    /// hide (they are closed and wound counter-clockwise seen from outside, see
+    /// `mesh::Mesh3`): a software rasteriser then fills about half the triangles.
+    cull: Option<wgpu::Face>,
 }
 
 /// Builds the pipeline `p` drawing triangles into a `format` target with the depth buffer.
@@ -386,7 +390,7 @@ fn pipeline(
         }),
         primitive: wgpu::PrimitiveState {
             topology: wgpu::PrimitiveTopology::TriangleList,
-            cull_mode: None,
+            cull_mode: p.cull,
             ..Default::default()
         },
         depth_stencil: Some(wgpu::DepthStencilState {
@@ -446,7 +450,7 @@ impl Renderer {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &attrs2,
         };
-        let pipeline = |label, layout, module, vb, blend, depth_write, depth_compare| {
+        let pipeline = |label, layout, module, vb, blend, depth_write, depth_compare, cull| {
             pipeline(
                 device,
                 format,
@@ -458,6 +462,7 @@ impl Renderer {
                     blend,
                     depth_write,
                     depth_compare,
+                    cull,
                 },
             )
         };
@@ -470,6 +475,7 @@ impl Renderer {
             None,
             true,
             less,
+            Some(wgpu::Face::Back),
         );
         let blend = Some(wgpu::BlendState::ALPHA_BLENDING);
         let translucent = pipeline(
@@ -480,6 +486,8 @@ impl Renderer {
             blend,
             false,
             less,
+            // See-through parts show their far side.
+            None,
         );
         // The panels are drawn in the same pass as the scene, over it: no depth test.
         let flat = pipeline(
@@ -490,6 +498,7 @@ impl Renderer {
             blend,
             false,
             wgpu::CompareFunction::Always,
+            None,
         );
         let vertex = wgpu::BufferUsages::VERTEX;
         let index = wgpu::BufferUsages::INDEX;
