@@ -34,6 +34,13 @@ pub struct Vertex2 {
     pub color: [f32; 4],
 }
 
+/// Whether [`Mesh3`]'s quad strip winds its triangles the other way.
+#[derive(Debug, Clone, Copy)]
+enum Flip {
+    No,
+    Yes,
+}
+
 /// A triangle mesh being built.
 #[derive(Debug, Default)]
 pub struct Mesh3 {
@@ -82,29 +89,19 @@ impl Mesh3 {
         i
     }
 
-    /// A triangle of vertices already pushed, wound counter-clockwise seen from outside the
-    /// solid, i.e. from the side its vertices' normals point to (they are the surface's
-    /// outward normals): the opaque pipeline culls the faces turned away from the eye, which
-    /// a closed surface always hides behind the faces turned to it.
-    fn tri(&mut self, a: u32, b: u32, c: u32) {
-        let v = |i: u32| &self.vertices[i as usize];
-        let p = |i: u32| Vec3::from_array(v(i).position);
-        let n = Vec3::from_array(v(a).normal)
-            + Vec3::from_array(v(b).normal)
-            + Vec3::from_array(v(c).normal);
-        let face = (p(b) - p(a)).cross(p(c) - p(a));
-        if face.dot(n) < 0.0 {
-            self.indices.extend_from_slice(&[a, c, b]);
-        } else {
-            self.indices.extend_from_slice(&[a, b, c]);
-        }
-    }
-
-    fn quad_strip(&mut self, a0: u32, b0: u32, n: usize) {
+    /// Two triangles per step between the rows `a0 ..= a0 + n` and `b0 ..= b0 + n`, wound
+    /// counter-clockwise seen from the side of `(b − a) × (a₁ − a)` (`Flip::No`) or from the
+    /// other side (`Flip::Yes`, the same triangles wound the other way): each caller names the
+    /// side its solid's outside is on, so that the opaque pipeline can cull the faces turned
+    /// away (the unit test below checks every solid).
+    fn quad_strip(&mut self, a0: u32, b0: u32, n: usize, flip: Flip) {
         for k in 0..n {
             let (a, b) = (a0 + k as u32, b0 + k as u32);
-            self.tri(a, b, a + 1);
-            self.tri(a + 1, b, b + 1);
+            let quad = match flip {
+                Flip::No => [a, b, a + 1, a + 1, b, b + 1],
+                Flip::Yes => [a, a + 1, b, a + 1, b + 1, b],
+            };
+            self.indices.extend_from_slice(&quad);
         }
     }
 
@@ -117,8 +114,10 @@ impl Mesh3 {
             let phi = std::f32::consts::TAU * k as f32 / RING as f32;
             self.push(c + radius * (phi.cos() * u + phi.sin() * v), normal, color);
         }
+        // Counter-clockwise about `normal` (`frame` gives `u × v = normal`).
         for k in 0..RING as u32 {
-            self.tri(centre, first + k, first + k + 1);
+            self.indices
+                .extend_from_slice(&[centre, first + k, first + k + 1]);
         }
     }
 
@@ -145,7 +144,7 @@ impl Mesh3 {
                 );
             }
             if let Some(prev) = prev_row {
-                self.quad_strip(prev, row, RING);
+                self.quad_strip(prev, row, RING, Flip::Yes);
             }
             prev_row = Some(row);
         }
@@ -179,17 +178,17 @@ impl Mesh3 {
         // Outer and inner cylinders.
         let o0 = ring(self, a.outer_radius, -h, None, 1.0);
         let o1 = ring(self, a.outer_radius, h, None, 1.0);
-        self.quad_strip(o0, o1, RING);
+        self.quad_strip(o0, o1, RING, Flip::Yes);
         let i0 = ring(self, a.inner_radius, -h, None, -1.0);
         let i1 = ring(self, a.inner_radius, h, None, -1.0);
-        self.quad_strip(i0, i1, RING);
+        self.quad_strip(i0, i1, RING, Flip::No);
         // Faces.
         let f0o = ring(self, a.outer_radius, -h, Some(-axis), 1.0);
         let f0i = ring(self, a.inner_radius, -h, Some(-axis), 1.0);
-        self.quad_strip(f0o, f0i, RING);
+        self.quad_strip(f0o, f0i, RING, Flip::No);
         let f1o = ring(self, a.outer_radius, h, Some(axis), 1.0);
         let f1i = ring(self, a.inner_radius, h, Some(axis), 1.0);
-        self.quad_strip(f1o, f1i, RING);
+        self.quad_strip(f1o, f1i, RING, Flip::Yes);
     }
 
     /// A ball (UV sphere).
@@ -208,7 +207,7 @@ impl Mesh3 {
         }
         for i in 0..LAT as u32 {
             let row = start + i * (LON as u32 + 1);
-            self.quad_strip(row, row + LON as u32 + 1, LON);
+            self.quad_strip(row, row + LON as u32 + 1, LON, Flip::Yes);
         }
     }
 }

@@ -135,10 +135,10 @@ pub struct ViewerReport {
     /// Frames that started from the backdrop drawn for an earlier frame.
     pub backdrop_reused: u64,
     /// Whether the last frame started from a copy of the picture's still panels (else it
-    /// drew them), and whether the controls panel was copied into it from its layer before
-    /// its pass (else it was drawn in the pass: blitted from the layer, or the whole panel).
+    /// drew them).
     pub last_from_backdrop: bool,
-    /// See [`ViewerReport::last_from_backdrop`].
+    /// Whether the controls panel was copied into the last frame from its layer before its
+    /// pass (else it was drawn in the pass: blitted from the layer).
     pub last_panel_copied: bool,
     /// Whether `--last-frame`'s PNG (and its offscreen twin) were written.
     pub last_frame_written: bool,
