@@ -17,6 +17,7 @@
 
 use std::hash::{Hash, Hasher};
 
+use super::egui_paint::{EguiBatch, EguiPipeline};
 use super::{BACKGROUND, DEPTH};
 
 /// The blit shader.
@@ -33,7 +34,10 @@ struct Layer {
 /// A layer of egui primitives kept in a texture (see the module's documentation).
 pub struct LayerCache {
     format: wgpu::TextureFormat,
+    /// The layer's textures (egui's font atlas); its meshes are drawn by `egui_pipe`.
     egui: egui_wgpu::Renderer,
+    egui_pipe: EguiPipeline,
+    batch: EguiBatch,
     pipeline: wgpu::RenderPipeline,
     bind_layout: wgpu::BindGroupLayout,
     layer: Option<Layer>,
@@ -122,6 +126,8 @@ impl LayerCache {
                     ..Default::default()
                 },
             ),
+            egui_pipe: EguiPipeline::new(device, format, false),
+            batch: EguiBatch::new(device, "cached layer"),
             pipeline,
             bind_layout,
             layer: None,
@@ -184,12 +190,8 @@ impl LayerCache {
             size_in_pixels: size,
             pixels_per_point,
         };
-        let extra = self
-            .egui
-            .update_buffers(device, queue, encoder, primitives, &screen);
-        if !extra.is_empty() {
-            queue.submit(extra);
-        }
+        self.egui_pipe.set_screen(queue, &screen);
+        self.batch.prepare(device, queue, primitives, &screen);
         let [r, g, b] = BACKGROUND;
         let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("cached layer"),
@@ -205,7 +207,8 @@ impl LayerCache {
             ..Default::default()
         });
         let mut pass = pass.forget_lifetime();
-        self.egui.render(&mut pass, primitives, &screen);
+        self.batch
+            .draw(&mut pass, &self.egui_pipe, &self.egui, size);
         drop(pass);
         self.key = key;
         self.redrawn += 1;

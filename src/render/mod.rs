@@ -5,12 +5,13 @@
 //! A frame is one pass into its colour target: the 3D scene (lit triangles with a depth
 //! buffer; see-through spools drawn after the opaque parts without depth writes), then the 2D
 //! panels (orbits, spectrum, Campbell diagram, scale bar; pixel-space triangles) with egui's
-//! text and widgets on top (egui-wgpu). Where the panels' still parts are handed over apart
+//! text and widgets on top (egui-wgpu keeps their textures, `egui_paint` draws them). Where the panels' still parts are handed over apart
 //! ([`Overlay::backdrop`], the export), a frame starts from a copy of them drawn once
 //! (`backdrop`) instead of the background colour, and draws the rest on top. Shaders live
 //! in `shaders/*.wgsl` and are embedded at build time ([`SHADERS`]).
 
 mod backdrop;
+mod egui_paint;
 pub mod gpu;
 mod layer_cache;
 pub mod mesh;
@@ -26,6 +27,7 @@ use crate::scene::Drawing;
 use mesh::{Mesh2, Mesh3, Vertex2, Vertex3};
 
 pub use backdrop::BackdropStats;
+pub use egui_paint::EGUI_SHADER;
 pub use layer_cache::{BLIT_SHADER, LayerCache};
 pub use offscreen::{
     FORMAT, Headless, Offscreen, RenderError, RenderTimes, stage_list, text_scale,
@@ -37,10 +39,11 @@ pub const SCENE_SHADER: &str = include_str!("../../shaders/scene.wgsl");
 /// The 2D panels' shader.
 pub const FLAT_SHADER: &str = include_str!("../../shaders/flat.wgsl");
 /// Every shader, by file name.
-pub const SHADERS: [(&str, &str); 3] = [
+pub const SHADERS: [(&str, &str); 4] = [
     ("scene.wgsl", SCENE_SHADER),
     ("flat.wgsl", FLAT_SHADER),
     ("blit.wgsl", BLIT_SHADER),
+    ("egui.wgsl", EGUI_SHADER),
 ];
 
 /// Background colour (linear RGB), of the 3D view and the panels alike: the panels are
@@ -299,7 +302,12 @@ pub struct Renderer {
     mesh_live: Mesh2,
     flat_still: u32,
     depth: Option<(wgpu::TextureView, [u32; 2])>,
+    /// The overlay's textures (egui's font atlas); its meshes are drawn by `egui_pipe`.
     egui: egui_wgpu::Renderer,
+    egui_pipe: egui_paint::EguiPipeline,
+    /// The overlay's (live) text and the still text, in buffers for this frame's pass.
+    live_text: egui_paint::EguiBatch,
+    still_text: egui_paint::EguiBatch,
     backdrop: Option<backdrop::Backdrop>,
     /// How the picture is drawn.
     pub style: Style,
@@ -524,6 +532,9 @@ impl Renderer {
             depth: None,
             backdrop: None,
             egui: frame_egui(device, format),
+            egui_pipe: egui_paint::EguiPipeline::new(device, format, true),
+            live_text: egui_paint::EguiBatch::new(device, "live text"),
+            still_text: egui_paint::EguiBatch::new(device, "still text"),
             style: Style::default(),
         }
     }
@@ -746,12 +757,9 @@ impl Renderer {
             size_in_pixels: [w, h],
             pixels_per_point: overlay.pixels_per_point,
         };
-        let extra = self
-            .egui
-            .update_buffers(device, queue, encoder, overlay.primitives, &screen);
-        if !extra.is_empty() {
-            queue.submit(extra);
-        }
+        self.egui_pipe.set_screen(queue, &screen);
+        self.live_text
+            .prepare(device, queue, overlay.primitives, &screen);
 
         // The still parts: copied from the backdrop when they are those of the frame before
         // (drawn into it first if it holds others), else drawn with the rest.
@@ -778,12 +786,8 @@ impl Renderer {
             let u = bd.decide(key, [w, h], target.texture.is_some());
             // The still text's buffers, where it is drawn this frame.
             if u != backdrop::Use::Copy {
-                let extra =
-                    bd.egui
-                        .update_buffers(device, queue, encoder, still.primitives, &screen);
-                if !extra.is_empty() {
-                    queue.submit(extra);
-                }
+                self.still_text
+                    .prepare(device, queue, still.primitives, &screen);
             }
             if u == backdrop::Use::Draw {
                 let view = bd.view(device, self.format, [w, h]);
@@ -794,7 +798,8 @@ impl Renderer {
                     pass.set_vertex_buffer(0, self.v_flat.buffer.slice(..));
                     pass.draw(0..flat_still, 0..1);
                 }
-                bd.egui.render(&mut pass, still.primitives, &screen);
+                self.still_text
+                    .draw(&mut pass, &self.egui_pipe, &bd.egui, [w, h]);
             }
             if let (backdrop::Use::Draw | backdrop::Use::Copy, Some(t)) = (u, target.texture) {
                 bd.copy(encoder, t);
@@ -848,14 +853,16 @@ impl Renderer {
             pass.set_vertex_buffer(0, self.v_flat.buffer.slice(..));
             pass.draw(first..n_flat, 0..1);
         }
-        if let (Some(still), Some(bd), false) = (overlay.backdrop, &self.backdrop, copied) {
-            bd.egui.render(&mut pass, still.primitives, &screen);
+        if let (Some(_), Some(bd), false) = (overlay.backdrop, &self.backdrop, copied) {
+            self.still_text
+                .draw(&mut pass, &self.egui_pipe, &bd.egui, [w, h]);
         }
         if let (Some(layer), false) = (overlay.cached, layer_copied) {
             layer.draw(&mut pass);
             pass.set_scissor_rect(0, 0, w, h);
         }
-        self.egui.render(&mut pass, overlay.primitives, &screen);
+        self.live_text
+            .draw(&mut pass, &self.egui_pipe, &self.egui, [w, h]);
         drop(pass);
         for id in &overlay.textures.free {
             self.egui.free_texture(id);
