@@ -655,6 +655,7 @@ fn render_writes_frames_and_refuses_bad_flags() {
     let out = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
         .env_remove("XDG_RUNTIME_DIR")
         .env_remove("NODEVICE_SELECT")
+        .env_remove("LP_NUM_THREADS")
         .args([
             "render",
             "--run-up",
@@ -674,6 +675,23 @@ fn render_writes_frames_and_refuses_bad_flags() {
     assert!(out.status.success(), "{stderr}");
     assert!(stderr.contains("adapter:"), "prints the adapter: {stderr}");
     assert!(!stderr.contains("error"), "no spurious errors: {stderr}");
+    // On llvmpipe (CI's adapter) the rasteriser gets one thread more than the cores.
+    if stderr.contains("adapter: llvmpipe") {
+        let cores = std::thread::available_parallelism().unwrap().get();
+        let want = format!("{} rasteriser threads)", cores + 1);
+        assert!(cores < 2 || stderr.contains(&want), "{want}: {stderr}");
+        // A user's own choice is kept.
+        let mine = Command::new(env!("CARGO_BIN_EXE_rotorscope"))
+            .env("LP_NUM_THREADS", "1")
+            .args(["render", "--frames", "1", "--size", "64x48"])
+            .arg("--out")
+            .arg(tmp("render-one-thread"))
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&mine.stderr);
+        assert!(mine.status.success(), "{e}");
+        assert!(e.contains("1 rasteriser thread)"), "{e}");
+    }
     for i in 1..=3 {
         let img = image::open(dir.join(format!("frame_{i:05}.png"))).unwrap();
         assert_eq!((img.width(), img.height()), (200, 120));

@@ -52,7 +52,8 @@ pub struct Cli {
 impl Cli {
     /// Sets up the process environment the command needs before any thread starts: for the
     /// commands that open a GPU adapter, Mesa's device-select layer is turned off where it
-    /// would print spurious errors ([`gpu_env`]; this may re-execute the program).
+    /// would print spurious errors and llvmpipe gets one rasteriser thread more than the
+    /// cores ([`gpu_env`]; this may re-execute the program).
     pub fn prepare_environment(&self) {
         let gpu = match &self.command {
             None => true,
@@ -64,7 +65,7 @@ impl Cli {
             Some(_) => false,
         };
         if gpu {
-            gpu_env::quiet_device_select();
+            gpu_env::prepare_software_driver();
         }
     }
 }

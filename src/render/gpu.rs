@@ -42,6 +42,10 @@ pub struct AdapterSummary {
     pub device_type: String,
     /// Driver and its version.
     pub driver: String,
+    /// llvmpipe's rasteriser threads where they were set (`LP_NUM_THREADS`, which the
+    /// command line sets to one more than the cores); `None` for other adapters or where
+    /// unset (llvmpipe then starts one a core).
+    pub raster_threads: Option<String>,
 }
 
 impl AdapterSummary {
@@ -53,6 +57,11 @@ impl AdapterSummary {
             driver: format!("{} {}", info.driver, info.driver_info)
                 .trim()
                 .to_string(),
+            raster_threads: if info.name.starts_with("llvmpipe") {
+                std::env::var("LP_NUM_THREADS").ok()
+            } else {
+                None
+            },
         }
     }
 
@@ -66,7 +75,7 @@ impl fmt::Display for AdapterSummary {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "{} ({}, {}{})",
+            "{} ({}, {}{}{})",
             self.name,
             self.backend,
             if self.is_software() {
@@ -78,6 +87,11 @@ impl fmt::Display for AdapterSummary {
                 String::new()
             } else {
                 format!(", {}", self.driver)
+            },
+            match &self.raster_threads {
+                Some(n) if n == "1" => ", 1 rasteriser thread".to_string(),
+                Some(n) => format!(", {n} rasteriser threads"),
+                None => String::new(),
             }
         )
     }
