@@ -191,24 +191,56 @@ impl Mesh3 {
         self.quad_strip(f1o, f1i, RING, Flip::Yes);
     }
 
-    /// A ball (UV sphere).
-    pub fn ball(&mut self, b: &Ball) {
-        const LAT: usize = 6;
-        const LON: usize = 10;
+    /// A ball (UV sphere) of `detail` (see [`ball_detail`]).
+    pub fn ball(&mut self, b: &Ball, detail: BallDetail) {
+        let BallDetail { lat, lon } = detail;
         let c = Vec3::from_array(b.center);
         let start = self.vertices.len() as u32;
-        for i in 0..=LAT {
-            let th = std::f32::consts::PI * i as f32 / LAT as f32;
-            for k in 0..=LON {
-                let phi = std::f32::consts::TAU * k as f32 / LON as f32;
+        for i in 0..=lat {
+            let th = std::f32::consts::PI * i as f32 / lat as f32;
+            for k in 0..=lon {
+                let phi = std::f32::consts::TAU * k as f32 / lon as f32;
                 let n = Vec3::new(th.sin() * phi.cos(), th.cos(), th.sin() * phi.sin());
                 self.push(c + b.radius * n, n, b.color);
             }
         }
-        for i in 0..LAT as u32 {
-            let row = start + i * (LON as u32 + 1);
-            self.quad_strip(row, row + LON as u32 + 1, LON, Flip::Yes);
+        for i in 0..lat as u32 {
+            let row = start + i * (lon as u32 + 1);
+            self.quad_strip(row, row + lon as u32 + 1, lon, Flip::Yes);
         }
+    }
+}
+
+/// How finely a ball is tessellated: `lat` bands from pole to pole, `lon` sectors around.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BallDetail {
+    /// Bands from pole to pole.
+    pub lat: usize,
+    /// Sectors around the axis.
+    pub lon: usize,
+}
+
+impl BallDetail {
+    /// The finest: what every ball had before detail followed the size on screen.
+    pub const FULL: Self = Self { lat: 6, lon: 10 };
+}
+
+/// The detail a ball of `radius_px` pixels on screen needs: the fewest sectors whose polygon
+/// stays within a quarter of a pixel of the circle (`r (1 − cos(π/n)) ≤ 0.25`), from 6 up to
+/// [`BallDetail::FULL`]'s 10. A bearing's balls are a few pixels across in the default views:
+/// 120 triangles each were a third of the opaque triangles, most smaller than a pixel.
+pub fn ball_detail(radius_px: f32) -> BallDetail {
+    let sectors = if radius_px.is_finite() && radius_px > 0.25 {
+        std::f32::consts::PI / (1.0 - 0.25 / radius_px).acos()
+    } else {
+        0.0
+    };
+    if sectors <= 6.0 {
+        BallDetail { lat: 3, lon: 6 }
+    } else if sectors <= 8.0 {
+        BallDetail { lat: 4, lon: 8 }
+    } else {
+        BallDetail::FULL
     }
 }
 
@@ -343,16 +375,49 @@ mod tests {
     }
 
     #[test]
+    fn a_ball_has_the_fewest_sectors_within_a_quarter_pixel_of_its_circle() {
+        let err = |r: f32, d: BallDetail| r * (1.0 - (std::f32::consts::PI / d.lon as f32).cos());
+        let mut last = 0;
+        for i in 0..400 {
+            let r = 0.05 * i as f32;
+            let d = ball_detail(r);
+            // Finer with size, never finer than before, and within the bound below the finest.
+            assert!(
+                d.lon >= last && d.lon <= BallDetail::FULL.lon,
+                "{r} px: {d:?}"
+            );
+            assert!(
+                d == BallDetail::FULL || err(r, d) <= 0.25 + 1e-6,
+                "{r} px: {d:?}"
+            );
+            last = d.lon;
+        }
+        // Beside the limits: 1.5 px needs 6 sectors, 3 px 8, 6 px more.
+        assert_eq!(ball_detail(1.5).lon, 6);
+        assert_eq!(ball_detail(3.0).lon, 8);
+        assert_eq!(ball_detail(6.0), BallDetail::FULL);
+        assert_eq!(ball_detail(f32::NAN).lon, 6);
+    }
+
+    #[test]
     fn solids_are_wound_counter_clockwise_seen_from_outside() {
-        // A ball.
-        let mut m = Mesh3::default();
+        // A ball, at each detail.
         let centre = Vec3::new(0.1, -0.2, 0.3);
-        m.ball(&Ball {
-            center: centre.to_array(),
-            radius: 0.01,
-            color: [1.0; 4],
-        });
-        assert!(outward(&m, |_| centre) >= 100);
+        for detail in [BallDetail::FULL, ball_detail(1.0), ball_detail(3.0)] {
+            let mut m = Mesh3::default();
+            m.ball(
+                &Ball {
+                    center: centre.to_array(),
+                    radius: 0.01,
+                    color: [1.0; 4],
+                },
+                detail,
+            );
+            assert!(
+                outward(&m, |_| centre) >= 2 * detail.lon * (detail.lat - 1),
+                "{detail:?}"
+            );
+        }
         // An annulus on a tilted axis: inside, the circle through the middle of its cross
         // section.
         let mut m = Mesh3::default();

@@ -650,11 +650,16 @@ impl Renderer {
         for b in &drawing.bodies {
             self.mesh_opaque.annulus(b);
         }
-        for b in &drawing.balls {
-            self.mesh_opaque.ball(b);
-        }
         let v3 = layout.view3d;
         let (view_proj, eye) = camera.matrices(drawing.bounds, v3.w / v3.h.max(1.0));
+        // A ball's radius on screen: its radius over its depth (the clip w of a perspective
+        // projection) times the viewport's pixels per unit of tan(angle).
+        let px_per_tan = 0.5 * v3.h / (0.5 * FOV_Y).tan();
+        for b in &drawing.balls {
+            let w = (view_proj * Vec3::from_array(b.center).extend(1.0)).w;
+            let radius_px = b.radius * px_per_tan / w.max(1e-6);
+            self.mesh_opaque.ball(b, mesh::ball_detail(radius_px));
+        }
         self.mesh_flat.clear();
         self.mesh_live.clear();
         panels::build(
