@@ -4,20 +4,21 @@
 //! thread per core. While it rasterises a frame, rotorscope's other threads keep those cores
 //! busy too (the next frame's scene and commands, the PNG writers), and each frame waits for
 //! its slowest rasteriser thread. One thread more than the cores gives the rasteriser a larger
-//! share of them: on a 2-core VM the export with PNG ran at 98 – 100 frames/s with 3 threads
-//! against 89 – 94 with 2 (`bench`, 1280 × 720, docs/performance.md, session 18). Where the
+//! share of them: on a 2-core VM the export with PNG ran at 90.8 – 100.1 frames/s with 3
+//! threads against 90.4 – 92.4 with 2 (`bench`, 1280 × 720, four runs each, alternately;
+//! docs/performance.md, session 18). Where the
 //! user set `LP_NUM_THREADS`, theirs is kept; on one core nothing is set. Other drivers ignore
 //! the variable.
 //!
-//! **Device selection.** Mesa's Vulkan device-select layer (shipped with lavapipe) asks Wayland for a default GPU
-//! and, where `XDG_RUNTIME_DIR` is not a usable directory (as under `ssh`, `cron`, CI and
-//! containers), libwayland prints `error: XDG_RUNTIME_DIR is invalid or not set in the
-//! environment.` twice, which reads as a failure of ours. rotorscope picks its adapter itself,
-//! so the layer has nothing to add: the layer is turned off (`NODEVICE_SELECT=1`).
+//! **Device selection.** Mesa's Vulkan device-select layer (shipped with lavapipe) asks
+//! Wayland for a default GPU and, where `XDG_RUNTIME_DIR` is not a usable directory (as under
+//! `ssh`, `cron`, CI and containers), libwayland prints `error: XDG_RUNTIME_DIR is invalid or
+//! not set in the environment.` twice, which reads as a failure of ours. rotorscope picks its
+//! adapter itself, so the layer has nothing to add: it is turned off (`NODEVICE_SELECT=1`).
 //!
-//! Both are set by re-executing the process once with them: `exec` replaces the process (same PID, same signals and exit
-//! status), before any thread or window exists, and setting the variable in-process would
-//! need `unsafe` (`std::env::set_var` in edition 2024).
+//! Both are set by re-executing the process once with them: `exec` replaces the process (same
+//! PID, same signals and exit status), before any thread or window exists, and setting a
+//! variable in-process would need `unsafe` (`std::env::set_var` in edition 2024).
 
 use std::os::unix::process::CommandExt;
 

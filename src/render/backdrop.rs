@@ -29,10 +29,9 @@ pub struct BackdropStats {
     pub whole: u64,
 }
 
-/// The still parts' texture and their own egui renderer (their text is laid out by an egui
-/// context of its own, whose textures this renderer keeps).
+/// The still parts' texture (their text is laid out by an egui context of its own, whose
+/// textures the renderer's still-text batch keeps).
 pub(super) struct Backdrop {
-    pub(super) egui: egui_wgpu::Renderer,
     texture: Option<(wgpu::Texture, wgpu::TextureView, [u32; 2])>,
     /// The key of the frame before.
     last: Option<u64>,
@@ -53,9 +52,8 @@ pub(super) enum Use {
 }
 
 impl Backdrop {
-    pub(super) fn new(device: &wgpu::Device, format: wgpu::TextureFormat) -> Self {
+    pub(super) fn new() -> Self {
         Self {
-            egui: super::frame_egui(device, format),
             texture: None,
             last: None,
             held: None,

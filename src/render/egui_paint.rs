@@ -1,5 +1,5 @@
 //! egui's meshes drawn in the frame's pass with the renderer's own pipeline
-//! (`shaders/egui.wgsl`), the textures (the font atlas) kept by an `egui_wgpu::Renderer`.
+//! (`shaders/egui.wgsl`), their textures (the font atlas) kept by an `egui_wgpu::Renderer`.
 //!
 //! egui-wgpu's pipeline runs a shader holding two texture paths behind a uniform `if`: the
 //! hardware-filtered one and a manual bilinear one for snapshot tests. A software rasteriser
@@ -9,12 +9,12 @@
 //! vertices with only the hardware path, the same blending, clip rectangles and arithmetic, so
 //! the pixels are the same (a unit test compares them with egui-wgpu's own, to the byte).
 //!
-//! [`EguiBatch`] holds one list of primitives' buffers, written once before the pass and
-//! reused from frame to frame (they grow, never shrink).
+//! [`EguiBatch`] holds one egui context's textures and its primitives' buffers, written once
+//! before the pass and reused from frame to frame (they grow, never shrink).
 
 use std::ops::Range;
 
-use super::{DEPTH, GrowBuffer, uniform};
+use super::{GrowBuffer, PipelineSpec, pipeline, uniform};
 
 /// egui's shader, only its hardware-filtered path (see the module's doc).
 pub const EGUI_SHADER: &str = include_str!("../../shaders/egui.wgsl");
@@ -98,55 +98,35 @@ impl EguiPipeline {
             immediate_size: 0,
         });
         let attributes = wgpu::vertex_attr_array![0 => Float32x2, 1 => Float32x2, 2 => Uint32];
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("egui"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
+        let premultiplied = wgpu::BlendState {
+            color: wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::One,
+                dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
+                operation: wgpu::BlendOperation::Add,
+            },
+            alpha: wgpu::BlendComponent {
+                src_factor: wgpu::BlendFactor::OneMinusDstAlpha,
+                dst_factor: wgpu::BlendFactor::One,
+                operation: wgpu::BlendOperation::Add,
+            },
+        };
+        let pipeline = pipeline(
+            device,
+            format,
+            PipelineSpec {
+                label: "egui",
+                layout: &layout,
                 module: &module,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout {
+                vb: wgpu::VertexBufferLayout {
                     array_stride: std::mem::size_of::<egui::epaint::Vertex>() as u64,
                     step_mode: wgpu::VertexStepMode::Vertex,
                     attributes: &attributes,
-                })],
+                },
+                blend: Some(premultiplied),
+                depth: depth.then_some((false, wgpu::CompareFunction::Always)),
+                cull: None,
             },
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format,
-                    blend: Some(wgpu::BlendState {
-                        color: wgpu::BlendComponent {
-                            src_factor: wgpu::BlendFactor::One,
-                            dst_factor: wgpu::BlendFactor::OneMinusSrcAlpha,
-                            operation: wgpu::BlendOperation::Add,
-                        },
-                        alpha: wgpu::BlendComponent {
-                            src_factor: wgpu::BlendFactor::OneMinusDstAlpha,
-                            dst_factor: wgpu::BlendFactor::One,
-                            operation: wgpu::BlendOperation::Add,
-                        },
-                    }),
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                ..Default::default()
-            },
-            depth_stencil: depth.then_some(wgpu::DepthStencilState {
-                format: DEPTH,
-                depth_write_enabled: Some(false),
-                depth_compare: Some(wgpu::CompareFunction::Always),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            multiview_mask: None,
-            cache: None,
-        });
+        );
         Self {
             pipeline,
             locals_buf,
@@ -184,8 +164,11 @@ struct Draw {
     base_vertex: i32,
 }
 
-/// One list of egui primitives in GPU buffers, ready to be drawn in a pass.
+/// One egui context's textures and a list of its primitives in GPU buffers, ready to be
+/// drawn in a pass.
 pub(crate) struct EguiBatch {
+    /// The textures; its own pipeline is not used.
+    textures: egui_wgpu::Renderer,
     vertices: GrowBuffer,
     indices: GrowBuffer,
     draws: Vec<Draw>,
@@ -204,14 +187,40 @@ fn scissor(clip: &egui::Rect, pixels_per_point: f32, size: [u32; 2]) -> [u32; 4]
 }
 
 impl EguiBatch {
-    /// An empty batch named `label`.
-    pub(crate) fn new(device: &wgpu::Device, label: &'static str) -> Self {
+    /// An empty batch named `label`, for targets of `format`.
+    pub(crate) fn new(
+        device: &wgpu::Device,
+        format: wgpu::TextureFormat,
+        label: &'static str,
+    ) -> Self {
         Self {
+            textures: egui_wgpu::Renderer::new(device, format, Default::default()),
             vertices: GrowBuffer::new(device, label, wgpu::BufferUsages::VERTEX),
             indices: GrowBuffer::new(device, label, wgpu::BufferUsages::INDEX),
             draws: Vec::new(),
             v_scratch: Vec::new(),
             i_scratch: Vec::new(),
+        }
+    }
+
+    /// Applies a frame's texture changes that egui asks to set (before drawing).
+    pub(crate) fn update_textures(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        delta: &egui::TexturesDelta,
+    ) {
+        for (id, deltas) in &delta.set {
+            for d in deltas {
+                self.textures.update_texture(device, queue, *id, d);
+            }
+        }
+    }
+
+    /// Frees the textures egui freed this frame (after the frame's passes are recorded).
+    pub(crate) fn free_textures(&mut self, delta: &egui::TexturesDelta) {
+        for id in &delta.free {
+            self.textures.free_texture(id);
         }
     }
 
@@ -253,14 +262,12 @@ impl EguiBatch {
             .write(device, queue, bytemuck::cast_slice(&self.i_scratch));
     }
 
-    /// Draws the batch in `pass` with `pipe`, its textures from `textures` (the egui
-    /// renderer their deltas went to), then resets the clip rectangle to the whole `size`.
-    /// A mesh whose texture `textures` does not hold is left out.
+    /// Draws the batch in `pass` with `pipe`, then resets the clip rectangle to the whole
+    /// `size`. A mesh whose texture the batch does not hold is left out.
     pub(crate) fn draw(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
         pipe: &EguiPipeline,
-        textures: &egui_wgpu::Renderer,
         size: [u32; 2],
     ) {
         if self.draws.is_empty() {
@@ -272,7 +279,7 @@ impl EguiBatch {
         pass.set_vertex_buffer(0, self.vertices.buffer.slice(..));
         pass.set_index_buffer(self.indices.buffer.slice(..), wgpu::IndexFormat::Uint32);
         for d in &self.draws {
-            let Some(t) = textures.texture(&d.texture) else {
+            let Some(t) = self.textures.texture(&d.texture) else {
                 continue;
             };
             let [x, y, w, h] = d.scissor;
@@ -305,24 +312,41 @@ mod tests {
         assert_eq!(scissor(&r(120.0, 0.0, 130.0, 10.0), 1.0, [100, 40])[2], 0);
     }
 
-    /// Draws `primitives` into a cleared `size` target of [`FORMAT`], with egui-wgpu's own
-    /// pipeline (`stock`) or with [`EguiBatch`], and reads the pixels back.
+    /// Draws `primitives` (with the texture changes `deltas`) into a cleared `size` target
+    /// of [`FORMAT`], with egui-wgpu's own pipeline (`stock`) or with [`EguiBatch`], and
+    /// reads the pixels back.
     fn draw(
         gpu: &Gpu,
-        textures: &mut egui_wgpu::Renderer,
+        deltas: &[egui::TexturesDelta],
         primitives: &[egui::ClippedPrimitive],
         screen: &egui_wgpu::ScreenDescriptor,
         stock: bool,
     ) -> Vec<u8> {
         let (device, queue) = (&gpu.device, &gpu.queue);
         let target = Offscreen::new(device, screen.size_in_pixels);
+        let mut egui = egui_wgpu::Renderer::new(
+            device,
+            FORMAT,
+            egui_wgpu::RendererOptions {
+                dithering: false,
+                ..Default::default()
+            },
+        );
         let mut pipe = EguiPipeline::new(device, FORMAT, false);
-        let mut batch = EguiBatch::new(device, "test");
+        let mut batch = EguiBatch::new(device, FORMAT, "test");
         let mut encoder = device.create_command_encoder(&Default::default());
         if stock {
-            let extra = textures.update_buffers(device, queue, &mut encoder, primitives, screen);
+            for (id, delta) in deltas.iter().flat_map(|d| d.set.iter()) {
+                for delta in delta {
+                    egui.update_texture(device, queue, *id, delta);
+                }
+            }
+            let extra = egui.update_buffers(device, queue, &mut encoder, primitives, screen);
             assert!(extra.is_empty());
         } else {
+            for delta in deltas {
+                batch.update_textures(device, queue, delta);
+            }
             pipe.set_screen(queue, screen);
             batch.prepare(device, queue, primitives, screen);
         }
@@ -347,9 +371,9 @@ mod tests {
             });
             let mut pass = pass.forget_lifetime();
             if stock {
-                textures.render(&mut pass, primitives, screen);
+                egui.render(&mut pass, primitives, screen);
             } else {
-                batch.draw(&mut pass, &pipe, textures, screen.size_in_pixels);
+                batch.draw(&mut pass, &pipe, screen.size_in_pixels);
             }
         }
         target.copy(&mut encoder);
@@ -396,26 +420,13 @@ mod tests {
             });
         }
         let primitives = ctx.tessellate(out.shapes, ppp);
-        let mut textures = egui_wgpu::Renderer::new(
-            &gpu.device,
-            FORMAT,
-            egui_wgpu::RendererOptions {
-                dithering: false,
-                ..Default::default()
-            },
-        );
         deltas.push(std::mem::take(&mut out.textures_delta));
-        for (id, delta) in deltas.iter().flat_map(|d| d.set.iter()) {
-            for delta in delta {
-                textures.update_texture(&gpu.device, &gpu.queue, *id, delta);
-            }
-        }
         let screen = egui_wgpu::ScreenDescriptor {
             size_in_pixels: size,
             pixels_per_point: ppp,
         };
-        let stock = draw(&gpu, &mut textures, &primitives, &screen, true);
-        let ours = draw(&gpu, &mut textures, &primitives, &screen, false);
+        let stock = draw(&gpu, &deltas, &primitives, &screen, true);
+        let ours = draw(&gpu, &deltas, &primitives, &screen, false);
         // Something was drawn: many pixels differ from the clear colour.
         let background = &stock[..4];
         let drawn = stock.chunks(4).filter(|p| *p != background).count();

@@ -34,9 +34,8 @@ struct Layer {
 /// A layer of egui primitives kept in a texture (see the module's documentation).
 pub struct LayerCache {
     format: wgpu::TextureFormat,
-    /// The layer's textures (egui's font atlas); its meshes are drawn by `egui_pipe`.
-    egui: egui_wgpu::Renderer,
     egui_pipe: EguiPipeline,
+    /// The layer's meshes and textures (egui's font atlas).
     batch: EguiBatch,
     pipeline: wgpu::RenderPipeline,
     bind_layout: wgpu::BindGroupLayout,
@@ -118,16 +117,8 @@ impl LayerCache {
         });
         Self {
             format,
-            egui: egui_wgpu::Renderer::new(
-                device,
-                format,
-                egui_wgpu::RendererOptions {
-                    dithering: false,
-                    ..Default::default()
-                },
-            ),
             egui_pipe: EguiPipeline::new(device, format, false),
-            batch: EguiBatch::new(device, "cached layer"),
+            batch: EguiBatch::new(device, format, "cached layer"),
             pipeline,
             bind_layout,
             layer: None,
@@ -140,7 +131,7 @@ impl LayerCache {
 
     /// Brings the layer up to date for a frame of `size` px: `primitives` are the layer's,
     /// each clipped inside `rect` (egui points; the frame draws nothing else there), and
-    /// `textures` the frame's texture changes (the layer's renderer keeps its own copy of
+    /// `textures` the frame's texture changes (the layer's batch keeps its own copy of
     /// egui's textures). Draws the layer into its texture through `encoder` only if something
     /// changed.
     #[allow(clippy::too_many_arguments)]
@@ -155,11 +146,7 @@ impl LayerCache {
         pixels_per_point: f32,
         rect: egui::Rect,
     ) {
-        for (id, deltas) in &textures.set {
-            for delta in deltas {
-                self.egui.update_texture(device, queue, *id, delta);
-            }
-        }
+        self.batch.update_textures(device, queue, textures);
         // Rounded as egui rounds a clip rectangle to its scissor, so that the copy covers
         // exactly the pixels the layer's primitives may paint.
         let [w, h] = size;
@@ -207,8 +194,7 @@ impl LayerCache {
             ..Default::default()
         });
         let mut pass = pass.forget_lifetime();
-        self.batch
-            .draw(&mut pass, &self.egui_pipe, &self.egui, size);
+        self.batch.draw(&mut pass, &self.egui_pipe, size);
         drop(pass);
         self.key = key;
         self.redrawn += 1;
@@ -216,9 +202,7 @@ impl LayerCache {
 
     /// Frees the textures egui freed this frame (after the frame's passes are recorded).
     pub fn free(&mut self, textures: &egui::TexturesDelta) {
-        for id in &textures.free {
-            self.egui.free_texture(id);
-        }
+        self.batch.free_textures(textures);
     }
 
     /// Records the copy of the layer's rectangle into `target` (of the frame's size and

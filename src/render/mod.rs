@@ -5,8 +5,8 @@
 //! A frame is one pass into its colour target: the 3D scene (lit triangles with a depth
 //! buffer; see-through spools drawn after the opaque parts without depth writes), then the 2D
 //! panels (orbits, spectrum, Campbell diagram, scale bar; pixel-space triangles) with egui's
-//! text and widgets on top (egui-wgpu keeps their textures, `egui_paint` draws them). Where the panels' still parts are handed over apart
-//! ([`Overlay::backdrop`], the export), a frame starts from a copy of them drawn once
+//! text and widgets on top (`egui_paint`). Where the panels' still parts are handed over
+//! apart ([`Overlay::backdrop`], the export), a frame starts from a copy of them drawn once
 //! (`backdrop`) instead of the background colour, and draws the rest on top. Shaders live
 //! in `shaders/*.wgsl` and are embedded at build time ([`SHADERS`]).
 
@@ -302,10 +302,9 @@ pub struct Renderer {
     mesh_live: Mesh2,
     flat_still: u32,
     depth: Option<(wgpu::TextureView, [u32; 2])>,
-    /// The overlay's textures (egui's font atlas); its meshes are drawn by `egui_pipe`.
-    egui: egui_wgpu::Renderer,
     egui_pipe: egui_paint::EguiPipeline,
-    /// The overlay's (live) text and the still text, in buffers for this frame's pass.
+    /// The overlay's (live) text and the still text (the backdrop's), each with its own
+    /// textures, in buffers for this frame's pass.
     live_text: egui_paint::EguiBatch,
     still_text: egui_paint::EguiBatch,
     backdrop: Option<backdrop::Backdrop>,
@@ -363,15 +362,16 @@ struct PipelineSpec<'a> {
     module: &'a wgpu::ShaderModule,
     vb: wgpu::VertexBufferLayout<'a>,
     blend: Option<wgpu::BlendState>,
-    depth_write: bool,
-    depth_compare: wgpu::CompareFunction,
+    /// Whether it writes the depth buffer and how it tests against it, in a pass with the
+    /// depth buffer attached; `None` for a pass without one.
+    depth: Option<(bool, wgpu::CompareFunction)>,
     /// The faces left out: the opaque solids' back faces, which their front faces always
     /// hide (they are closed and wound counter-clockwise seen from outside, see
     /// `mesh::Mesh3`): a software rasteriser then fills about half the triangles.
     cull: Option<wgpu::Face>,
 }
 
-/// Builds the pipeline `p` drawing triangles into a `format` target with the depth buffer.
+/// Builds the pipeline `p` drawing triangles into a `format` target.
 fn pipeline(
     device: &wgpu::Device,
     format: wgpu::TextureFormat,
@@ -401,10 +401,10 @@ fn pipeline(
             cull_mode: p.cull,
             ..Default::default()
         },
-        depth_stencil: Some(wgpu::DepthStencilState {
+        depth_stencil: p.depth.map(|(write, compare)| wgpu::DepthStencilState {
             format: DEPTH,
-            depth_write_enabled: Some(p.depth_write),
-            depth_compare: Some(p.depth_compare),
+            depth_write_enabled: Some(write),
+            depth_compare: Some(compare),
             stencil: Default::default(),
             bias: Default::default(),
         }),
@@ -458,7 +458,7 @@ impl Renderer {
             step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &attrs2,
         };
-        let pipeline = |label, layout, module, vb, blend, depth_write, depth_compare, cull| {
+        let pipeline = |label, layout, module, vb, blend, depth, cull| {
             pipeline(
                 device,
                 format,
@@ -468,8 +468,7 @@ impl Renderer {
                     module,
                     vb,
                     blend,
-                    depth_write,
-                    depth_compare,
+                    depth: Some(depth),
                     cull,
                 },
             )
@@ -481,8 +480,7 @@ impl Renderer {
             &scene,
             vb3.clone(),
             None,
-            true,
-            less,
+            (true, less),
             Some(wgpu::Face::Back),
         );
         let blend = Some(wgpu::BlendState::ALPHA_BLENDING);
@@ -492,8 +490,7 @@ impl Renderer {
             &scene,
             vb3,
             blend,
-            false,
-            less,
+            (false, less),
             // See-through parts show their far side.
             None,
         );
@@ -504,8 +501,7 @@ impl Renderer {
             &flat_sh,
             vb2,
             blend,
-            false,
-            wgpu::CompareFunction::Always,
+            (false, wgpu::CompareFunction::Always),
             None,
         );
         let vertex = wgpu::BufferUsages::VERTEX;
@@ -531,10 +527,9 @@ impl Renderer {
             flat_still: 0,
             depth: None,
             backdrop: None,
-            egui: frame_egui(device, format),
             egui_pipe: egui_paint::EguiPipeline::new(device, format, true),
-            live_text: egui_paint::EguiBatch::new(device, "live text"),
-            still_text: egui_paint::EguiBatch::new(device, "still text"),
+            live_text: egui_paint::EguiBatch::new(device, format, "live text"),
+            still_text: egui_paint::EguiBatch::new(device, format, "still text"),
             style: Style::default(),
         }
     }
@@ -753,11 +748,8 @@ impl Renderer {
         self.upload(device, queue, [w, h], view_proj, eye);
 
         // egui's textures and buffers.
-        for (id, deltas) in &overlay.textures.set {
-            for delta in deltas {
-                self.egui.update_texture(device, queue, *id, delta);
-            }
-        }
+        self.live_text
+            .update_textures(device, queue, overlay.textures);
         let screen = egui_wgpu::ScreenDescriptor {
             size_in_pixels: [w, h],
             pixels_per_point: overlay.pixels_per_point,
@@ -773,14 +765,9 @@ impl Renderer {
         let depth_view = self.depth.as_ref().map(|(v, _)| v);
         let mut copied = false;
         if let Some(still) = overlay.backdrop {
-            let bd = self
-                .backdrop
-                .get_or_insert_with(|| backdrop::Backdrop::new(device, self.format));
-            for (id, deltas) in &still.textures.set {
-                for delta in deltas {
-                    bd.egui.update_texture(device, queue, *id, delta);
-                }
-            }
+            let bd = self.backdrop.get_or_insert_with(backdrop::Backdrop::new);
+            self.still_text
+                .update_textures(device, queue, still.textures);
             let key = backdrop::Backdrop::key(
                 &self.mesh_flat.vertices[..flat_still as usize],
                 still.primitives,
@@ -803,8 +790,7 @@ impl Renderer {
                     pass.set_vertex_buffer(0, self.v_flat.buffer.slice(..));
                     pass.draw(0..flat_still, 0..1);
                 }
-                self.still_text
-                    .draw(&mut pass, &self.egui_pipe, &bd.egui, [w, h]);
+                self.still_text.draw(&mut pass, &self.egui_pipe, [w, h]);
             }
             if let (backdrop::Use::Draw | backdrop::Use::Copy, Some(t)) = (u, target.texture) {
                 bd.copy(encoder, t);
@@ -858,24 +844,18 @@ impl Renderer {
             pass.set_vertex_buffer(0, self.v_flat.buffer.slice(..));
             pass.draw(first..n_flat, 0..1);
         }
-        if let (Some(_), Some(bd), false) = (overlay.backdrop, &self.backdrop, copied) {
-            self.still_text
-                .draw(&mut pass, &self.egui_pipe, &bd.egui, [w, h]);
+        if overlay.backdrop.is_some() && !copied {
+            self.still_text.draw(&mut pass, &self.egui_pipe, [w, h]);
         }
         if let (Some(layer), false) = (overlay.cached, layer_copied) {
             layer.draw(&mut pass);
             pass.set_scissor_rect(0, 0, w, h);
         }
-        self.live_text
-            .draw(&mut pass, &self.egui_pipe, &self.egui, [w, h]);
+        self.live_text.draw(&mut pass, &self.egui_pipe, [w, h]);
         drop(pass);
-        for id in &overlay.textures.free {
-            self.egui.free_texture(id);
-        }
-        if let (Some(still), Some(bd)) = (overlay.backdrop, &mut self.backdrop) {
-            for id in &still.textures.free {
-                bd.egui.free_texture(id);
-            }
+        self.live_text.free_textures(overlay.textures);
+        if let Some(still) = overlay.backdrop {
+            self.still_text.free_textures(still.textures);
         }
         FrameStart {
             backdrop: copied,
@@ -888,20 +868,6 @@ impl Renderer {
     pub fn backdrop_stats(&self) -> BackdropStats {
         self.backdrop.as_ref().map(|b| b.stats).unwrap_or_default()
     }
-}
-
-/// An egui renderer for targets of `format` drawing in the frame's pass (which has the depth
-/// buffer attached), without dithering (a software rasteriser pays for it in every pixel).
-fn frame_egui(device: &wgpu::Device, format: wgpu::TextureFormat) -> egui_wgpu::Renderer {
-    egui_wgpu::Renderer::new(
-        device,
-        format,
-        egui_wgpu::RendererOptions {
-            depth_stencil_format: Some(DEPTH),
-            dithering: false,
-            ..Default::default()
-        },
-    )
 }
 
 /// Begins a render pass into `view` (cleared to the background when `clear`, else loaded)
