@@ -121,24 +121,27 @@ impl Mesh3 {
         }
     }
 
-    /// A shaft along its centreline, with end caps.
-    pub fn tube(&mut self, t: &Tube) {
-        let n = t.points.len();
-        if n < 2 {
+    /// A shaft along its centreline, with end caps: a ring of vertices at each of the
+    /// centreline points `rings` names (increasing indices into `t.points`, the first and
+    /// the last among them; [`tube_rings`] picks them), joined ring to ring.
+    pub fn tube(&mut self, t: &Tube, rings: &[usize]) {
+        let n = t.points.len().min(t.radius.len());
+        let m = rings.len();
+        if n < 2 || m < 2 || rings.iter().any(|&i| i >= n) {
             return;
         }
-        let point = |i: usize| Vec3::from_array(t.points[i]);
+        let point = |j: usize| Vec3::from_array(t.points[rings[j]]);
         let mut prev_row = None;
-        for i in 0..n {
+        for (j, &i) in rings.iter().enumerate() {
             let tangent =
-                (point((i + 1).min(n - 1)) - point(i.saturating_sub(1))).normalize_or(Vec3::X);
+                (point((j + 1).min(m - 1)) - point(j.saturating_sub(1))).normalize_or(Vec3::X);
             let (u, v) = frame(tangent);
             let row = self.vertices.len() as u32;
             for k in 0..=RING {
                 let phi = std::f32::consts::TAU * k as f32 / RING as f32;
                 let dir = phi.cos() * u + phi.sin() * v;
                 self.push(
-                    point(i) + t.radius[i] * dir,
+                    point(j) + t.radius[i] * dir,
                     dir,
                     stripe(phi, t.spin, t.color),
                 );
@@ -149,9 +152,9 @@ impl Mesh3 {
             prev_row = Some(row);
         }
         let d0 = (point(0) - point(1)).normalize_or(-Vec3::X);
-        let d1 = (point(n - 1) - point(n - 2)).normalize_or(Vec3::X);
-        self.cap(point(0), d0, t.radius[0], t.color);
-        self.cap(point(n - 1), d1, t.radius[n - 1], t.color);
+        let d1 = (point(m - 1) - point(m - 2)).normalize_or(Vec3::X);
+        self.cap(point(0), d0, t.radius[rings[0]], t.color);
+        self.cap(point(m - 1), d1, t.radius[rings[m - 1]], t.color);
     }
 
     /// A disk, flange or race: inner and outer cylinders and both faces.
@@ -241,6 +244,59 @@ pub fn ball_detail(radius_px: f32) -> BallDetail {
         BallDetail { lat: 4, lon: 8 }
     } else {
         BallDetail::FULL
+    }
+}
+
+/// How far a tube drawn through fewer rings may stray from the one through every
+/// centreline point, px on screen: its axis and its radius together.
+pub const TUBE_TOLERANCE_PX: f32 = 0.25;
+
+/// Which centreline points of a tube need a ring of their own on screen: `screen` holds each
+/// point's position and the tube's radius there, in pixels (`[x, y, radius]`, from the
+/// camera's projection), and `rings` receives the indices, the first and the last point
+/// always among them. Between two kept points every point left out lies within
+/// [`TUBE_TOLERANCE_PX`] of the straight tube joining them (the distance of its centre from
+/// that segment plus that of its radius from the linear one), so the outline stays within a
+/// quarter pixel of the tube through every point. A shaft's centreline has six points per
+/// beam element (the element's cubic shape); where it is nearly straight on screen most of
+/// them are not needed, and each ring left out spares 64 triangles. With a point that does
+/// not project (non-finite, behind the eye) every point is kept.
+pub fn tube_rings(screen: &[[f32; 3]], rings: &mut Vec<usize>) {
+    rings.clear();
+    let n = screen.len();
+    if n == 0 {
+        return;
+    }
+    if n <= 2 || screen.iter().flatten().any(|v| !v.is_finite()) {
+        rings.extend(0..n);
+        return;
+    }
+    // Whether the points strictly between `a` and `c` lie within the tolerance of the
+    // straight tube from `a` to `c`.
+    let fits = |a: usize, c: usize| {
+        let [ax, ay, ar] = screen[a];
+        let [cx, cy, cr] = screen[c];
+        let (dx, dy) = (cx - ax, cy - ay);
+        let len2 = dx * dx + dy * dy;
+        screen[a + 1..c].iter().all(|&[x, y, r]| {
+            let s = if len2 > 0.0 {
+                (((x - ax) * dx + (y - ay) * dy) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let off = (x - (ax + s * dx)).hypot(y - (ay + s * dy));
+            off + (r - (ar + s * (cr - ar))).abs() <= TUBE_TOLERANCE_PX
+        })
+    };
+    rings.push(0);
+    let mut a = 0;
+    while a < n - 1 {
+        let mut b = a + 1;
+        while b + 1 < n && fits(a, b + 1) {
+            b += 1;
+        }
+        rings.push(b);
+        a = b;
     }
 }
 
@@ -399,6 +455,76 @@ mod tests {
         assert_eq!(ball_detail(f32::NAN).lon, 6);
     }
 
+    /// The largest distance, px, of a tube through every point of `screen` from the one
+    /// through the points `rings` keeps: each point left out against the straight tube
+    /// between the kept points either side of it (axis and radius together).
+    fn tube_error(screen: &[[f32; 3]], rings: &[usize]) -> f32 {
+        let mut worst = 0.0f32;
+        for w in rings.windows(2) {
+            let ([ax, ay, ar], [cx, cy, cr]) = (screen[w[0]], screen[w[1]]);
+            for &[x, y, r] in &screen[w[0] + 1..w[1]] {
+                let (dx, dy) = (cx - ax, cy - ay);
+                let s = (((x - ax) * dx + (y - ay) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+                let off = (x - ax - s * dx).hypot(y - ay - s * dy);
+                worst = worst.max(off + (r - ar - s * (cr - ar)).abs());
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn a_tube_keeps_the_rings_its_outline_needs_on_screen() {
+        let mut rings = Vec::new();
+        // Straight on screen with a linear taper: the two ends are enough.
+        let straight: Vec<[f32; 3]> = (0..67)
+            .map(|i| [10.0 * i as f32, 3.0 * i as f32, 8.0 + 0.05 * i as f32])
+            .collect();
+        tube_rings(&straight, &mut rings);
+        assert_eq!(rings, vec![0, 66]);
+
+        // Bent (a bow of 6 px over 660 px): fewer rings, each point left out within the
+        // tolerance, the ends kept, the indices increasing.
+        let bent: Vec<[f32; 3]> = (0..67)
+            .map(|i| {
+                let x = 10.0 * i as f32;
+                [x, 6.0 * (std::f32::consts::PI * x / 660.0).sin(), 10.0]
+            })
+            .collect();
+        tube_rings(&bent, &mut rings);
+        assert_eq!((rings[0], *rings.last().unwrap()), (0, 66));
+        assert!(rings.windows(2).all(|w| w[0] < w[1]));
+        assert!(rings.len() > 2 && rings.len() < 30, "{rings:?}");
+        let err = tube_error(&bent, &rings);
+        assert!(err <= TUBE_TOLERANCE_PX + 1e-4, "{err} px");
+        // Half as many rings would stray further than the tolerance: the bound is what
+        // decides, not a fixed count.
+        let halved: Vec<usize> = rings
+            .iter()
+            .copied()
+            .step_by(2)
+            .chain(std::iter::once(66))
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        assert!(tube_error(&bent, &halved) > TUBE_TOLERANCE_PX, "{halved:?}");
+
+        // A step in the radius on a straight axis (a shoulder): the points either side of
+        // it keep their rings.
+        let shoulder: Vec<[f32; 3]> = (0..13)
+            .map(|i| [10.0 * i as f32, 0.0, if i < 6 { 8.0 } else { 12.0 }])
+            .collect();
+        tube_rings(&shoulder, &mut rings);
+        assert_eq!(rings, vec![0, 5, 6, 12]);
+
+        // A point that does not project: every point keeps its ring.
+        let mut behind = straight.clone();
+        behind[30] = [f32::NAN; 3];
+        tube_rings(&behind, &mut rings);
+        assert_eq!(rings, (0..67).collect::<Vec<_>>());
+        tube_rings(&[], &mut rings);
+        assert!(rings.is_empty());
+    }
+
     #[test]
     fn solids_are_wound_counter_clockwise_seen_from_outside() {
         // A ball, at each detail.
@@ -447,13 +573,17 @@ mod tests {
                 [x, 0.02 * (3.0 * x).sin(), -0.01 * x * x]
             })
             .collect();
-        m.tube(&Tube {
-            points: points.clone(),
-            radius: (0..9).map(|i| 0.01 + 0.002 * i as f32).collect(),
-            color: [1.0; 4],
-            spin: 0.0,
-            translucent: false,
-        });
+        let all: Vec<usize> = (0..9).collect();
+        m.tube(
+            &Tube {
+                points: points.clone(),
+                radius: (0..9).map(|i| 0.01 + 0.002 * i as f32).collect(),
+                color: [1.0; 4],
+                spin: 0.0,
+                translucent: false,
+            },
+            &all,
+        );
         let line: Vec<Vec3> = points.iter().map(|p| Vec3::from_array(*p)).collect();
         let axis_point = |g: Vec3| {
             let mut best = (f32::INFINITY, line[0]);

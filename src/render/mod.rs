@@ -297,6 +297,10 @@ pub struct Renderer {
     v_flat: GrowBuffer,
     mesh_opaque: Mesh3,
     mesh_trans: Mesh3,
+    /// A tube's centreline on screen (`[x, y, radius]`, px) and the points given a ring
+    /// (`mesh::tube_rings`), kept between frames.
+    tube_screen: Vec<[f32; 3]>,
+    tube_rings: Vec<usize>,
     /// The panels' triangles: the still ones (`..flat_still`) first, then the live ones.
     mesh_flat: Mesh2,
     mesh_live: Mesh2,
@@ -522,6 +526,8 @@ impl Renderer {
             v_flat: GrowBuffer::new(device, "panel vertices", vertex),
             mesh_opaque: Mesh3::default(),
             mesh_trans: Mesh3::default(),
+            tube_screen: Vec::new(),
+            tube_rings: Vec::new(),
             mesh_flat: Mesh2::default(),
             mesh_live: Mesh2::default(),
             flat_still: 0,
@@ -635,21 +641,38 @@ impl Renderer {
     ) -> (Mat4, Vec3) {
         self.mesh_opaque.clear();
         self.mesh_trans.clear();
+        let v3 = layout.view3d;
+        let (view_proj, eye) = camera.matrices(drawing.bounds, v3.w / v3.h.max(1.0));
+        // A length's size on screen: the length over its depth (the clip w of a perspective
+        // projection) times the viewport's pixels per unit of tan(angle).
+        let px_per_tan = 0.5 * v3.h / (0.5 * FOV_Y).tan();
         for t in drawing.tubes.iter().chain(&drawing.ghosts) {
-            if t.translucent {
-                self.mesh_trans.tube(t);
-            } else {
-                self.mesh_opaque.tube(t);
+            // Each centreline point on screen (px), for the rings it needs.
+            self.tube_screen.clear();
+            for (p, r) in t.points.iter().zip(&t.radius) {
+                let clip = view_proj * Vec3::from_array(*p).extend(1.0);
+                let px = if clip.w > 1e-6 {
+                    [
+                        0.5 * v3.w * clip.x / clip.w,
+                        0.5 * v3.h * clip.y / clip.w,
+                        r * px_per_tan / clip.w,
+                    ]
+                } else {
+                    [f32::NAN; 3]
+                };
+                self.tube_screen.push(px);
             }
+            mesh::tube_rings(&self.tube_screen, &mut self.tube_rings);
+            let mesh = if t.translucent {
+                &mut self.mesh_trans
+            } else {
+                &mut self.mesh_opaque
+            };
+            mesh.tube(t, &self.tube_rings);
         }
         for b in &drawing.bodies {
             self.mesh_opaque.annulus(b);
         }
-        let v3 = layout.view3d;
-        let (view_proj, eye) = camera.matrices(drawing.bounds, v3.w / v3.h.max(1.0));
-        // A ball's radius on screen: its radius over its depth (the clip w of a perspective
-        // projection) times the viewport's pixels per unit of tan(angle).
-        let px_per_tan = 0.5 * v3.h / (0.5 * FOV_Y).tan();
         for b in &drawing.balls {
             let w = (view_proj * Vec3::from_array(b.center).extend(1.0)).w;
             let radius_px = b.radius * px_per_tan / w.max(1e-6);
