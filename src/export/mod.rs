@@ -17,7 +17,7 @@ use std::time::Instant;
 use crossbeam_channel::{Receiver, Sender, bounded};
 
 use crate::model::Model;
-use crate::render::{Headless, RenderError, RenderTimes, stage_list};
+use crate::render::{Frame, Headless, RenderError, RenderTimes, stage_list};
 use crate::report::frames::FrameLog;
 use crate::report::{AtomicFile, ReportError, write_png};
 use crate::scene::{Drawing, Fed, ModeGhost, Scene, SceneError, SceneOptions};
@@ -196,7 +196,7 @@ impl FrameProfile {
 }
 
 /// A frame for a PNG writer: where it goes and its RGBA bytes.
-type Job = (PathBuf, Arc<Vec<u8>>);
+type Job = (PathBuf, Arc<Frame>);
 
 /// The PNG writers: their job queue, their results, their threads, their busy time.
 type Writers = (
@@ -209,7 +209,7 @@ type Writers = (
 
 /// The GIF writer: its frame queue (`None` ends the file) and its thread.
 type GifWriter = (
-    Sender<Option<Arc<Vec<u8>>>>,
+    Sender<Option<Arc<Frame>>>,
     std::thread::JoinHandle<Result<(), ExportError>>,
 );
 
@@ -250,7 +250,7 @@ fn writers(n: usize, size: [u32; 2]) -> Result<Writers, ExportError> {
 /// Starts the MP4 writer of `path`: frames of `size` px arrive on its queue and are encoded
 /// at `fps` frames per second; `None` ends and commits the file.
 fn mp4_writer(path: PathBuf, size: [u32; 2], fps: f64) -> Result<GifWriter, ExportError> {
-    let (tx, rx) = bounded::<Option<Arc<Vec<u8>>>>(4);
+    let (tx, rx) = bounded::<Option<Arc<Frame>>>(4);
     let mut stream = crate::report::mp4::Mp4Stream::create(&path, size, fps)?;
     let h = std::thread::Builder::new()
         .name("rotorscope-mp4".into())
@@ -270,7 +270,7 @@ fn mp4_writer(path: PathBuf, size: [u32; 2], fps: f64) -> Result<GifWriter, Expo
 /// Starts the GIF writer of `path`: frames of `size` px arrive on its queue and are written at
 /// half size, `fps` frames per second; `None` ends and commits the file.
 fn gif_writer(path: PathBuf, size: [u32; 2], fps: f64) -> Result<GifWriter, ExportError> {
-    let (tx, rx) = bounded::<Option<Arc<Vec<u8>>>>(4);
+    let (tx, rx) = bounded::<Option<Arc<Frame>>>(4);
     let mut file = AtomicFile::create(&path)?;
     let h = std::thread::Builder::new()
         .name("rotorscope-gif".into())
@@ -347,7 +347,7 @@ impl Outputs {
     /// Hands frame number `n` (from 1) to the writers. An error a writer reported so far
     /// stops the export; so does a writer that ended early (`Ok(false)`: its error is
     /// collected by [`Outputs::finish`]).
-    fn write(&mut self, n: u64, data: Arc<Vec<u8>>) -> Result<bool, ExportError> {
+    fn write(&mut self, n: u64, data: Arc<Frame>) -> Result<bool, ExportError> {
         if let (Some(dir), Some((tx, ..))) = (&self.out_dir, &self.png) {
             let path = dir.join(format!("frame_{n:05}.png"));
             if tx.send((path, data.clone())).is_err() {
@@ -611,7 +611,6 @@ pub fn export(
     }
     info.push(slow_motion_text(slow_motion));
     let mut drawing = Drawing::default();
-    let mut rgba = Vec::new();
     let mut written = 0u64;
     let t_start = Instant::now();
     let mut t_first = None;
@@ -629,19 +628,22 @@ pub fn export(
     let mut writers_ok = true;
     let mut hand_off = |p: Pending,
                         hl: &mut Headless,
-                        rgba: &mut Vec<u8>,
                         log: &mut Option<FrameLog>,
                         outputs: &mut Outputs,
                         progress: &mut dyn FnMut(Progress),
                         profiled: bool|
      -> Result<bool, ExportError> {
-        hl.read_oldest(rgba)?;
+        let Some(frame) = hl.read_oldest_frame()? else {
+            return Err(ExportError::Invalid(
+                "a frame submitted was not in flight to be read".into(),
+            ));
+        };
         let t_handoff = Instant::now();
         written += 1;
         if let (Some(l), Some(f)) = (log.as_mut(), &p.facts) {
             l.row(written, f)?;
         }
-        if !outputs.write(written, Arc::new(std::mem::take(rgba)))? {
+        if !outputs.write(written, Arc::new(frame))? {
             return Ok(false);
         }
         if written == 1 {
@@ -686,15 +688,7 @@ pub fn export(
                 };
                 // The frame before this one is read while the device draws this one.
                 if let Some(p) = pending.replace(this) {
-                    let r = hand_off(
-                        p,
-                        &mut hl,
-                        &mut rgba,
-                        &mut log,
-                        &mut outputs,
-                        progress,
-                        true,
-                    );
+                    let r = hand_off(p, &mut hl, &mut log, &mut outputs, progress, true);
                     if !matches!(r, Ok(true)) {
                         writers_ok = false;
                         failure = r.err();
@@ -716,15 +710,7 @@ pub fn export(
     // failed step or frame after it does not lose it), unless the writers are gone.
     if let Some(p) = pending.take()
         && writers_ok
-        && let Err(e) = hand_off(
-            p,
-            &mut hl,
-            &mut rgba,
-            &mut log,
-            &mut outputs,
-            progress,
-            false,
-        )
+        && let Err(e) = hand_off(p, &mut hl, &mut log, &mut outputs, progress, false)
     {
         failure.get_or_insert(e);
     }

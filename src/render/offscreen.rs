@@ -6,12 +6,16 @@
 //! [`Headless`] has two targets, so that a frame can be submitted while the one before is
 //! still being drawn ([`Headless::submit`], then [`Headless::read_oldest`]): the export builds
 //! and records frame k while the device (a software rasteriser's threads, or a GPU) draws
-//! frame k − 1.
+//! frame k − 1. Its frames are read back into a small pool of buffers; the export takes each
+//! one as a [`Frame`] ([`Headless::read_oldest_frame`]), the mapped buffer itself where the
+//! rows need no padding, so that its writers encode straight from it and the buffer comes
+//! back when they are done: a 1280 × 720 frame is then copied once (target to buffer)
+//! instead of twice.
 
 use std::collections::VecDeque;
 use std::time::Instant;
 
-use crossbeam_channel::bounded;
+use crossbeam_channel::{Receiver, Sender, bounded};
 
 use super::gpu::{Gpu, GpuError};
 use super::{Camera, Layout, Overlay, Rect, Renderer, StillText, Target};
@@ -102,32 +106,8 @@ impl Offscreen {
 
     /// A `w × h` target of `format` (an 8-bit RGBA or BGRA format).
     pub fn with_format(device: &wgpu::Device, size: [u32; 2], format: wgpu::TextureFormat) -> Self {
-        let [w, h] = size;
-        let texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("offscreen"),
-            size: wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                | wgpu::TextureUsages::COPY_SRC
-                | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
-        let view = texture.create_view(&Default::default());
-        let padded_row = (4 * w).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
-            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: padded_row as u64 * h as u64,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
+        let (texture, view) = target_texture(device, size, format);
+        let (buffer, padded_row) = readback_buffer(device, size);
         Self {
             texture,
             view,
@@ -161,27 +141,7 @@ impl Offscreen {
     /// Records the copy of another texture of the same size and format (a window's surface
     /// texture) into the readback buffer.
     pub fn copy_from(&self, encoder: &mut wgpu::CommandEncoder, texture: &wgpu::Texture) {
-        encoder.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo {
-                texture,
-                mip_level: 0,
-                origin: wgpu::Origin3d::ZERO,
-                aspect: wgpu::TextureAspect::All,
-            },
-            wgpu::TexelCopyBufferInfo {
-                buffer: &self.buffer,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(self.padded_row),
-                    rows_per_image: Some(self.size[1]),
-                },
-            },
-            wgpu::Extent3d {
-                width: self.size[0],
-                height: self.size[1],
-                depth_or_array_layers: 1,
-            },
-        );
+        record_readback(encoder, texture, &self.buffer, self.size, self.padded_row);
     }
 
     /// Maps the readback buffer and copies the unpadded rows into `out` as RGBA.
@@ -198,43 +158,252 @@ impl Offscreen {
         submission: Option<wgpu::SubmissionIndex>,
         out: &mut Vec<u8>,
     ) -> Result<f64, RenderError> {
-        let slice = self.buffer.slice(..);
-        let (tx, rx) = bounded(1);
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        let wait = Instant::now();
-        device
-            .poll(wgpu::PollType::Wait {
-                submission_index: submission,
-                timeout: None,
-            })
-            .map_err(|e| RenderError::Readback(e.to_string()))?;
-        let waited = wait.elapsed().as_secs_f64();
-        rx.recv()
-            .map_err(|e| RenderError::Readback(e.to_string()))?
-            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let waited = map_after(device, &self.buffer, submission)?;
         {
-            let data = slice
+            let data = self
+                .buffer
+                .slice(..)
                 .get_mapped_range()
                 .map_err(|e| RenderError::Readback(e.to_string()))?;
-            let row = 4 * self.size[0] as usize;
-            out.clear();
-            out.reserve(row * self.size[1] as usize);
-            for chunk in data.chunks(self.padded_row as usize) {
-                out.extend_from_slice(&chunk[..row]);
-            }
-        }
-        if matches!(
-            self.format,
-            wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
-        ) {
-            for px in out.chunks_exact_mut(4) {
-                px.swap(0, 2);
-            }
+            unpad_into(&data, self.size, self.padded_row, self.format, out);
         }
         self.buffer.unmap();
         Ok(waited)
+    }
+}
+
+/// A `size` px colour target of `format` that can be drawn into, copied into and read back,
+/// and its view.
+fn target_texture(
+    device: &wgpu::Device,
+    size: [u32; 2],
+    format: wgpu::TextureFormat,
+) -> (wgpu::Texture, wgpu::TextureView) {
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("offscreen"),
+        size: wgpu::Extent3d {
+            width: size[0],
+            height: size[1],
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+            | wgpu::TextureUsages::COPY_SRC
+            | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    let view = texture.create_view(&Default::default());
+    (texture, view)
+}
+
+/// Bytes per row of a readback of a target `width` px wide at 4 bytes a pixel: a multiple of
+/// 256, as copies need.
+fn padded_row(width: u32) -> u32 {
+    (4 * width).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
+}
+
+/// A readback buffer for a `size` px target of 4 bytes a pixel, and its bytes per row (a
+/// multiple of 256, as copies need).
+fn readback_buffer(device: &wgpu::Device, size: [u32; 2]) -> (wgpu::Buffer, u32) {
+    let padded_row = padded_row(size[0]);
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("readback"),
+        size: padded_row as u64 * size[1] as u64,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    (buffer, padded_row)
+}
+
+/// Records the copy of `texture` (`size` px) into `buffer`, rows `padded_row` bytes apart.
+fn record_readback(
+    encoder: &mut wgpu::CommandEncoder,
+    texture: &wgpu::Texture,
+    buffer: &wgpu::Buffer,
+    size: [u32; 2],
+    padded_row: u32,
+) {
+    encoder.copy_texture_to_buffer(
+        wgpu::TexelCopyTextureInfo {
+            texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        wgpu::TexelCopyBufferInfo {
+            buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(padded_row),
+                rows_per_image: Some(size[1]),
+            },
+        },
+        wgpu::Extent3d {
+            width: size[0],
+            height: size[1],
+            depth_or_array_layers: 1,
+        },
+    );
+}
+
+/// Maps `buffer` for reading once `submission` (`None`: everything submitted) has run;
+/// returns the seconds spent waiting for the device.
+fn map_after(
+    device: &wgpu::Device,
+    buffer: &wgpu::Buffer,
+    submission: Option<wgpu::SubmissionIndex>,
+) -> Result<f64, RenderError> {
+    let (tx, rx) = bounded(1);
+    buffer.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    let wait = Instant::now();
+    device
+        .poll(wgpu::PollType::Wait {
+            submission_index: submission,
+            timeout: None,
+        })
+        .map_err(|e| RenderError::Readback(e.to_string()))?;
+    let waited = wait.elapsed().as_secs_f64();
+    rx.recv()
+        .map_err(|e| RenderError::Readback(e.to_string()))?
+        .map_err(|e| RenderError::Readback(e.to_string()))?;
+    Ok(waited)
+}
+
+/// Whether a target of `format` is read back with red and blue swapped.
+fn is_bgra(format: wgpu::TextureFormat) -> bool {
+    matches!(
+        format,
+        wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+    )
+}
+
+/// Copies the rows of `data` (a readback of a `size` px target of `format`, rows
+/// `padded_row` bytes apart) into `out` as RGBA without padding.
+fn unpad_into(
+    data: &[u8],
+    size: [u32; 2],
+    padded_row: u32,
+    format: wgpu::TextureFormat,
+    out: &mut Vec<u8>,
+) {
+    let row = 4 * size[0] as usize;
+    out.clear();
+    out.reserve(row * size[1] as usize);
+    for chunk in data.chunks(padded_row as usize) {
+        out.extend_from_slice(&chunk[..row]);
+    }
+    if is_bgra(format) {
+        for px in out.chunks_exact_mut(4) {
+            px.swap(0, 2);
+        }
+    }
+}
+
+/// A frame read back by [`Headless::read_oldest_frame`]: RGBA bytes, rows top to bottom (it
+/// dereferences to them). Where the target's rows need no padding for the copy (a width that
+/// is a multiple of 64 px) and no swizzle, it is the readback buffer itself, still mapped:
+/// the frame goes to the writers without a copy, and the buffer goes back to the renderer's
+/// pool when the last of them drops it. Otherwise it holds a copy.
+pub struct Frame {
+    inner: FrameBytes,
+}
+
+enum FrameBytes {
+    /// The mapped readback buffer (`view` is `None` only while it is being dropped), and
+    /// where it goes back to.
+    Mapped {
+        view: Option<wgpu::BufferView>,
+        buffer: wgpu::Buffer,
+        home: Sender<wgpu::Buffer>,
+    },
+    /// A copy.
+    Owned(Vec<u8>),
+}
+
+impl std::ops::Deref for Frame {
+    type Target = [u8];
+
+    fn deref(&self) -> &[u8] {
+        match &self.inner {
+            FrameBytes::Mapped { view: Some(v), .. } => v,
+            FrameBytes::Mapped { view: None, .. } => &[],
+            FrameBytes::Owned(v) => v,
+        }
+    }
+}
+
+impl Drop for Frame {
+    fn drop(&mut self) {
+        if let FrameBytes::Mapped { view, buffer, home } = &mut self.inner {
+            // The view first: a buffer is unmapped with no view left.
+            drop(view.take());
+            buffer.unmap();
+            // A renderer already gone keeps no pool.
+            let _ = home.send(buffer.clone());
+        }
+    }
+}
+
+/// The most readback buffers a [`Headless`] renderer makes: the frames in flight and those
+/// its caller's writers still hold (two being encoded, four queued). A frame submitted when
+/// all are out waits for one to come back.
+const READBACK_BUFFERS: usize = 8;
+
+/// How long a frame to be submitted waits for a readback buffer to come back from the frames
+/// read before it (their writers), at most.
+const READBACK_WAIT: std::time::Duration = std::time::Duration::from_secs(120);
+
+/// Readback buffers of one size: handed to the frames submitted and returned by the
+/// [`Frame`]s that hold them, or at once after a copy.
+struct ReadbackPool {
+    free_tx: Sender<wgpu::Buffer>,
+    free_rx: Receiver<wgpu::Buffer>,
+    made: usize,
+    size: [u32; 2],
+    padded_row: u32,
+}
+
+impl ReadbackPool {
+    fn new(size: [u32; 2]) -> Self {
+        let (free_tx, free_rx) = bounded(READBACK_BUFFERS);
+        Self {
+            free_tx,
+            free_rx,
+            made: 0,
+            size,
+            padded_row: padded_row(size[0]),
+        }
+    }
+
+    /// A free buffer: one returned, else a new one while fewer than [`READBACK_BUFFERS`]
+    /// exist, else the next one returned (the writers holding them finish their frames);
+    /// an error if none comes back within [`READBACK_WAIT`].
+    fn take(&mut self, device: &wgpu::Device) -> Result<wgpu::Buffer, RenderError> {
+        if let Ok(b) = self.free_rx.try_recv() {
+            return Ok(b);
+        }
+        if self.made < READBACK_BUFFERS {
+            self.made += 1;
+            return Ok(readback_buffer(device, self.size).0);
+        }
+        self.free_rx.recv_timeout(READBACK_WAIT).map_err(|_| {
+            RenderError::Readback(format!(
+                "all {READBACK_BUFFERS} readback buffers are held by frames read earlier, and \
+                 none came back within {} s",
+                READBACK_WAIT.as_secs()
+            ))
+        })
+    }
+
+    /// Hands `buffer` back, unmapped.
+    fn give(&self, buffer: wgpu::Buffer) {
+        // The pool holds its own receiver, with room for every buffer it made.
+        let _ = self.free_tx.send(buffer);
     }
 }
 
@@ -246,12 +415,18 @@ pub struct Headless {
     pub renderer: Renderer,
     /// The camera.
     pub camera: Camera,
-    /// Two targets: one being drawn while the other is recorded or read.
-    targets: [Offscreen; 2],
+    /// Two targets (texture and view, [`FORMAT`]): one being drawn while the other is
+    /// recorded or read.
+    targets: [(wgpu::Texture, wgpu::TextureView); 2],
+    /// The targets' size, px.
+    size: [u32; 2],
+    /// The buffers the frames are read back into.
+    readback: ReadbackPool,
     /// The target the next frame goes to.
     next: usize,
-    /// Frames submitted and not read yet, oldest first: their target and submission.
-    in_flight: VecDeque<(usize, wgpu::SubmissionIndex)>,
+    /// Frames submitted and not read yet, oldest first: their target, readback buffer and
+    /// submission.
+    in_flight: VecDeque<(usize, wgpu::Buffer, wgpu::SubmissionIndex)>,
     ctx: egui::Context,
     /// The context of the picture's still text (the backdrop's), when it is kept apart.
     still: egui::Context,
@@ -274,8 +449,8 @@ impl Headless {
         let gpu = Gpu::headless()?;
         let renderer = Renderer::new(&gpu.device, FORMAT);
         let targets = [
-            Offscreen::new(&gpu.device, size),
-            Offscreen::new(&gpu.device, size),
+            target_texture(&gpu.device, size, FORMAT),
+            target_texture(&gpu.device, size, FORMAT),
         ];
         let ctx = egui::Context::default();
         Ok(Self {
@@ -283,6 +458,8 @@ impl Headless {
             renderer,
             camera: Camera::default(),
             targets,
+            size,
+            readback: ReadbackPool::new(size),
             next: 0,
             in_flight: VecDeque::with_capacity(2),
             ctx,
@@ -294,7 +471,7 @@ impl Headless {
 
     /// Size, px.
     pub fn size(&self) -> [u32; 2] {
-        self.targets[0].size()
+        self.size
     }
 
     /// Renders `drawing` and reads it back into `rgba` (`w·h·4` bytes, rows top to bottom):
@@ -314,16 +491,79 @@ impl Headless {
     /// Reads the oldest frame in flight into `rgba` (waiting for the device to have drawn it,
     /// not for later frames); `false` when none is in flight.
     pub fn read_oldest(&mut self, rgba: &mut Vec<u8>) -> Result<bool, RenderError> {
-        let Some((slot, submission)) = self.in_flight.pop_front() else {
+        let Some(frame) = self.read_oldest_mapped()? else {
             return Ok(false);
         };
         let t = Instant::now();
-        let waited = self.targets[slot].read_after(&self.gpu.device, Some(submission), rgba)?;
+        {
+            let view = frame
+                .slice(..)
+                .get_mapped_range()
+                .map_err(|e| RenderError::Readback(e.to_string()))?;
+            unpad_into(&view, self.size, self.readback.padded_row, FORMAT, rgba);
+        }
+        frame.unmap();
+        self.readback.give(frame);
+        self.times.readback_s += t.elapsed().as_secs_f64();
+        Ok(true)
+    }
+
+    /// The oldest frame in flight (waiting for the device to have drawn it, not for later
+    /// frames) as a [`Frame`]: its readback buffer handed over as it is where its rows need
+    /// no padding, else a copy; `None` when none is in flight. What the export hands its
+    /// writers: the buffer comes back to this renderer when they drop the frame.
+    pub fn read_oldest_frame(&mut self) -> Result<Option<Frame>, RenderError> {
+        let Some(buffer) = self.read_oldest_mapped()? else {
+            return Ok(None);
+        };
+        let t = Instant::now();
+        let view = buffer
+            .slice(..)
+            .get_mapped_range()
+            .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let inner = if self.readback.padded_row == 4 * self.size[0] && !is_bgra(FORMAT) {
+            FrameBytes::Mapped {
+                view: Some(view),
+                buffer,
+                home: self.readback.free_tx.clone(),
+            }
+        } else {
+            let mut rgba = Vec::new();
+            unpad_into(
+                &view,
+                self.size,
+                self.readback.padded_row,
+                FORMAT,
+                &mut rgba,
+            );
+            drop(view);
+            buffer.unmap();
+            self.readback.give(buffer);
+            FrameBytes::Owned(rgba)
+        };
+        self.times.readback_s += t.elapsed().as_secs_f64();
+        Ok(Some(Frame { inner }))
+    }
+
+    /// Waits for the oldest frame in flight and maps its readback buffer; `None` when none
+    /// is in flight. Counts the wait as the rasteriser's and the mapping as the readback's.
+    fn read_oldest_mapped(&mut self) -> Result<Option<wgpu::Buffer>, RenderError> {
+        let Some((_, buffer, submission)) = self.in_flight.pop_front() else {
+            return Ok(None);
+        };
+        let t = Instant::now();
+        let waited = match map_after(&self.gpu.device, &buffer, Some(submission)) {
+            Ok(w) => w,
+            Err(e) => {
+                self.readback.give(buffer);
+                return Err(e);
+            }
+        };
         let read = t.elapsed().as_secs_f64();
         self.times.reads += 1;
         self.times.raster_s += waited;
         self.times.readback_s += read - waited;
-        Ok(true)
+        Ok(Some(buffer))
     }
 
     /// Records and submits the drawing of `drawing` into the next target, returning without
@@ -335,10 +575,12 @@ impl Headless {
                 "two frames are in flight: read one before submitting another".into(),
             ));
         }
+        // A readback buffer, waiting for one to come back if the writers hold them all.
+        let buffer = self.readback.take(&self.gpu.device)?;
         let slot = self.next;
         self.next = 1 - slot;
         let t0 = Instant::now();
-        let [w, h] = self.targets[slot].size();
+        let [w, h] = self.size;
         // Text scales with the picture: 1 px per point at 720 rows.
         let ppp = text_scale([w, h]);
         let layout = Layout::for_drawing(Rect::new(0.0, 0.0, w as f32, h as f32), drawing, ppp);
@@ -393,9 +635,9 @@ impl Headless {
             queue,
             &mut encoder,
             Target {
-                view: &self.targets[slot].view,
+                view: &self.targets[slot].1,
                 size: [w, h],
-                texture: Some(&self.targets[slot].texture),
+                texture: Some(&self.targets[slot].0),
             },
             &layout,
             drawing,
@@ -411,10 +653,16 @@ impl Headless {
                 }),
             },
         );
-        self.targets[slot].copy(&mut encoder);
+        record_readback(
+            &mut encoder,
+            &self.targets[slot].0,
+            &buffer,
+            self.size,
+            self.readback.padded_row,
+        );
         let t2 = Instant::now();
         let submission = queue.submit([encoder.finish()]);
-        self.in_flight.push_back((slot, submission));
+        self.in_flight.push_back((slot, buffer, submission));
         self.times.frames += 1;
         self.times.ui_s += (t1 - t0).as_secs_f64();
         self.times.encode_s += (t2 - t1).as_secs_f64();

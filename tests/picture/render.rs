@@ -99,6 +99,52 @@ fn a_fixed_state_renders_like_its_golden_image() {
     golden("fixed-state-480x270", &img);
 }
 
+/// The export hands its writers each frame in its readback buffer, still mapped, where the
+/// rows need no padding (and a copy where they do); the buffers go back to the renderer when
+/// the frames are dropped. Two drawings alternate, two frames in flight as in the export,
+/// each frame held a while as the writers hold them, for more frames than there are
+/// buffers: every frame must be its own drawing's picture as read into a copy.
+#[test]
+fn frames_handed_over_in_their_readback_buffers_are_the_pictures_read_into_a_copy() {
+    let d0 = fixed_drawing(false);
+    let mut d1 = fixed_drawing(false);
+    for p in &mut d1.orbits {
+        for q in &mut p.points {
+            *q = [-q[1], q[0]];
+        }
+    }
+    // 640 px rows are 2 560 bytes, a multiple of 256 (handed over); 600 px rows are not.
+    for size in [[640, 360], [600, 338]] {
+        let mut h = Headless::new(size).expect("a software adapter");
+        let (mut c0, mut c1) = (Vec::new(), Vec::new());
+        h.render(&d0, &mut c0).unwrap();
+        h.render(&d1, &mut c1).unwrap();
+        assert_ne!(c0, c1, "the two drawings must differ");
+        let mut held = std::collections::VecDeque::new();
+        let frames = 20;
+        for k in 0..=frames {
+            if k < frames {
+                h.submit(if k % 2 == 0 { &d0 } else { &d1 }).unwrap();
+            }
+            if k == 0 {
+                continue;
+            }
+            let f = h.read_oldest_frame().unwrap().expect("a frame in flight");
+            let want = if (k - 1) % 2 == 0 { &c0 } else { &c1 };
+            assert!(
+                f[..] == want[..],
+                "{size:?}: frame {} is not its drawing's picture",
+                k - 1
+            );
+            held.push_back(f);
+            if held.len() > 5 {
+                held.pop_front();
+            }
+        }
+        assert!(h.read_oldest_frame().unwrap().is_none());
+    }
+}
+
 #[test]
 fn teaching_labels_render_like_their_golden_image() {
     let img = render(&fixed_drawing(true), [640, 360], true);
