@@ -17,7 +17,7 @@ use std::time::Instant;
 use crossbeam_channel::{Receiver, Sender, bounded};
 
 use crate::model::Model;
-use crate::render::{Frame, Headless, RenderError, RenderTimes, stage_list};
+use crate::render::{FramePixels, Headless, RenderError, RenderTimes, stage_list};
 use crate::report::frames::FrameLog;
 use crate::report::{AtomicFile, ReportError, write_png};
 use crate::scene::{Drawing, Fed, ModeGhost, Scene, SceneError, SceneOptions};
@@ -196,7 +196,7 @@ impl FrameProfile {
 }
 
 /// A frame for a PNG writer: where it goes and its RGBA bytes.
-type Job = (PathBuf, Arc<Frame>);
+type Job = (PathBuf, Arc<FramePixels>);
 
 /// The PNG writers: their job queue, their results, their threads, their busy time.
 type Writers = (
@@ -209,7 +209,7 @@ type Writers = (
 
 /// The GIF writer: its frame queue (`None` ends the file) and its thread.
 type GifWriter = (
-    Sender<Option<Arc<Frame>>>,
+    Sender<Option<Arc<FramePixels>>>,
     std::thread::JoinHandle<Result<(), ExportError>>,
 );
 
@@ -250,7 +250,7 @@ fn writers(n: usize, size: [u32; 2]) -> Result<Writers, ExportError> {
 /// Starts the MP4 writer of `path`: frames of `size` px arrive on its queue and are encoded
 /// at `fps` frames per second; `None` ends and commits the file.
 fn mp4_writer(path: PathBuf, size: [u32; 2], fps: f64) -> Result<GifWriter, ExportError> {
-    let (tx, rx) = bounded::<Option<Arc<Frame>>>(4);
+    let (tx, rx) = bounded::<Option<Arc<FramePixels>>>(4);
     let mut stream = crate::report::mp4::Mp4Stream::create(&path, size, fps)?;
     let h = std::thread::Builder::new()
         .name("rotorscope-mp4".into())
@@ -270,7 +270,7 @@ fn mp4_writer(path: PathBuf, size: [u32; 2], fps: f64) -> Result<GifWriter, Expo
 /// Starts the GIF writer of `path`: frames of `size` px arrive on its queue and are written at
 /// half size, `fps` frames per second; `None` ends and commits the file.
 fn gif_writer(path: PathBuf, size: [u32; 2], fps: f64) -> Result<GifWriter, ExportError> {
-    let (tx, rx) = bounded::<Option<Arc<Frame>>>(4);
+    let (tx, rx) = bounded::<Option<Arc<FramePixels>>>(4);
     let mut file = AtomicFile::create(&path)?;
     let h = std::thread::Builder::new()
         .name("rotorscope-gif".into())
@@ -347,7 +347,7 @@ impl Outputs {
     /// Hands frame number `n` (from 1) to the writers. An error a writer reported so far
     /// stops the export; so does a writer that ended early (`Ok(false)`: its error is
     /// collected by [`Outputs::finish`]).
-    fn write(&mut self, n: u64, data: Arc<Frame>) -> Result<bool, ExportError> {
+    fn write(&mut self, n: u64, data: Arc<FramePixels>) -> Result<bool, ExportError> {
         if let (Some(dir), Some((tx, ..))) = (&self.out_dir, &self.png) {
             let path = dir.join(format!("frame_{n:05}.png"));
             if tx.send((path, data.clone())).is_err() {
@@ -633,7 +633,7 @@ pub fn export(
                         progress: &mut dyn FnMut(Progress),
                         profiled: bool|
      -> Result<bool, ExportError> {
-        let Some(frame) = hl.read_oldest_frame()? else {
+        let Some(frame) = hl.read_oldest_pixels()? else {
             return Err(ExportError::Invalid(
                 "a frame submitted was not in flight to be read".into(),
             ));

@@ -30,7 +30,7 @@ pub use backdrop::BackdropStats;
 pub use egui_paint::EGUI_SHADER;
 pub use layer_cache::{BLIT_SHADER, LayerCache};
 pub use offscreen::{
-    FORMAT, Frame, Headless, Offscreen, RenderError, RenderTimes, stage_list, text_scale,
+    FORMAT, FramePixels, Headless, Offscreen, RenderError, RenderTimes, stage_list, text_scale,
 };
 pub use panels::Layout;
 

@@ -7,10 +7,10 @@
 //! still being drawn ([`Headless::submit`], then [`Headless::read_oldest`]): the export builds
 //! and records frame k while the device (a software rasteriser's threads, or a GPU) draws
 //! frame k − 1. Its frames are read back into a small pool of buffers; the export takes each
-//! one as a [`Frame`] ([`Headless::read_oldest_frame`]), the mapped buffer itself where the
-//! rows need no padding, so that its writers encode straight from it and the buffer comes
-//! back when they are done: a 1280 × 720 frame is then copied once (target to buffer)
-//! instead of twice.
+//! one as [`FramePixels`] ([`Headless::read_oldest_pixels`]), the mapped buffer itself where
+//! the rows need no padding, so that its writers encode straight from it and the buffer comes
+//! back when they are done: a 1280 × 720 frame is then copied once (target to buffer) instead
+//! of twice.
 
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -304,16 +304,17 @@ fn unpad_into(
     }
 }
 
-/// A frame read back by [`Headless::read_oldest_frame`]: RGBA bytes, rows top to bottom (it
+/// A frame read back by [`Headless::read_oldest_pixels`]: RGBA bytes, rows top to bottom (it
 /// dereferences to them). Where the target's rows need no padding for the copy (a width that
 /// is a multiple of 64 px) and no swizzle, it is the readback buffer itself, still mapped:
 /// the frame goes to the writers without a copy, and the buffer goes back to the renderer's
 /// pool when the last of them drops it. Otherwise it holds a copy.
-pub struct Frame {
-    inner: FrameBytes,
+pub struct FramePixels {
+    inner: PixelStore,
 }
 
-enum FrameBytes {
+/// Where the bytes of [`FramePixels`] are.
+enum PixelStore {
     /// The mapped readback buffer (`view` is `None` only while it is being dropped), and
     /// where it goes back to.
     Mapped {
@@ -325,21 +326,21 @@ enum FrameBytes {
     Owned(Vec<u8>),
 }
 
-impl std::ops::Deref for Frame {
+impl std::ops::Deref for FramePixels {
     type Target = [u8];
 
     fn deref(&self) -> &[u8] {
         match &self.inner {
-            FrameBytes::Mapped { view: Some(v), .. } => v,
-            FrameBytes::Mapped { view: None, .. } => &[],
-            FrameBytes::Owned(v) => v,
+            PixelStore::Mapped { view: Some(v), .. } => v,
+            PixelStore::Mapped { view: None, .. } => &[],
+            PixelStore::Owned(v) => v,
         }
     }
 }
 
-impl Drop for Frame {
+impl Drop for FramePixels {
     fn drop(&mut self) {
-        if let FrameBytes::Mapped { view, buffer, home } = &mut self.inner {
+        if let PixelStore::Mapped { view, buffer, home } = &mut self.inner {
             // The view first: a buffer is unmapped with no view left.
             drop(view.take());
             buffer.unmap();
@@ -359,7 +360,7 @@ const READBACK_BUFFERS: usize = 8;
 const READBACK_WAIT: std::time::Duration = std::time::Duration::from_secs(120);
 
 /// Readback buffers of one size: handed to the frames submitted and returned by the
-/// [`Frame`]s that hold them, or at once after a copy.
+/// [`FramePixels`]s that hold them, or at once after a copy.
 struct ReadbackPool {
     free_tx: Sender<wgpu::Buffer>,
     free_rx: Receiver<wgpu::Buffer>,
@@ -509,10 +510,10 @@ impl Headless {
     }
 
     /// The oldest frame in flight (waiting for the device to have drawn it, not for later
-    /// frames) as a [`Frame`]: its readback buffer handed over as it is where its rows need
-    /// no padding, else a copy; `None` when none is in flight. What the export hands its
+    /// frames) as [`FramePixels`]: its readback buffer handed over as it is where its rows
+    /// need no padding, else a copy; `None` when none is in flight. What the export hands its
     /// writers: the buffer comes back to this renderer when they drop the frame.
-    pub fn read_oldest_frame(&mut self) -> Result<Option<Frame>, RenderError> {
+    pub fn read_oldest_pixels(&mut self) -> Result<Option<FramePixels>, RenderError> {
         let Some(buffer) = self.read_oldest_mapped()? else {
             return Ok(None);
         };
@@ -522,7 +523,7 @@ impl Headless {
             .get_mapped_range()
             .map_err(|e| RenderError::Readback(e.to_string()))?;
         let inner = if self.readback.padded_row == 4 * self.size[0] && !is_bgra(FORMAT) {
-            FrameBytes::Mapped {
+            PixelStore::Mapped {
                 view: Some(view),
                 buffer,
                 home: self.readback.free_tx.clone(),
@@ -539,10 +540,10 @@ impl Headless {
             drop(view);
             buffer.unmap();
             self.readback.give(buffer);
-            FrameBytes::Owned(rgba)
+            PixelStore::Owned(rgba)
         };
         self.times.readback_s += t.elapsed().as_secs_f64();
-        Ok(Some(Frame { inner }))
+        Ok(Some(FramePixels { inner }))
     }
 
     /// Waits for the oldest frame in flight and maps its readback buffer; `None` when none

@@ -129,7 +129,7 @@ fn frames_handed_over_in_their_readback_buffers_are_the_pictures_read_into_a_cop
             if k == 0 {
                 continue;
             }
-            let f = h.read_oldest_frame().unwrap().expect("a frame in flight");
+            let f = h.read_oldest_pixels().unwrap().expect("a frame in flight");
             let want = if (k - 1) % 2 == 0 { &c0 } else { &c1 };
             assert!(
                 f[..] == want[..],
@@ -141,7 +141,7 @@ fn frames_handed_over_in_their_readback_buffers_are_the_pictures_read_into_a_cop
                 held.pop_front();
             }
         }
-        assert!(h.read_oldest_frame().unwrap().is_none());
+        assert!(h.read_oldest_pixels().unwrap().is_none());
     }
 }
 
