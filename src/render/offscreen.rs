@@ -492,19 +492,11 @@ impl Headless {
     /// Reads the oldest frame in flight into `rgba` (waiting for the device to have drawn it,
     /// not for later frames); `false` when none is in flight.
     pub fn read_oldest(&mut self, rgba: &mut Vec<u8>) -> Result<bool, RenderError> {
-        let Some(frame) = self.read_oldest_mapped()? else {
+        let Some((buffer, view)) = self.read_oldest_mapped()? else {
             return Ok(false);
         };
         let t = Instant::now();
-        {
-            let view = frame
-                .slice(..)
-                .get_mapped_range()
-                .map_err(|e| RenderError::Readback(e.to_string()))?;
-            unpad_into(&view, self.size, self.readback.padded_row, FORMAT, rgba);
-        }
-        frame.unmap();
-        self.readback.give(frame);
+        self.copy_back(buffer, view, rgba);
         self.times.readback_s += t.elapsed().as_secs_f64();
         Ok(true)
     }
@@ -514,14 +506,10 @@ impl Headless {
     /// need no padding, else a copy; `None` when none is in flight. What the export hands its
     /// writers: the buffer comes back to this renderer when they drop the frame.
     pub fn read_oldest_pixels(&mut self) -> Result<Option<FramePixels>, RenderError> {
-        let Some(buffer) = self.read_oldest_mapped()? else {
+        let Some((buffer, view)) = self.read_oldest_mapped()? else {
             return Ok(None);
         };
         let t = Instant::now();
-        let view = buffer
-            .slice(..)
-            .get_mapped_range()
-            .map_err(|e| RenderError::Readback(e.to_string()))?;
         let inner = if self.readback.padded_row == 4 * self.size[0] && !is_bgra(FORMAT) {
             PixelStore::Mapped {
                 view: Some(view),
@@ -530,25 +518,19 @@ impl Headless {
             }
         } else {
             let mut rgba = Vec::new();
-            unpad_into(
-                &view,
-                self.size,
-                self.readback.padded_row,
-                FORMAT,
-                &mut rgba,
-            );
-            drop(view);
-            buffer.unmap();
-            self.readback.give(buffer);
+            self.copy_back(buffer, view, &mut rgba);
             PixelStore::Owned(rgba)
         };
         self.times.readback_s += t.elapsed().as_secs_f64();
         Ok(Some(FramePixels { inner }))
     }
 
-    /// Waits for the oldest frame in flight and maps its readback buffer; `None` when none
-    /// is in flight. Counts the wait as the rasteriser's and the mapping as the readback's.
-    fn read_oldest_mapped(&mut self) -> Result<Option<wgpu::Buffer>, RenderError> {
+    /// Waits for the oldest frame in flight and maps its readback buffer: the buffer and its
+    /// view; `None` when none is in flight. Counts the wait as the rasteriser's and the
+    /// mapping as the readback's. A buffer that cannot be mapped goes back to the pool.
+    fn read_oldest_mapped(
+        &mut self,
+    ) -> Result<Option<(wgpu::Buffer, wgpu::BufferView)>, RenderError> {
         let Some((_, buffer, submission)) = self.in_flight.pop_front() else {
             return Ok(None);
         };
@@ -560,11 +542,28 @@ impl Headless {
                 return Err(e);
             }
         };
+        let view = match buffer.slice(..).get_mapped_range() {
+            Ok(v) => v,
+            Err(e) => {
+                buffer.unmap();
+                self.readback.give(buffer);
+                return Err(RenderError::Readback(e.to_string()));
+            }
+        };
         let read = t.elapsed().as_secs_f64();
         self.times.reads += 1;
         self.times.raster_s += waited;
         self.times.readback_s += read - waited;
-        Ok(Some(buffer))
+        Ok(Some((buffer, view)))
+    }
+
+    /// Copies the rows of the mapped `buffer` (its `view`) into `rgba` without padding,
+    /// unmaps it and hands it back to the pool.
+    fn copy_back(&self, buffer: wgpu::Buffer, view: wgpu::BufferView, rgba: &mut Vec<u8>) {
+        unpad_into(&view, self.size, self.readback.padded_row, FORMAT, rgba);
+        drop(view);
+        buffer.unmap();
+        self.readback.give(buffer);
     }
 
     /// Records and submits the drawing of `drawing` into the next target, returning without
