@@ -125,6 +125,60 @@ struct Block {
     grav: DVector<f64>,
 }
 
+/// The rows of `W = K̂⁻¹ Pᵀ` (the response to the elements' forces) of one rotor block, and
+/// only the columns that are not zero there: `K̂` is block diagonal, so an element on one rotor
+/// moves none of the other's DOF (its column is exactly zero on that block), and `q_new = q_lin −
+/// W φ` skips those products. Each row's sum keeps the order of its other terms (a skipped
+/// term was `0·φ`), so the result is the same to the bit. Sized with the integrator.
+#[derive(Debug, Clone)]
+struct BlockForces {
+    offset: usize,
+    len: usize,
+    /// The element coordinates (columns of `W`) that move this block, ascending.
+    cols: Vec<usize>,
+    /// Those columns of `W` on the block's rows, column-major (`len × cols.len()`).
+    w: Vec<f64>,
+    /// The forces `φ` at `cols`, gathered each step.
+    phi: Vec<f64>,
+}
+
+impl BlockForces {
+    fn sized(offset: usize, len: usize, nr: usize) -> Self {
+        Self {
+            offset,
+            len,
+            cols: Vec::with_capacity(nr),
+            w: Vec::with_capacity(len * nr),
+            phi: Vec::with_capacity(nr),
+        }
+    }
+
+    /// Takes this block's nonzero columns of `w` (`n × nr`, column-major); allocates nothing.
+    fn fill(&mut self, w: &DMatrix<f64>) {
+        let n = w.nrows();
+        self.cols.clear();
+        self.w.clear();
+        for j in 0..w.ncols() {
+            let col = &w.as_slice()[j * n + self.offset..][..self.len];
+            if col.iter().any(|&x| x != 0.0) {
+                self.cols.push(j);
+                self.w.extend_from_slice(col);
+            }
+        }
+        self.phi.clear();
+        self.phi.resize(self.cols.len(), 0.0);
+    }
+
+    /// `q[block] −= W_block φ`.
+    fn subtract(&mut self, phi: &[f64], q: &mut [f64]) {
+        for (p, &j) in self.phi.iter_mut().zip(&self.cols) {
+            *p = phi[j];
+        }
+        let out = &mut q[self.offset..][..self.len];
+        gemv_colmajor(&self.w, self.len, &self.phi, out, -1.0, true);
+    }
+}
+
 /// How a block's propagator is stored.
 #[derive(Debug, Clone)]
 enum Propagator {
@@ -360,6 +414,8 @@ pub struct Integrator {
     elements: Vec<NlElement>,
     /// `K̂⁻¹Pᵀ`, n × 2·elements.
     w: DMatrix<f64>,
+    /// `w` by rotor block, without its zero columns (see [`BlockForces`]).
+    w_blocks: Vec<BlockForces>,
     /// `P K̂⁻¹ Pᵀ`, column-major, (2·elements)².
     t_mat: Vec<f64>,
     // State.
@@ -643,6 +699,7 @@ impl Integrator {
             turning,
             elements,
             w: DMatrix::zeros(n, nr),
+            w_blocks: Vec::new(),
             t_mat: vec![0.0; nr * nr],
             q: DVector::zeros(n),
             v: DVector::zeros(n),
@@ -767,6 +824,16 @@ impl Integrator {
                     self.t_mat[j * nr + i] = x;
                 }
             }
+        }
+        if self.w_blocks.len() != self.blocks.len() {
+            self.w_blocks = self
+                .blocks
+                .iter()
+                .map(|b| BlockForces::sized(b.offset, b.len, nr))
+                .collect();
+        }
+        for wb in &mut self.w_blocks {
+            wb.fill(&self.w);
         }
         self.omega_factored = omega;
         Ok(())
@@ -893,16 +960,21 @@ impl Integrator {
             }
         }
         // Newmark update.
-        newmark_correct(
+        let small = newmark_correct(
             [a0, a2, a3, a6, a7],
             self.q_new.as_slice(),
             self.q.as_mut_slice(),
             self.v.as_mut_slice(),
             self.a.as_mut_slice(),
+            DIVERGENCE_LIMIT,
         );
         self.t = t1;
         self.step += 1;
-        self.check_finite()?;
+        // Every entry within the displacement limit is within the rotations' larger one too;
+        // only where one is outside (or NaN) does `check_finite` look at which, and say so.
+        if !small {
+            self.check_finite()?;
+        }
         Ok(())
     }
 
@@ -922,14 +994,9 @@ impl Integrator {
         }
         self.newton(t1)?;
         self.q_new.copy_from(&self.qlin);
-        gemv_colmajor(
-            self.w.as_slice(),
-            self.n,
-            self.phi.as_slice(),
-            self.q_new.as_mut_slice(),
-            -1.0,
-            true,
-        );
+        for wb in &mut self.w_blocks {
+            wb.subtract(self.phi.as_slice(), self.q_new.as_mut_slice());
+        }
         Ok(())
     }
 
@@ -1520,6 +1587,40 @@ mod tests {
                 Propagator::Complex { .. } => "complex",
             })
             .collect()
+    }
+
+    #[test]
+    fn the_elements_forces_by_block_are_the_dense_product_to_the_bit() -> TestResult {
+        // paper-study: each rotor's own elements move only its block, the intershaft bearing
+        // both; friswell-pedestals: three blocks (a rotor, two pedestals).
+        for (preset, want) in [("paper-study", [6, 6, 0]), ("friswell-pedestals", [4, 2, 2])] {
+            let profile = SpeedProfile::Constant { rpm: 3000.0 };
+            let mut integ = Integrator::new(&presets::load(preset, &[])?, profile)?;
+            let (n, nr) = (integ.n, integ.phi.len());
+            let cols: Vec<usize> = integ.w_blocks.iter().map(|b| b.cols.len()).collect();
+            assert_eq!(cols, want[..integ.w_blocks.len()], "{preset}");
+            let phi: Vec<f64> = (0..nr).map(|j| (j as f64 * 1.7 + 0.3).sin() * 1e3).collect();
+            let q0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.9).cos() * 1e-5).collect();
+            let mut dense = q0.clone();
+            super::gemv_colmajor(integ.w.as_slice(), n, &phi, &mut dense, -1.0, true);
+            let mut by_block = q0.clone();
+            for wb in &mut integ.w_blocks {
+                wb.subtract(&phi, &mut by_block);
+            }
+            let same = dense
+                .iter()
+                .zip(&by_block)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "{preset}: W φ by block differs from the dense product");
+            // And every skipped column is zero on its block's rows.
+            for wb in &integ.w_blocks {
+                for j in (0..nr).filter(|j| !wb.cols.contains(j)) {
+                    let col = &integ.w.as_slice()[j * n + wb.offset..][..wb.len];
+                    assert!(col.iter().all(|&x| x == 0.0), "{preset}: column {j}");
+                }
+            }
+        }
+        Ok(())
     }
 
     #[test]
