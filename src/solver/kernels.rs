@@ -227,7 +227,7 @@ pub fn newmark_predict(
 
 /// Newmark's update of acceleration, velocity and displacement from the new displacement.
 /// Returns whether every new displacement is within `limit` in size (false for a NaN): the
-/// step's divergence check in the same pass, as a count of the entries outside, which
+/// step's divergence check in the same pass, as a count of the entries within, which
 /// vectorises where a short-circuiting `all` runs one entry at a time.
 #[multiversion(targets("x86_64+avx2+fma"))]
 pub fn newmark_correct(
@@ -241,15 +241,16 @@ pub fn newmark_correct(
     let [a0, a2, a3, a6, a7] = c;
     let n = q_new.len();
     let (q, v, a) = (&mut q[..n], &mut v[..n], &mut a[..n]);
-    let mut outside = 0usize;
+    let mut inside = 0usize;
     for i in 0..n {
         let acc = a0 * (q_new[i] - q[i]) - a2 * v[i] - a3 * a[i];
         v[i] += a6 * a[i] + a7 * acc;
         a[i] = acc;
         q[i] = q_new[i];
-        outside += usize::from(!(q_new[i].abs() <= limit));
+        // A NaN compares false: it is not counted.
+        inside += usize::from(q_new[i].abs() <= limit);
     }
-    outside == 0
+    inside == n
 }
 
 /// Factors the column-major `n × n` matrix `a` in place by LU with partial pivoting (whole rows

@@ -1593,13 +1593,18 @@ mod tests {
     fn the_elements_forces_by_block_are_the_dense_product_to_the_bit() -> TestResult {
         // paper-study: each rotor's own elements move only its block, the intershaft bearing
         // both; friswell-pedestals: three blocks (a rotor, two pedestals).
-        for (preset, want) in [("paper-study", [6, 6, 0]), ("friswell-pedestals", [4, 2, 2])] {
+        for (preset, want) in [
+            ("paper-study", [6, 6, 0]),
+            ("friswell-pedestals", [4, 2, 2]),
+        ] {
             let profile = SpeedProfile::Constant { rpm: 3000.0 };
             let mut integ = Integrator::new(&presets::load(preset, &[])?, profile)?;
             let (n, nr) = (integ.n, integ.phi.len());
             let cols: Vec<usize> = integ.w_blocks.iter().map(|b| b.cols.len()).collect();
             assert_eq!(cols, want[..integ.w_blocks.len()], "{preset}");
-            let phi: Vec<f64> = (0..nr).map(|j| (j as f64 * 1.7 + 0.3).sin() * 1e3).collect();
+            let phi: Vec<f64> = (0..nr)
+                .map(|j| (j as f64 * 1.7 + 0.3).sin() * 1e3)
+                .collect();
             let q0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.9).cos() * 1e-5).collect();
             let mut dense = q0.clone();
             super::gemv_colmajor(integ.w.as_slice(), n, &phi, &mut dense, -1.0, true);
@@ -1611,7 +1616,10 @@ mod tests {
                 .iter()
                 .zip(&by_block)
                 .all(|(a, b)| a.to_bits() == b.to_bits());
-            assert!(same, "{preset}: W φ by block differs from the dense product");
+            assert!(
+                same,
+                "{preset}: W φ by block differs from the dense product"
+            );
             // And every skipped column is zero on its block's rows.
             for wb in &integ.w_blocks {
                 for j in (0..nr).filter(|j| !wb.cols.contains(j)) {
