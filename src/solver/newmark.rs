@@ -123,17 +123,17 @@ struct Block {
     pm: DMatrix<f64>,
     pc: DMatrix<f64>,
     grav: DVector<f64>,
+    /// Its rows of `W`, without the zero columns.
+    forces: BlockForces,
 }
 
-/// The rows of `W = K̂⁻¹ Pᵀ` (the response to the elements' forces) of one rotor block, and
-/// only the columns that are not zero there: `K̂` is block diagonal, so an element on one rotor
-/// moves none of the other's DOF (its column is exactly zero on that block), and `q_new = q_lin −
-/// W φ` skips those products. Each row's sum keeps the order of its other terms (a skipped
-/// term was `0·φ`), so the result is the same to the bit. Sized with the integrator.
+/// A block's rows of `W = K̂⁻¹ Pᵀ` (the response to the elements' forces), only the columns
+/// that are not zero there: `K̂` is block diagonal, so an element on one rotor moves none of
+/// the other's DOF (its column is exactly zero on that block), and `q_new = q_lin − W φ` skips
+/// those products. Each row's sum keeps the order of its other terms (a skipped term was
+/// `0·φ`), so the result is the same to the bit. Sized with the block.
 #[derive(Debug, Clone)]
 struct BlockForces {
-    offset: usize,
-    len: usize,
     /// The element coordinates (columns of `W`) that move this block, ascending.
     cols: Vec<usize>,
     /// Those columns of `W` on the block's rows, column-major (`len × cols.len()`).
@@ -143,39 +143,12 @@ struct BlockForces {
 }
 
 impl BlockForces {
-    fn sized(offset: usize, len: usize, nr: usize) -> Self {
+    fn sized(len: usize, nr: usize) -> Self {
         Self {
-            offset,
-            len,
             cols: Vec::with_capacity(nr),
             w: Vec::with_capacity(len * nr),
             phi: Vec::with_capacity(nr),
         }
-    }
-
-    /// Takes this block's nonzero columns of `w` (`n × nr`, column-major); allocates nothing.
-    fn fill(&mut self, w: &DMatrix<f64>) {
-        let n = w.nrows();
-        self.cols.clear();
-        self.w.clear();
-        for j in 0..w.ncols() {
-            let col = &w.as_slice()[j * n + self.offset..][..self.len];
-            if col.iter().any(|&x| x != 0.0) {
-                self.cols.push(j);
-                self.w.extend_from_slice(col);
-            }
-        }
-        self.phi.clear();
-        self.phi.resize(self.cols.len(), 0.0);
-    }
-
-    /// `q[block] −= W_block φ`.
-    fn subtract(&mut self, phi: &[f64], q: &mut [f64]) {
-        for (p, &j) in self.phi.iter_mut().zip(&self.cols) {
-            *p = phi[j];
-        }
-        let out = &mut q[self.offset..][..self.len];
-        gemv_colmajor(&self.w, self.len, &self.phi, out, -1.0, true);
     }
 }
 
@@ -200,9 +173,10 @@ enum Propagator {
 }
 
 impl Block {
-    /// A block of `len` DOF at `off` with every buffer sized, its propagator complex if
-    /// `isotropic`, else dense (filled by [`Block::fill_propagator`]).
-    fn sized(off: usize, len: usize, unbalance: &[Unbalance], isotropic: bool) -> Self {
+    /// A block of `len` DOF at `off` with every buffer sized (for `nr` element coordinates),
+    /// its propagator complex if `isotropic`, else dense (filled by
+    /// [`Block::fill_propagator`]).
+    fn sized(off: usize, len: usize, nr: usize, unbalance: &[Unbalance], isotropic: bool) -> Self {
         let mut forced: Vec<usize> = unbalance
             .iter()
             .flat_map(|u| [u.dof, u.dof + 1])
@@ -237,7 +211,35 @@ impl Block {
             pm: DMatrix::zeros(len, len),
             pc: DMatrix::zeros(len, len),
             grav: DVector::zeros(len),
+            forces: BlockForces::sized(len, nr),
         }
+    }
+
+    /// Takes this block's nonzero columns of `w` (`n × nr`, column-major); allocates nothing.
+    fn fill_forces(&mut self, w: &DMatrix<f64>) {
+        let n = w.nrows();
+        let f = &mut self.forces;
+        f.cols.clear();
+        f.w.clear();
+        for j in 0..w.ncols() {
+            let col = &w.as_slice()[j * n + self.offset..][..self.len];
+            if col.iter().any(|&x| x != 0.0) {
+                f.cols.push(j);
+                f.w.extend_from_slice(col);
+            }
+        }
+        f.phi.clear();
+        f.phi.resize(f.cols.len(), 0.0);
+    }
+
+    /// `q[block] −= W_block φ` (`phi` and `q` global).
+    fn subtract_forces(&mut self, phi: &[f64], q: &mut [f64]) {
+        let f = &mut self.forces;
+        for (p, &j) in f.phi.iter_mut().zip(&f.cols) {
+            *p = phi[j];
+        }
+        let out = &mut q[self.offset..][..self.len];
+        gemv_colmajor(&f.w, self.len, &f.phi, out, -1.0, true);
     }
 
     /// Writes the propagator from `inv`, `pm`, `pc`, `grav`, in the form the block was sized
@@ -349,6 +351,8 @@ struct FactorWork {
     e: DVector<f64>,
     col: DVector<f64>,
     rel: Vec<f64>,
+    /// `K̂⁻¹Pᵀ`, n × 2·elements: the columns each block keeps of it (`Block::forces`).
+    w: DMatrix<f64>,
 }
 
 /// Whether the `len × len` block of `x` at `off` commutes with a quarter turn about the shaft
@@ -412,10 +416,6 @@ pub struct Integrator {
     unbalance: Vec<Unbalance>,
     gravity: DVector<f64>,
     elements: Vec<NlElement>,
-    /// `K̂⁻¹Pᵀ`, n × 2·elements.
-    w: DMatrix<f64>,
-    /// `w` by rotor block, without its zero columns (see [`BlockForces`]).
-    w_blocks: Vec<BlockForces>,
     /// `P K̂⁻¹ Pᵀ`, column-major, (2·elements)².
     t_mat: Vec<f64>,
     // State.
@@ -673,6 +673,7 @@ impl Integrator {
                 e: DVector::zeros(n),
                 col: DVector::zeros(n),
                 rel: vec![0.0; nr],
+                w: DMatrix::zeros(n, nr),
             },
             g_ref,
             omega_factored: f64::NAN,
@@ -698,8 +699,6 @@ impl Integrator {
             balls: elements.iter().map(NlElement::ball_dirs).collect(),
             turning,
             elements,
-            w: DMatrix::zeros(n, nr),
-            w_blocks: Vec::new(),
             t_mat: vec![0.0; nr * nr],
             q: DVector::zeros(n),
             v: DVector::zeros(n),
@@ -771,6 +770,7 @@ impl Integrator {
         for (((kh, &k), &m), &c) in d.khat.iter_mut().zip(&d.k).zip(&d.m).zip(&d.c_eff) {
             *kh = k + m * a0 + c * a1;
         }
+        let nr = 2 * self.elements.len();
         if self.blocks.len() != self.block_dofs.len() {
             // The form of each block depends on the model only: `C_eff = C + ω G` turns with the
             // shaft at every speed if `C` and `G` do.
@@ -782,7 +782,7 @@ impl Integrator {
                         && [&d.m, &d.k, &d.c_struct, &d.g_ref]
                             .iter()
                             .all(|x| turns_with_the_shaft(x, off, len));
-                    Block::sized(off, len, &self.unbalance, isotropic)
+                    Block::sized(off, len, nr, &self.unbalance, isotropic)
                 })
                 .collect();
         }
@@ -806,7 +806,6 @@ impl Integrator {
             b.grav.gemv(1.0, &b.inv, &self.gravity.rows(off, len), 0.0);
             b.fill_propagator();
         }
-        let nr = 2 * self.elements.len();
         for (k, el) in self.elements.iter().enumerate() {
             for r in 0..2 {
                 d.e.fill(0.0);
@@ -817,7 +816,7 @@ impl Integrator {
                 Self::apply_blocks(&self.blocks, &d.e, &mut d.col);
                 let j = 2 * k + r;
                 for (i, &x) in d.col.iter().enumerate() {
-                    self.w[(i, j)] = x;
+                    d.w[(i, j)] = x;
                 }
                 Self::relative_into(&self.elements, &d.col, &mut d.rel);
                 for (i, &x) in d.rel.iter().enumerate() {
@@ -825,15 +824,8 @@ impl Integrator {
                 }
             }
         }
-        if self.w_blocks.len() != self.blocks.len() {
-            self.w_blocks = self
-                .blocks
-                .iter()
-                .map(|b| BlockForces::sized(b.offset, b.len, nr))
-                .collect();
-        }
-        for wb in &mut self.w_blocks {
-            wb.fill(&self.w);
+        for b in &mut self.blocks {
+            b.fill_forces(&d.w);
         }
         self.omega_factored = omega;
         Ok(())
@@ -994,8 +986,8 @@ impl Integrator {
         }
         self.newton(t1)?;
         self.q_new.copy_from(&self.qlin);
-        for wb in &mut self.w_blocks {
-            wb.subtract(self.phi.as_slice(), self.q_new.as_mut_slice());
+        for b in &mut self.blocks {
+            b.subtract_forces(self.phi.as_slice(), self.q_new.as_mut_slice());
         }
         Ok(())
     }
@@ -1600,17 +1592,17 @@ mod tests {
             let profile = SpeedProfile::Constant { rpm: 3000.0 };
             let mut integ = Integrator::new(&presets::load(preset, &[])?, profile)?;
             let (n, nr) = (integ.n, integ.phi.len());
-            let cols: Vec<usize> = integ.w_blocks.iter().map(|b| b.cols.len()).collect();
-            assert_eq!(cols, want[..integ.w_blocks.len()], "{preset}");
+            let cols: Vec<usize> = integ.blocks.iter().map(|b| b.forces.cols.len()).collect();
+            assert_eq!(cols, want[..integ.blocks.len()], "{preset}");
             let phi: Vec<f64> = (0..nr)
                 .map(|j| (j as f64 * 1.7 + 0.3).sin() * 1e3)
                 .collect();
             let q0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.9).cos() * 1e-5).collect();
             let mut dense = q0.clone();
-            super::gemv_colmajor(integ.w.as_slice(), n, &phi, &mut dense, -1.0, true);
+            super::gemv_colmajor(integ.dense.w.as_slice(), n, &phi, &mut dense, -1.0, true);
             let mut by_block = q0.clone();
-            for wb in &mut integ.w_blocks {
-                wb.subtract(&phi, &mut by_block);
+            for b in &mut integ.blocks {
+                b.subtract_forces(&phi, &mut by_block);
             }
             let same = dense
                 .iter()
@@ -1621,9 +1613,9 @@ mod tests {
                 "{preset}: W φ by block differs from the dense product"
             );
             // And every skipped column is zero on its block's rows.
-            for wb in &integ.w_blocks {
-                for j in (0..nr).filter(|j| !wb.cols.contains(j)) {
-                    let col = &integ.w.as_slice()[j * n + wb.offset..][..wb.len];
+            for b in &integ.blocks {
+                for j in (0..nr).filter(|j| !b.forces.cols.contains(j)) {
+                    let col = &integ.dense.w.as_slice()[j * n + b.offset..][..b.len];
                     assert!(col.iter().all(|&x| x == 0.0), "{preset}: column {j}");
                 }
             }
