@@ -437,6 +437,11 @@ fn the_viewer_bench_reports_where_a_frame_goes() {
     );
     let v: serde_json::Value = serde_json::from_str(&stdout[stdout.find('{').unwrap()..]).unwrap();
     let fps = v["fps"].as_f64().unwrap();
+    // The frames dropped at the chosen pace and those skipped while the start-up ran ahead
+    // are reported apart (`bench --viewer` reads the first).
+    for k in ["dropped", "dropped_settling"] {
+        assert!(v[k].as_u64().is_some(), "no {k} in {v}");
+    }
     let p = &v["profile"];
     assert!(p["frames"].as_u64().unwrap() > 5, "{p}");
     let stages = [

@@ -112,6 +112,9 @@ struct ViewerBench {
     /// The simulation's pace against real time (1 = kept up): the median run.
     real_time_factor: f64,
     real_time_factor_spread: Spread,
+    /// Frames the window could not take at that pace, the most of any run (those skipped
+    /// while the start-up ran ahead are not counted: `view --bench`'s `dropped_settling`).
+    dropped_at_pace: u64,
     /// Where the median run's frames went (`view --bench`'s profile).
     profile: Option<serde_json::Value>,
 }
@@ -145,6 +148,7 @@ fn bench_viewer(seconds: f64, repeat: usize) -> Result<ViewerBench> {
     let (mut fps, mut pace) = (Vec::new(), Vec::new());
     let mut profiles = Vec::new();
     let mut adapter = String::new();
+    let mut dropped_at_pace = 0;
     for run in 0..repeat.max(1) {
         let out = std::process::Command::new(&exe)
             .args(["view", "--size", "1280x720", "--json", "--bench"])
@@ -167,6 +171,10 @@ fn bench_viewer(seconds: f64, repeat: usize) -> Result<ViewerBench> {
         let (Some(f), Some(r)) = (v["fps"].as_f64(), v["real_time_factor"].as_f64()) else {
             bail!("--viewer: the viewer's report has no fps or real_time_factor: {v}");
         };
+        let Some(dropped) = v["dropped"].as_u64() else {
+            bail!("--viewer: the viewer's report has no dropped: {v}");
+        };
+        dropped_at_pace = dropped_at_pace.max(dropped);
         fps.push(f);
         pace.push(r);
         profiles.push((f, v["profile"].clone()));
@@ -183,6 +191,7 @@ fn bench_viewer(seconds: f64, repeat: usize) -> Result<ViewerBench> {
         fps_spread: fps,
         real_time_factor: pace.median,
         real_time_factor_spread: pace,
+        dropped_at_pace,
         profile,
     })
 }
@@ -769,7 +778,7 @@ fn print_report(report: &BenchReport) -> Result<()> {
     if let Some(v) = &report.viewer {
         outln!(
             "viewer ({}, {}x{}, {} runs of {} s): {:.1} frames/s ({:.1} to {:.1}), the simulation \
-             at {:.2}x real time ({:.2} to {:.2})",
+             at {:.2}x real time ({:.2} to {:.2}), {} frames dropped at that pace (the most of a run)",
             v.adapter,
             v.width,
             v.height,
@@ -780,7 +789,8 @@ fn print_report(report: &BenchReport) -> Result<()> {
             v.fps_spread.max,
             v.real_time_factor,
             v.real_time_factor_spread.min,
-            v.real_time_factor_spread.max
+            v.real_time_factor_spread.max,
+            v.dropped_at_pace
         );
         // Only a build with the viewer runs one (`view` is that feature's).
         #[cfg(feature = "gui")]

@@ -109,13 +109,14 @@ pub fn run(args: &ViewArgs) -> Result<()> {
         } else {
             outln!(
                 "viewer ({}, {}x{}): {:.1} frames/s, simulation {:.2}x real time, {} frames \
-                 dropped",
+                 dropped at that pace ({} skipped while the start-up ran ahead)",
                 report.adapter,
                 report.size[0],
                 report.size[1],
                 report.fps,
                 report.real_time_factor,
-                report.dropped
+                report.dropped,
+                report.dropped_settling
             );
             outln!("  {}", report.profile.summary());
             outln!("  {}", panel_line(&report));

@@ -83,6 +83,7 @@ impl App {
             orbit_choice,
             spectrum_choice,
             settled: false,
+            drops: Default::default(),
             ctx,
             gfx: None,
             sim,
@@ -197,6 +198,7 @@ impl App {
             self.rebuild_scene();
             // A restart runs through its start-up transient again before the pace applies.
             self.settled = false;
+            self.drops.settling(self.sim.dropped());
             let steps = pace_steps(crate::sim::Pace::Max, self.state.model.integrator.dt);
             self.sim.send(Command::Pace(crate::sim::Pace::Max, steps));
         }
@@ -252,6 +254,7 @@ impl App {
         }
         if !self.settled && self.scene.time() >= SETTLE {
             self.settled = true;
+            self.drops.paced(self.sim.dropped());
             let o = self.state.apply(Action::ApplyPace);
             self.send_outcome(o);
         }
@@ -375,7 +378,9 @@ impl App {
             .as_ref()
             .and(self.scene.ghost())
             .map(|g| g.title.clone());
-        self.report.dropped = self.sim.dropped();
+        let total = self.sim.dropped();
+        self.report.dropped = self.drops.while_paced(total);
+        self.report.dropped_settling = total - self.report.dropped;
         self.report.recording = self.recording.clone();
         if let Some(g) = &self.gfx {
             self.report.size = [g.config.width, g.config.height];

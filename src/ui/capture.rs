@@ -59,7 +59,7 @@ impl App {
         let ctx = self.ctx.clone();
         let mut scene_rect = egui::Rect::NOTHING;
         let mut layout = None;
-        let dropped = self.sim.dropped();
+        let dropped = self.drops.while_paced(self.sim.dropped());
         let info = vec![
             self.state.origin.clone(),
             format!(

@@ -307,14 +307,15 @@ impl App {
         });
     }
 
-    /// Frame counter, frame rate, real-time factor, dropped frames, adapter, messages.
+    /// Frame counter, frame rate, real-time factor, frames dropped at the chosen pace, adapter,
+    /// messages.
     fn status_ui(&mut self, ui: &mut egui::Ui) {
         ui.label(format!(
             "frame {}   {:.0} frames/s   sim {:.2}× real time   dropped {}",
             self.frames,
             self.fps,
             self.rt_factor,
-            self.sim.dropped()
+            self.drops.while_paced(self.sim.dropped())
         ));
         if let Some(g) = &self.gfx {
             ui.label(RichText::new(format!("adapter: {}", g.adapter)).small());

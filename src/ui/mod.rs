@@ -110,8 +110,11 @@ pub struct ViewerReport {
     pub fps: f64,
     /// Simulated seconds per wall second (after the first second).
     pub real_time_factor: f64,
-    /// Frames the UI could not take.
+    /// Frames the window could not take while the chosen pace ran.
     pub dropped: u64,
+    /// Frames skipped while the start-up ran as fast as possible (by design: their samples
+    /// reach the traces).
+    pub dropped_settling: u64,
     /// Window size, px.
     pub size: [u32; 2],
     /// Whether the last frame was read from the window's surface (else offscreen).
@@ -321,6 +324,8 @@ struct App {
     /// Until the start-up transient has been run through (as fast as possible), the pace
     /// the controls ask for waits.
     settled: bool,
+    /// The simulation's dropped frames, those of the start-up runs told apart.
+    drops: state::Drops,
 }
 
 /// Simulated time run as fast as possible when the viewer starts or restarts, s: the

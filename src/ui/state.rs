@@ -153,6 +153,40 @@ fn modal_damping(model: &Model) -> (f64, f64) {
     }
 }
 
+/// The frames the simulation dropped because the window could not take them, told apart:
+/// those of the start-up runs, which go as fast as possible so that the transient fades
+/// before the chosen pace begins (the window skipping their frames is the plan; their samples
+/// are held back for the traces), and those while the chosen pace runs (the window falling
+/// behind it). Fed the simulation's running count ([`crate::sim::SimHandle::dropped`]).
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct Drops {
+    /// Dropped in the paced runs before the current one.
+    paced_before: u64,
+    /// The running count when the current paced run began (`None` while settling).
+    mark: Option<u64>,
+}
+
+impl Drops {
+    /// The chosen pace begins (the start-up run is over), at running count `total`.
+    pub fn paced(&mut self, total: u64) {
+        if self.mark.is_none() {
+            self.mark = Some(total);
+        }
+    }
+
+    /// A start-up run begins again (a restart), at running count `total`.
+    pub fn settling(&mut self, total: u64) {
+        if let Some(m) = self.mark.take() {
+            self.paced_before += total.saturating_sub(m);
+        }
+    }
+
+    /// The frames dropped while a chosen pace ran, of running count `total`.
+    pub fn while_paced(&self, total: u64) -> u64 {
+        self.paced_before + self.mark.map_or(0, |m| total.saturating_sub(m))
+    }
+}
+
 /// The pace and the steps per frame it needs (about 240 frames per second of wall time).
 pub fn pace_steps(pace: Pace, dt: f64) -> usize {
     match pace {
@@ -462,5 +496,31 @@ impl ViewerState {
             }
             Action::OpenFile => self.open_file(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Drops;
+
+    #[test]
+    fn frames_dropped_while_settling_are_not_counted_as_the_paced_views() {
+        let mut d = Drops::default();
+        // 248 dropped while the start-up ran ahead of the first window frame.
+        assert_eq!(d.while_paced(248), 0);
+        d.paced(248);
+        assert_eq!(d.while_paced(248), 0);
+        assert_eq!(d.while_paced(253), 5);
+        // A second `paced` (the pace changed) keeps the run's start.
+        d.paced(253);
+        assert_eq!(d.while_paced(255), 7);
+        // A restart: its start-up's 40 are not counted, the paced run after it is.
+        d.settling(255);
+        assert_eq!(d.while_paced(295), 7);
+        d.paced(295);
+        assert_eq!(d.while_paced(298), 10);
+        d.settling(298);
+        d.settling(300);
+        assert_eq!(d.while_paced(400), 10);
     }
 }
