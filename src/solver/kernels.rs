@@ -1,5 +1,6 @@
-//! Small dense kernels of the time step, compiled for AVX2+FMA as well as the baseline and
-//! picked at run time by `multiversion` (no `unsafe` here, no target flags needed).
+//! Small dense kernels of the time step, compiled for AVX2+FMA (the complex propagator also
+//! for AVX-512) as well as the baseline and picked at run time by `multiversion` (no `unsafe`
+//! here, no target flags needed).
 //!
 //! The products and the LU use fused multiply-adds (`f64::mul_add`), so a result is the same
 //! to the last bit on every machine; a CPU without FMA (before 2013) computes them in
@@ -105,7 +106,11 @@ fn gemv_strip<const S: usize>(
 /// `z1.len()`, `m = len / 2` complex rows), each as `[re(0..m) | im(0..m)]`, half the memory of
 /// the real `len × 2·len` matrix for the same multiply-adds. `xr`, `xi` (`len`) and `yr`, `yi`
 /// (`m`) are work buffers; `y` (`len`) is overwritten, its pairs interleaved as in `z1`.
-#[multiversion(targets("x86_64+avx2+fma"))]
+///
+/// Where the CPU has AVX-512, strips of 16 rows first: two 8-lane vectors a part, eight
+/// independent chains of multiply-adds where four keep its one 512-bit FMA a cycle busy (the
+/// strip of 8 has four, no slack). Each row's sum keeps its order, so the bits are the same.
+#[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
 #[allow(clippy::too_many_arguments)]
 pub fn complex_propagate(
     cols: &[f64],
@@ -140,6 +145,13 @@ pub fn complex_propagate(
         (*r1, *i1, *r2, *i2) = (p1[0], p1[1], p2[0], p2[1]);
     }
     let mut r0 = 0;
+    // With 16 vector registers (AVX2) a strip of 16 would spill its 16 accumulators.
+    if multiversion::target::target_cfg_f!(target_feature = "avx512f") {
+        while r0 + 16 <= m {
+            complex_strip::<16>(cols, m, r0, xr, xi, yr, yi);
+            r0 += 16;
+        }
+    }
     while r0 + 8 <= m {
         complex_strip::<8>(cols, m, r0, xr, xi, yr, yi);
         r0 += 8;
@@ -609,6 +621,36 @@ mod tests {
                     "m = {m}, row {i}: {} not {}",
                     y[i],
                     want[i]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn every_strip_width_of_the_complex_propagator_gives_the_same_bits() {
+        // The strips of 16 (AVX-512 only), 8, 4 and 1 rows against rows one at a time: each
+        // row's sums run over the columns in the same order whatever the strip, so the bits
+        // agree (m = 40: 16 + 16 + 8; 24: 16 + 8; 16; 13: 8 + 4 + 1).
+        for m in [40, 24, 16, 13] {
+            let len = 2 * m;
+            let cols: Vec<f64> = (0..len * len)
+                .map(|k| (k as f64 * 0.731).sin() * 1e-3)
+                .collect();
+            let z1: Vec<f64> = (0..len).map(|i| (i as f64 * 1.3).cos()).collect();
+            let z2: Vec<f64> = (0..len).map(|i| (i as f64 * 0.7).sin() - 0.2).collect();
+            let (mut xr, mut xi) = (vec![0.0; len], vec![0.0; len]);
+            let (mut yr, mut yi, mut y) = (vec![0.0; m], vec![0.0; m], vec![f64::NAN; len]);
+            complex_propagate(&cols, &z1, &z2, &mut xr, &mut xi, &mut yr, &mut yi, &mut y);
+            let (mut wr, mut wi) = (vec![0.0; m], vec![0.0; m]);
+            for r0 in 0..m {
+                super::complex_strip::<1>(&cols, m, r0, &xr, &xi, &mut wr, &mut wi);
+            }
+            for i in 0..m {
+                assert_eq!(y[2 * i].to_bits(), wr[i].to_bits(), "m = {m}, row {i} (re)");
+                assert_eq!(
+                    y[2 * i + 1].to_bits(),
+                    wi[i].to_bits(),
+                    "m = {m}, row {i} (im)"
                 );
             }
         }
