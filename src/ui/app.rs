@@ -380,7 +380,7 @@ impl App {
             .map(|g| g.title.clone());
         let total = self.sim.dropped();
         self.report.dropped = self.drops.while_paced(total);
-        self.report.dropped_settling = total - self.report.dropped;
+        self.report.dropped_settling = total.saturating_sub(self.report.dropped);
         self.report.recording = self.recording.clone();
         if let Some(g) = &self.gfx {
             self.report.size = [g.config.width, g.config.height];
