@@ -82,7 +82,6 @@ impl App {
             exaggeration: opts.scene.exaggeration.unwrap_or(1000.0),
             orbit_choice,
             spectrum_choice,
-            settled: false,
             drops: Default::default(),
             ctx,
             gfx: None,
@@ -197,7 +196,6 @@ impl App {
             self.stop_mode_alone();
             self.rebuild_scene();
             // A restart runs through its start-up transient again before the pace applies.
-            self.settled = false;
             self.drops.settling(self.sim.dropped());
             let steps = pace_steps(crate::sim::Pace::Max, self.state.model.integrator.dt);
             self.sim.send(Command::Pace(crate::sim::Pace::Max, steps));
@@ -252,8 +250,7 @@ impl App {
             self.scene.push(&f);
             return;
         }
-        if !self.settled && self.scene.time() >= SETTLE {
-            self.settled = true;
+        if !self.drops.is_paced() && self.scene.time() >= SETTLE {
             self.drops.paced(self.sim.dropped());
             let o = self.state.apply(Action::ApplyPace);
             self.send_outcome(o);

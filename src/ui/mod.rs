@@ -321,10 +321,9 @@ struct App {
     exaggeration: f64,
     orbit_choice: Vec<GlobalNode>,
     spectrum_choice: GlobalNode,
-    /// Until the start-up transient has been run through (as fast as possible), the pace
-    /// the controls ask for waits.
-    settled: bool,
-    /// The simulation's dropped frames, those of the start-up runs told apart.
+    /// Whether the start-up transient has been run through (as fast as possible; until then
+    /// the pace the controls ask for waits), and the simulation's dropped frames, those of the
+    /// start-up runs told apart.
     drops: state::Drops,
 }
 

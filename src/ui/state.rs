@@ -157,7 +157,8 @@ fn modal_damping(model: &Model) -> (f64, f64) {
 /// those of the start-up runs, which go as fast as possible so that the transient fades
 /// before the chosen pace begins (the window skipping their frames is the plan; their samples
 /// are held back for the traces), and those while the chosen pace runs (the window falling
-/// behind it). Fed the simulation's running count ([`crate::sim::SimHandle::dropped`]).
+/// behind it). Fed the simulation's running count ([`crate::sim::SimHandle::dropped`]); it is
+/// also the viewer's record of whether the start-up run is over ([`Drops::is_paced`]).
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
 pub struct Drops {
     /// Dropped in the paced runs before the current one.
@@ -179,6 +180,11 @@ impl Drops {
         if let Some(m) = self.mark.take() {
             self.paced_before += total.saturating_sub(m);
         }
+    }
+
+    /// Whether the chosen pace runs (the start-up run is over).
+    pub fn is_paced(&self) -> bool {
+        self.mark.is_some()
     }
 
     /// The frames dropped while a chosen pace ran, of running count `total`.
