@@ -7,6 +7,7 @@
 //! software, correctly but several times slower.
 
 use multiversion::multiversion;
+use multiversion::target::match_target;
 
 use super::nonlinear::NlEval;
 
@@ -298,43 +299,65 @@ pub fn lu_solve_colmajor(a: &[f64], pivots: &[usize], b: &mut [f64]) {
     }
 }
 
+/// Unrolls `$step::<N, K>` for each `K` in the list, stopping at the first that returns false.
+macro_rules! each_pivot {
+    ($step:ident, $n:expr, $a:expr, $p:expr; $($k:literal)*) => {
+        true $(&& $step::<{ $n }, $k>($a, $p))*
+    };
+}
+
 #[inline(always)]
 fn lu_factor_n<const N: usize>(a: &mut [f64], pivots: &mut [usize]) -> bool {
     let (a, pivots) = (&mut a[..N * N], &mut pivots[..N]);
-    // Every inner loop runs over whole columns (rows at or above k masked to zero), so that
-    // each has a length known at compile time and is unrolled into vector instructions.
+    // One pivot step per `K`, each with its loops' bounds known at compile time, so that
+    // only the rows below the pivot are touched and every loop unrolls.
+    match N {
+        2 => each_pivot!(lu_pivot, N, a, pivots; 0 1),
+        4 => each_pivot!(lu_pivot, N, a, pivots; 0 1 2 3),
+        6 => each_pivot!(lu_pivot, N, a, pivots; 0 1 2 3 4 5),
+        8 => each_pivot!(lu_pivot, N, a, pivots; 0 1 2 3 4 5 6 7),
+        10 => each_pivot!(lu_pivot, N, a, pivots; 0 1 2 3 4 5 6 7 8 9),
+        12 => each_pivot!(lu_pivot, N, a, pivots; 0 1 2 3 4 5 6 7 8 9 10 11),
+        _ => lu_factor_any(a, pivots),
+    }
+}
+
+/// Pivot step `K` of [`lu_factor_n`]: partial pivoting (the first row of largest magnitude at
+/// or below `K`), the multipliers below the pivot, the update of the columns to its right.
+#[inline(always)]
+fn lu_pivot<const N: usize, const K: usize>(a: &mut [f64], pivots: &mut [usize]) -> bool {
+    if K >= N {
+        return true;
+    }
+    let a = &mut a[..N * N];
+    let mut piv = K;
+    let mut best = a[K * N + K].abs();
+    for i in K + 1..N {
+        let v = a[K * N + i].abs();
+        let better = v > best;
+        best = if better { v } else { best };
+        piv = if better { i } else { piv };
+    }
+    if best == 0.0 || !best.is_finite() {
+        return false;
+    }
+    pivots[K] = piv;
+    if piv != K {
+        for j in 0..N {
+            a.swap(j * N + K, j * N + piv);
+        }
+    }
+    let rd = 1.0 / a[K * N + K];
     let mut l = [0.0; N];
-    for k in 0..N {
-        let mut piv = k;
-        let mut best = a[k * N + k].abs();
-        for i in k + 1..N {
-            let v = a[k * N + i].abs();
-            let better = v > best;
-            best = if better { v } else { best };
-            piv = if better { i } else { piv };
-        }
-        if best == 0.0 || !best.is_finite() {
-            return false;
-        }
-        pivots[k] = piv;
-        if piv != k {
-            for j in 0..N {
-                a.swap(j * N + k, j * N + piv);
-            }
-        }
-        let rd = 1.0 / a[k * N + k];
-        for i in 0..N {
-            let x = a[k * N + i];
-            l[i] = if i > k { x * rd } else { 0.0 };
-            a[k * N + i] = if i > k { l[i] } else { x };
-        }
-        a[k * N + k] = rd;
-        for j in k + 1..N {
-            let ukj = a[j * N + k];
-            let col = &mut a[j * N..(j + 1) * N];
-            for i in 0..N {
-                col[i] = (-l[i]).mul_add(ukj, col[i]);
-            }
+    for i in K + 1..N {
+        l[i] = a[K * N + i] * rd;
+        a[K * N + i] = l[i];
+    }
+    a[K * N + K] = rd;
+    for j in K + 1..N {
+        let ukj = a[j * N + K];
+        for i in K + 1..N {
+            a[j * N + i] = (-l[i]).mul_add(ukj, a[j * N + i]);
         }
     }
     true
@@ -479,6 +502,17 @@ pub const BALL_LANES: usize = 4;
 /// lanes carry `c = s = 0`, `γ = +∞`. Branch-free, four balls at a time.
 #[multiversion(targets("x86_64+avx2+fma"))]
 pub fn hertz_sum(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -> [f64; 5] {
+    // The compiler packs the loop below across the five sums, with a scalar square root per
+    // ball; the AVX2 version takes the balls in lanes (`solver::lanes`).
+    match_target! {
+        "x86_64+avx2+fma" => super::lanes::hertz_sum(x, y, kc, c, s, clear),
+        _ => hertz_sum_portable(x, y, kc, c, s, clear),
+    }
+}
+
+/// [`hertz_sum`] in portable code: the reference of the lanes' version.
+#[inline(always)]
+fn hertz_sum_portable(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -> [f64; 5] {
     let mut acc = [[0.0; BALL_LANES]; 5];
     let kt = 1.5 * kc;
     for ((c4, s4), g4) in c
@@ -510,6 +544,15 @@ pub fn hertz_sum(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -
 /// (callgrind), for the same bits.
 #[multiversion(targets("x86_64+avx2+fma"))]
 pub fn hertz_force(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -> [f64; 2] {
+    match_target! {
+        "x86_64+avx2+fma" => super::lanes::hertz_force(x, y, kc, c, s, clear),
+        _ => hertz_force_portable(x, y, kc, c, s, clear),
+    }
+}
+
+/// [`hertz_force`] in portable code: the reference of the lanes' version.
+#[inline(always)]
+fn hertz_force_portable(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -> [f64; 2] {
     let mut acc = [[0.0; BALL_LANES]; 2];
     for ((c4, s4), g4) in c
         .chunks_exact(BALL_LANES)
@@ -579,6 +622,40 @@ mod tests {
                     b[i],
                     x[i]
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn the_lu_of_each_compiled_size_is_the_general_ones_to_the_bit() {
+        // The unrolled pivot steps touch only the rows below each pivot; the general loop is
+        // the reference. A zero diagonal forces swaps, a dominant one keeps every pivot.
+        for n in [2, 4, 6, 8, 10, 12] {
+            for dominant in [false, true] {
+                let a0: Vec<f64> = (0..n * n)
+                    .map(|k| {
+                        let (i, j) = (k % n, k / n);
+                        let off = ((k as f64) * 0.917).sin();
+                        match (i == j, dominant) {
+                            (true, true) => 2.0 * n as f64 + off,
+                            (true, false) => 0.0,
+                            (false, _) => off,
+                        }
+                    })
+                    .collect();
+                let (mut fast, mut fast_piv) = (a0.clone(), vec![0; n]);
+                let (mut slow, mut slow_piv) = (a0.clone(), vec![0; n]);
+                assert!(lu_factor_colmajor(&mut fast, &mut fast_piv), "n = {n}");
+                assert!(lu_factor_any(&mut slow, &mut slow_piv), "n = {n}");
+                assert_eq!(fast_piv, slow_piv, "n = {n}, dominant {dominant}");
+                if dominant {
+                    assert!(fast_piv.iter().enumerate().all(|(k, &p)| p == k));
+                } else {
+                    assert!(fast_piv.iter().enumerate().any(|(k, &p)| p != k));
+                }
+                for (k, (f, s)) in fast.iter().zip(&slow).enumerate() {
+                    assert_eq!(f.to_bits(), s.to_bits(), "n = {n}, entry {k}: {f} vs {s}");
+                }
             }
         }
     }
@@ -668,6 +745,62 @@ mod tests {
             let f = hertz_force(x, y, 5e8, &c, &s, &clear);
             assert_eq!(f[0].to_bits(), full[0].to_bits(), "({x:e}, {y:e})");
             assert_eq!(f[1].to_bits(), full[1].to_bits(), "({x:e}, {y:e})");
+        }
+    }
+
+    #[test]
+    fn the_ball_sums_in_lanes_are_the_portable_ones_to_the_bit() {
+        // Tables of one, two and three lanes of balls, the last padded; deflections that
+        // leave every ball free, some in contact, all in contact, and a NaN (no contact).
+        for n in [4, 8, 12] {
+            let nb = n - 1;
+            let c: Vec<f64> = (0..n)
+                .map(|i| {
+                    if i < nb {
+                        (i as f64 * 0.83 + 0.1).cos()
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let s: Vec<f64> = (0..n)
+                .map(|i| {
+                    if i < nb {
+                        (i as f64 * 0.83 + 0.1).sin()
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let mut clear = vec![2e-6; n];
+            clear[nb..].fill(f64::INFINITY);
+            for (x, y) in [
+                (1e-6, -1e-6),
+                (3e-6, -1e-6),
+                (-2.5e-6, 4e-6),
+                (-4e-5, 3e-5),
+                (0.0, 0.0),
+                (f64::NAN, 1e-6),
+            ] {
+                let (full, force) = (
+                    hertz_sum(x, y, 5e8, &c, &s, &clear),
+                    hertz_force(x, y, 5e8, &c, &s, &clear),
+                );
+                let (full0, force0) = (
+                    hertz_sum_portable(x, y, 5e8, &c, &s, &clear),
+                    hertz_force_portable(x, y, 5e8, &c, &s, &clear),
+                );
+                assert_eq!(
+                    full.map(f64::to_bits),
+                    full0.map(f64::to_bits),
+                    "({x:e}, {y:e})"
+                );
+                assert_eq!(
+                    force.map(f64::to_bits),
+                    force0.map(f64::to_bits),
+                    "({x:e}, {y:e})"
+                );
+            }
         }
     }
 

@@ -5,6 +5,8 @@ pub mod assembly;
 pub mod dense;
 pub mod excitation;
 pub mod kernels;
+#[cfg(target_arch = "x86_64")]
+mod lanes;
 mod modal;
 pub mod newmark;
 pub mod nonlinear;
