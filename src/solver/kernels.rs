@@ -367,8 +367,12 @@ fn lu_pivot<const N: usize, const K: usize>(a: &mut [f64], pivots: &mut [usize])
 fn lu_solve_n<const N: usize>(a: &[f64], pivots: &[usize], b: &mut [f64]) {
     let (a, pivots, b) = (&a[..N * N], &pivots[..N], &mut b[..N]);
     for (k, &p) in pivots.iter().enumerate() {
-        // `p < N` always; the `min` only lets the compiler drop the bounds check.
-        b.swap(k, p.min(N - 1));
+        // Only where a row was swapped: a swap of an entry with itself would still pass `b`
+        // through memory, in a chain of stores and loads (Newton's `J` seldom swaps).
+        if p != k {
+            // `p < N` always; the `min` only lets the compiler drop the bounds check.
+            b.swap(k, p.min(N - 1));
+        }
     }
     for k in 0..N {
         let bk = b[k];
