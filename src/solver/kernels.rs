@@ -105,20 +105,18 @@ fn gemv_strip<const S: usize>(
 /// turns together). Such a `P` is a complex matrix acting on the pairs as complex numbers,
 /// `x + i y`, so half of it is stored: `cols` holds its `len` complex columns (`len` =
 /// `z1.len()`, `m = len / 2` complex rows), each as `[re(0..m) | im(0..m)]`, half the memory of
-/// the real `len × 2·len` matrix for the same multiply-adds. `xr`, `xi` (`len`) and `yr`, `yi`
-/// (`m`) are work buffers; `y` (`len`) is overwritten, its pairs interleaved as in `z1`.
+/// the real `len × 2·len` matrix for the same multiply-adds: the first `m` columns act on
+/// `z1`'s pairs, the others on `z2`'s, each pair read where it lies. `yr`, `yi` (`m`) are work
+/// buffers; `y` (`len`) is overwritten, its pairs interleaved as in `z1`.
 ///
 /// Where the CPU has AVX-512, strips of 16 rows first: two 8-lane vectors a part, eight
 /// independent chains of multiply-adds where four keep its one 512-bit FMA a cycle busy (the
 /// strip of 8 has four, no slack). Each row's sum keeps its order, so the bits are the same.
 #[multiversion(targets("x86_64+avx512f+avx512vl+avx2+fma", "x86_64+avx2+fma"))]
-#[allow(clippy::too_many_arguments)]
 pub fn complex_propagate(
     cols: &[f64],
     z1: &[f64],
     z2: &[f64],
-    xr: &mut [f64],
-    xi: &mut [f64],
     yr: &mut [f64],
     yi: &mut [f64],
     y: &mut [f64],
@@ -126,43 +124,25 @@ pub fn complex_propagate(
     let len = z1.len();
     let m = len / 2;
     debug_assert_eq!(cols.len(), len * len);
-    let (z2, xr, xi, yr, yi, y) = (
-        &z2[..len],
-        &mut xr[..len],
-        &mut xi[..len],
-        &mut yr[..m],
-        &mut yi[..m],
-        &mut y[..len],
-    );
-    let (xr1, xr2) = xr.split_at_mut(m);
-    let (xi1, xi2) = xi.split_at_mut(m);
-    for ((((p1, p2), (r1, i1)), r2), i2) in z1
-        .chunks_exact(2)
-        .zip(z2.chunks_exact(2))
-        .zip(xr1.iter_mut().zip(xi1.iter_mut()))
-        .zip(xr2.iter_mut())
-        .zip(xi2.iter_mut())
-    {
-        (*r1, *i1, *r2, *i2) = (p1[0], p1[1], p2[0], p2[1]);
-    }
+    let (z2, yr, yi, y) = (&z2[..len], &mut yr[..m], &mut yi[..m], &mut y[..len]);
     let mut r0 = 0;
     // With 16 vector registers (AVX2) a strip of 16 would spill its 16 accumulators.
     if multiversion::target::target_cfg_f!(target_feature = "avx512f") {
         while r0 + 16 <= m {
-            complex_strip::<16>(cols, m, r0, xr, xi, yr, yi);
+            complex_strip::<16>(cols, m, r0, z1, z2, yr, yi);
             r0 += 16;
         }
     }
     while r0 + 8 <= m {
-        complex_strip::<8>(cols, m, r0, xr, xi, yr, yi);
+        complex_strip::<8>(cols, m, r0, z1, z2, yr, yi);
         r0 += 8;
     }
     while r0 + 4 <= m {
-        complex_strip::<4>(cols, m, r0, xr, xi, yr, yi);
+        complex_strip::<4>(cols, m, r0, z1, z2, yr, yi);
         r0 += 4;
     }
     while r0 < m {
-        complex_strip::<1>(cols, m, r0, xr, xi, yr, yi);
+        complex_strip::<1>(cols, m, r0, z1, z2, yr, yi);
         r0 += 1;
     }
     for ((p, &r), &i) in y.chunks_exact_mut(2).zip(yr.iter()).zip(yi.iter()) {
@@ -173,27 +153,38 @@ pub fn complex_propagate(
 
 /// Complex rows `r0..r0 + S` of [`complex_propagate`]: the real and imaginary parts of each
 /// product go to separate accumulators (four independent chains per lane, enough to hide the
-/// multiply-add latency), each column element is loaded once.
+/// multiply-add latency), each column element is loaded once, and each input pair is read
+/// where it lies in `z1` or `z2`.
 #[inline(always)]
 fn complex_strip<const S: usize>(
     cols: &[f64],
     m: usize,
     r0: usize,
-    xr: &[f64],
-    xi: &[f64],
+    z1: &[f64],
+    z2: &[f64],
     yr: &mut [f64],
     yi: &mut [f64],
 ) {
     let (mut rr, mut ri, mut ir, mut ii) = ([0.0; S], [0.0; S], [0.0; S], [0.0; S]);
-    for (col, (&xrj, &xij)) in cols.chunks_exact(2 * m).zip(xr.iter().zip(xi)) {
-        let (re, im) = (&col[r0..r0 + S], &col[m + r0..m + r0 + S]);
-        for k in 0..S {
-            rr[k] = re[k].mul_add(xrj, rr[k]);
-            ri[k] = (-im[k]).mul_add(xij, ri[k]);
-            ir[k] = im[k].mul_add(xrj, ir[k]);
-            ii[k] = re[k].mul_add(xij, ii[k]);
-        }
+    // The first `m` columns take `z1`'s pairs, the others `z2`'s: the same loop twice (a
+    // helper function over the four accumulators, or a loop over the two halves, left them in
+    // memory: twice the instructions).
+    let (first, second) = cols.split_at(2 * m * m);
+    macro_rules! columns {
+        ($z:expr, $cols:expr) => {
+            for (col, &[xr, xi]) in $cols.chunks_exact(2 * m).zip($z.as_chunks::<2>().0) {
+                let (re, im) = (&col[r0..r0 + S], &col[m + r0..m + r0 + S]);
+                for k in 0..S {
+                    rr[k] = re[k].mul_add(xr, rr[k]);
+                    ri[k] = (-im[k]).mul_add(xi, ri[k]);
+                    ir[k] = im[k].mul_add(xr, ir[k]);
+                    ii[k] = re[k].mul_add(xi, ii[k]);
+                }
+            }
+        };
     }
+    columns!(z1, first);
+    columns!(z2, second);
     let (yr, yi) = (&mut yr[r0..r0 + S], &mut yi[r0..r0 + S]);
     for k in 0..S {
         yr[k] = rr[k] + ri[k];
@@ -693,9 +684,8 @@ mod tests {
             let x: Vec<f64> = z1.iter().chain(&z2).copied().collect();
             let mut want = vec![0.0; len];
             gemv_colmajor(&real, len, &x, &mut want, 1.0, false);
-            let (mut xr, mut xi) = (vec![0.0; len], vec![0.0; len]);
             let (mut yr, mut yi, mut y) = (vec![0.0; m], vec![0.0; m], vec![f64::NAN; len]);
-            complex_propagate(&cols, &z1, &z2, &mut xr, &mut xi, &mut yr, &mut yi, &mut y);
+            complex_propagate(&cols, &z1, &z2, &mut yr, &mut yi, &mut y);
             for i in 0..len {
                 assert!(
                     (y[i] - want[i]).abs() < 1e-12,
@@ -719,12 +709,11 @@ mod tests {
                 .collect();
             let z1: Vec<f64> = (0..len).map(|i| (i as f64 * 1.3).cos()).collect();
             let z2: Vec<f64> = (0..len).map(|i| (i as f64 * 0.7).sin() - 0.2).collect();
-            let (mut xr, mut xi) = (vec![0.0; len], vec![0.0; len]);
             let (mut yr, mut yi, mut y) = (vec![0.0; m], vec![0.0; m], vec![f64::NAN; len]);
-            complex_propagate(&cols, &z1, &z2, &mut xr, &mut xi, &mut yr, &mut yi, &mut y);
+            complex_propagate(&cols, &z1, &z2, &mut yr, &mut yi, &mut y);
             let (mut wr, mut wi) = (vec![0.0; m], vec![0.0; m]);
             for r0 in 0..m {
-                super::complex_strip::<1>(&cols, m, r0, &xr, &xi, &mut wr, &mut wi);
+                super::complex_strip::<1>(&cols, m, r0, &z1, &z2, &mut wr, &mut wi);
             }
             for i in 0..m {
                 assert_eq!(y[2 * i].to_bits(), wr[i].to_bits(), "m = {m}, row {i} (re)");

@@ -164,9 +164,7 @@ enum Propagator {
     Complex {
         cols: Vec<f64>,
         tail: DMatrix<f64>,
-        /// Work of [`complex_propagate`]: `len`, `len`, `len / 2`, `len / 2`.
-        xr: Vec<f64>,
-        xi: Vec<f64>,
+        /// Work of [`complex_propagate`]: `len / 2` each.
         yr: Vec<f64>,
         yi: Vec<f64>,
     },
@@ -186,14 +184,11 @@ impl Block {
         forced.dedup();
         let nf = forced.len();
         let (prop, width) = if isotropic {
-            let m = len / 2;
             let prop = Propagator::Complex {
                 cols: vec![0.0; len * len],
                 tail: DMatrix::zeros(len, nf + 1),
-                xr: vec![0.0; len],
-                xi: vec![0.0; len],
-                yr: vec![0.0; m],
-                yi: vec![0.0; m],
+                yr: vec![0.0; len / 2],
+                yi: vec![0.0; len / 2],
             };
             (prop, nf + 1)
         } else {
@@ -319,15 +314,8 @@ impl Block {
             Propagator::Dense(prop) => {
                 gemv_colmajor(prop.as_slice(), len, &self.rhs, out, 1.0, false);
             }
-            Propagator::Complex {
-                cols,
-                tail,
-                xr,
-                xi,
-                yr,
-                yi,
-            } => {
-                complex_propagate(cols, z1, z2, xr, xi, yr, yi, out);
+            Propagator::Complex { cols, tail, yr, yi } => {
+                complex_propagate(cols, z1, z2, yr, yi, out);
                 gemv_colmajor(tail.as_slice(), len, &self.rhs, out, 1.0, true);
             }
         }
