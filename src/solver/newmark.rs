@@ -413,6 +413,9 @@ pub struct Integrator {
     t: f64,
     step: u64,
     evals: Vec<NlEval>,
+    /// The DOF of each relative coordinate `2e + r`: `(a_r, b_r)` of element `e`, `b` `None`
+    /// to ground (what [`Integrator::relative_into`] reads, as flat pairs for the step).
+    rel_dofs: Vec<(usize, Option<usize>)>,
     /// Stacked element forces φ (2 per element).
     phi: DVector<f64>,
     iterations: usize,
@@ -684,6 +687,10 @@ impl Integrator {
             gravity,
             tables,
             evals: vec![NlEval::default(); elements.len()],
+            rel_dofs: elements
+                .iter()
+                .flat_map(|e| (0..2).map(move |r| (e.a[r], e.b.map(|b| b[r]))))
+                .collect(),
             balls: elements.iter().map(NlElement::ball_dirs).collect(),
             turning,
             elements,
@@ -966,11 +973,13 @@ impl Integrator {
             self.iterations = 0;
             return Ok(());
         }
-        Self::relative_into(&self.elements, &self.qlin, &mut self.dlin);
-        // Relative velocity: ḋ = a1 d − P z2.
-        Self::relative_into(&self.elements, &self.z2, &mut self.vrel);
-        for v in &mut self.vrel {
-            *v = -*v;
+        // `P q_lin`, and the relative velocity's known part: ḋ = a1 d − P z2.
+        let (qlin, z2) = (self.qlin.as_slice(), self.z2.as_slice());
+        for ((dl, vr), &(a, b)) in self.dlin.iter_mut().zip(&mut self.vrel).zip(&self.rel_dofs) {
+            // The same differences as `relative_into`'s (`− 0` to ground).
+            let (qb, zb) = b.map(|b| (qlin[b], z2[b])).unwrap_or((0.0, 0.0));
+            *dl = qlin[a] - qb;
+            *vr = -(z2[a] - zb);
         }
         self.newton(t1)?;
         self.q_new.copy_from(&self.qlin);
