@@ -192,24 +192,6 @@ fn complex_strip<const S: usize>(
     }
 }
 
-/// Turns a bearing's ball-direction table to the cage angle whose sine and cosine are
-/// `(sc, cc)`: `c = cc·cos_pitch − sc·sin_pitch`, `s = sc·cos_pitch + cc·sin_pitch` (plain
-/// products and sums, the same bits on every target).
-#[multiversion(targets("x86_64+avx2+fma"))]
-pub fn turn_table(
-    sc: f64,
-    cc: f64,
-    cos_pitch: &[f64],
-    sin_pitch: &[f64],
-    c: &mut [f64],
-    s: &mut [f64],
-) {
-    for (((c, s), &cp), &sp) in c.iter_mut().zip(s.iter_mut()).zip(cos_pitch).zip(sin_pitch) {
-        *c = cc * cp - sc * sp;
-        *s = sc * cp + cc * sp;
-    }
-}
-
 /// `z1 = a0 q + a2 v + a3 a`, `z2 = a1 q + a4 v + a5 a`.
 #[multiversion(targets("x86_64+avx2+fma"))]
 pub fn newmark_predict(
@@ -493,40 +475,66 @@ pub const BALL_LANES: usize = 4;
 /// Sum over the balls of a Hertz bearing at relative displacement `(x, y)` (m): with
 /// `δi = x cᵢ + y sᵢ − γᵢ` and `fi = kc δi^1.5` for `δi > 0`, returns
 /// `[Σ fi cᵢ, Σ fi sᵢ, Σ ki cᵢ², Σ ki cᵢ sᵢ, Σ ki sᵢ²]` (N, N/m) with `ki = 1.5 kc δi^0.5`.
-/// `c`, `s` are the balls' direction cosines and sines, `clear` their clearances (m); padding
-/// lanes carry `c = s = 0`, `γ = +∞`. Branch-free, four balls at a time.
+/// The balls' directions are their pitch angles turned by the cage: `cᵢ = cos θ·cpᵢ − sin θ·spᵢ`,
+/// `sᵢ = sin θ·cpᵢ + cos θ·spᵢ` with `cage = (sin θ, cos θ)` and `cos_pitch`, `sin_pitch` the
+/// pitch angles' cosines and sines; `clear` are their clearances (m); padding lanes carry a zero
+/// pitch direction and `γ = +∞`. Branch-free, four balls at a time.
 #[multiversion(targets("x86_64+avx2+fma"))]
-pub fn hertz_sum(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -> [f64; 5] {
+pub fn hertz_sum(
+    x: f64,
+    y: f64,
+    kc: f64,
+    cage: (f64, f64),
+    cos_pitch: &[f64],
+    sin_pitch: &[f64],
+    clear: &[f64],
+) -> [f64; 5] {
     // The compiler packs the loop below across the five sums, with a scalar square root per
     // ball; the AVX2 version takes the balls in lanes (`solver::lanes`).
     match_target! {
-        "x86_64+avx2+fma" => super::lanes::hertz_sum(x, y, kc, c, s, clear),
-        _ => hertz_sum_portable(x, y, kc, c, s, clear),
+        "x86_64+avx2+fma" => super::lanes::hertz_sum(x, y, kc, cage, cos_pitch, sin_pitch, clear),
+        _ => hertz_sum_portable(x, y, kc, cage, cos_pitch, sin_pitch, clear),
     }
+}
+
+/// Ball `l`'s direction `(c, s)`: its pitch direction turned by the cage `(sin θ, cos θ)`.
+#[inline(always)]
+fn turned(cage: (f64, f64), cp: f64, sp: f64) -> (f64, f64) {
+    let (sc, cc) = cage;
+    (cc * cp - sc * sp, sc * cp + cc * sp)
 }
 
 /// [`hertz_sum`] in portable code: the reference of the lanes' version.
 #[inline(always)]
-fn hertz_sum_portable(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -> [f64; 5] {
+fn hertz_sum_portable(
+    x: f64,
+    y: f64,
+    kc: f64,
+    cage: (f64, f64),
+    cos_pitch: &[f64],
+    sin_pitch: &[f64],
+    clear: &[f64],
+) -> [f64; 5] {
     let mut acc = [[0.0; BALL_LANES]; 5];
     let kt = 1.5 * kc;
-    for ((c4, s4), g4) in c
+    for ((cp4, sp4), g4) in cos_pitch
         .chunks_exact(BALL_LANES)
-        .zip(s.chunks_exact(BALL_LANES))
+        .zip(sin_pitch.chunks_exact(BALL_LANES))
         .zip(clear.chunks_exact(BALL_LANES))
     {
         for l in 0..BALL_LANES {
-            let delta = x.mul_add(c4[l], y * s4[l]) - g4[l];
+            let (c, s) = turned(cage, cp4[l], sp4[l]);
+            let delta = x.mul_add(c, y * s) - g4[l];
             let dp = if delta > 0.0 { delta } else { 0.0 };
             let root = dp.sqrt();
             let fi = kc * dp * root;
             let ki = kt * root;
-            let (kc_, ks_) = (ki * c4[l], ki * s4[l]);
-            acc[0][l] = fi.mul_add(c4[l], acc[0][l]);
-            acc[1][l] = fi.mul_add(s4[l], acc[1][l]);
-            acc[2][l] = kc_.mul_add(c4[l], acc[2][l]);
-            acc[3][l] = kc_.mul_add(s4[l], acc[3][l]);
-            acc[4][l] = ks_.mul_add(s4[l], acc[4][l]);
+            let (kc_, ks_) = (ki * c, ki * s);
+            acc[0][l] = fi.mul_add(c, acc[0][l]);
+            acc[1][l] = fi.mul_add(s, acc[1][l]);
+            acc[2][l] = kc_.mul_add(c, acc[2][l]);
+            acc[3][l] = kc_.mul_add(s, acc[3][l]);
+            acc[4][l] = ks_.mul_add(s, acc[4][l]);
         }
     }
     acc.map(|a| (a[0] + a[1]) + (a[2] + a[3]))
@@ -538,28 +546,45 @@ fn hertz_sum_portable(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f6
 /// one generic body: sharing the body through an inlined helper made `hertz_sum` 35% longer
 /// (callgrind), for the same bits.
 #[multiversion(targets("x86_64+avx2+fma"))]
-pub fn hertz_force(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -> [f64; 2] {
+pub fn hertz_force(
+    x: f64,
+    y: f64,
+    kc: f64,
+    cage: (f64, f64),
+    cos_pitch: &[f64],
+    sin_pitch: &[f64],
+    clear: &[f64],
+) -> [f64; 2] {
     match_target! {
-        "x86_64+avx2+fma" => super::lanes::hertz_force(x, y, kc, c, s, clear),
-        _ => hertz_force_portable(x, y, kc, c, s, clear),
+        "x86_64+avx2+fma" => super::lanes::hertz_force(x, y, kc, cage, cos_pitch, sin_pitch, clear),
+        _ => hertz_force_portable(x, y, kc, cage, cos_pitch, sin_pitch, clear),
     }
 }
 
 /// [`hertz_force`] in portable code: the reference of the lanes' version.
 #[inline(always)]
-fn hertz_force_portable(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -> [f64; 2] {
+fn hertz_force_portable(
+    x: f64,
+    y: f64,
+    kc: f64,
+    cage: (f64, f64),
+    cos_pitch: &[f64],
+    sin_pitch: &[f64],
+    clear: &[f64],
+) -> [f64; 2] {
     let mut acc = [[0.0; BALL_LANES]; 2];
-    for ((c4, s4), g4) in c
+    for ((cp4, sp4), g4) in cos_pitch
         .chunks_exact(BALL_LANES)
-        .zip(s.chunks_exact(BALL_LANES))
+        .zip(sin_pitch.chunks_exact(BALL_LANES))
         .zip(clear.chunks_exact(BALL_LANES))
     {
         for l in 0..BALL_LANES {
-            let delta = x.mul_add(c4[l], y * s4[l]) - g4[l];
+            let (c, s) = turned(cage, cp4[l], sp4[l]);
+            let delta = x.mul_add(c, y * s) - g4[l];
             let dp = if delta > 0.0 { delta } else { 0.0 };
             let fi = kc * dp * dp.sqrt();
-            acc[0][l] = fi.mul_add(c4[l], acc[0][l]);
-            acc[1][l] = fi.mul_add(s4[l], acc[1][l]);
+            acc[0][l] = fi.mul_add(c, acc[0][l]);
+            acc[1][l] = fi.mul_add(s, acc[1][l]);
         }
     }
     acc.map(|a| (a[0] + a[1]) + (a[2] + a[3]))
@@ -734,8 +759,8 @@ mod tests {
         let mut clear = vec![1e-6; n];
         clear[9..].fill(f64::INFINITY);
         for (x, y) in [(3e-6, -1e-6), (0.0, 0.0), (-2.5e-6, 4e-6), (1e-7, 1e-7)] {
-            let full = hertz_sum(x, y, 5e8, &c, &s, &clear);
-            let f = hertz_force(x, y, 5e8, &c, &s, &clear);
+            let full = hertz_sum(x, y, 5e8, (0.3, 0.7), &c, &s, &clear);
+            let f = hertz_force(x, y, 5e8, (0.3, 0.7), &c, &s, &clear);
             assert_eq!(f[0].to_bits(), full[0].to_bits(), "({x:e}, {y:e})");
             assert_eq!(f[1].to_bits(), full[1].to_bits(), "({x:e}, {y:e})");
         }
@@ -775,13 +800,14 @@ mod tests {
                 (0.0, 0.0),
                 (f64::NAN, 1e-6),
             ] {
+                let cage = (0.8f64.sin(), 0.8f64.cos());
                 let (full, force) = (
-                    hertz_sum(x, y, 5e8, &c, &s, &clear),
-                    hertz_force(x, y, 5e8, &c, &s, &clear),
+                    hertz_sum(x, y, 5e8, cage, &c, &s, &clear),
+                    hertz_force(x, y, 5e8, cage, &c, &s, &clear),
                 );
                 let (full0, force0) = (
-                    hertz_sum_portable(x, y, 5e8, &c, &s, &clear),
-                    hertz_force_portable(x, y, 5e8, &c, &s, &clear),
+                    hertz_sum_portable(x, y, 5e8, cage, &c, &s, &clear),
+                    hertz_force_portable(x, y, 5e8, cage, &c, &s, &clear),
                 );
                 assert_eq!(
                     full.map(f64::to_bits),

@@ -9,9 +9,9 @@
 
 use super::kernels::BALL_LANES;
 use core::arch::x86_64::{
-    __m256d, _CMP_GT_OQ, _mm_add_sd, _mm_cvtsd_f64, _mm_hadd_pd, _mm_unpackhi_pd, _mm256_and_pd,
-    _mm256_castpd256_pd128, _mm256_cmp_pd, _mm256_extractf128_pd, _mm256_fmadd_pd, _mm256_mul_pd,
-    _mm256_set_pd, _mm256_set1_pd, _mm256_setzero_pd, _mm256_sqrt_pd, _mm256_sub_pd,
+    __m256d, _CMP_GT_OQ, _mm_add_sd, _mm_cvtsd_f64, _mm_hadd_pd, _mm_unpackhi_pd, _mm256_add_pd,
+    _mm256_and_pd, _mm256_castpd256_pd128, _mm256_cmp_pd, _mm256_extractf128_pd, _mm256_fmadd_pd,
+    _mm256_mul_pd, _mm256_set_pd, _mm256_set1_pd, _mm256_setzero_pd, _mm256_sqrt_pd, _mm256_sub_pd,
 };
 
 // One ball per lane of a 256-bit vector.
@@ -45,18 +45,39 @@ fn contact(x: __m256d, y: __m256d, c: __m256d, s: __m256d, g: __m256d) -> (__m25
     (dp, _mm256_sqrt_pd(dp))
 }
 
+/// Four balls' directions `(c, s)`: their pitch directions `(cp, sp)` turned by the cage
+/// `(sin θ, cos θ)` (as `cos θ·cp − sin θ·sp`, `sin θ·cp + cos θ·sp`, unfused).
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn turned(cage: (__m256d, __m256d), cp: __m256d, sp: __m256d) -> (__m256d, __m256d) {
+    let (sc, cc) = cage;
+    (
+        _mm256_sub_pd(_mm256_mul_pd(cc, cp), _mm256_mul_pd(sc, sp)),
+        _mm256_add_pd(_mm256_mul_pd(sc, cp), _mm256_mul_pd(cc, sp)),
+    )
+}
+
 /// [`super::kernels::hertz_sum`] four balls at a time.
 #[target_feature(enable = "avx2,fma")]
-pub fn hertz_sum(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -> [f64; 5] {
+pub fn hertz_sum(
+    x: f64,
+    y: f64,
+    kc: f64,
+    cage: (f64, f64),
+    cos_pitch: &[f64],
+    sin_pitch: &[f64],
+    clear: &[f64],
+) -> [f64; 5] {
     let (xv, yv) = (_mm256_set1_pd(x), _mm256_set1_pd(y));
     let (kv, ktv) = (_mm256_set1_pd(kc), _mm256_set1_pd(1.5 * kc));
+    let cage = (_mm256_set1_pd(cage.0), _mm256_set1_pd(cage.1));
     let mut acc = [_mm256_setzero_pd(); 5];
-    for ((c4, s4), g4) in c
+    for ((cp4, sp4), g4) in cos_pitch
         .chunks_exact(BALL_LANES)
-        .zip(s.chunks_exact(BALL_LANES))
+        .zip(sin_pitch.chunks_exact(BALL_LANES))
         .zip(clear.chunks_exact(BALL_LANES))
     {
-        let (cv, sv) = (load(c4), load(s4));
+        let (cv, sv) = turned(cage, load(cp4), load(sp4));
         let (dp, root) = contact(xv, yv, cv, sv, load(g4));
         let fi = _mm256_mul_pd(_mm256_mul_pd(kv, dp), root);
         let ki = _mm256_mul_pd(ktv, root);
@@ -72,15 +93,24 @@ pub fn hertz_sum(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -
 
 /// [`super::kernels::hertz_force`] four balls at a time.
 #[target_feature(enable = "avx2,fma")]
-pub fn hertz_force(x: f64, y: f64, kc: f64, c: &[f64], s: &[f64], clear: &[f64]) -> [f64; 2] {
+pub fn hertz_force(
+    x: f64,
+    y: f64,
+    kc: f64,
+    cage: (f64, f64),
+    cos_pitch: &[f64],
+    sin_pitch: &[f64],
+    clear: &[f64],
+) -> [f64; 2] {
     let (xv, yv, kv) = (_mm256_set1_pd(x), _mm256_set1_pd(y), _mm256_set1_pd(kc));
+    let cage = (_mm256_set1_pd(cage.0), _mm256_set1_pd(cage.1));
     let mut acc = [_mm256_setzero_pd(); 2];
-    for ((c4, s4), g4) in c
+    for ((cp4, sp4), g4) in cos_pitch
         .chunks_exact(BALL_LANES)
-        .zip(s.chunks_exact(BALL_LANES))
+        .zip(sin_pitch.chunks_exact(BALL_LANES))
         .zip(clear.chunks_exact(BALL_LANES))
     {
-        let (cv, sv) = (load(c4), load(s4));
+        let (cv, sv) = turned(cage, load(cp4), load(sp4));
         let (dp, root) = contact(xv, yv, cv, sv, load(g4));
         let fi = _mm256_mul_pd(_mm256_mul_pd(kv, dp), root);
         acc[0] = _mm256_fmadd_pd(fi, cv, acc[0]);

@@ -8,21 +8,22 @@
 //! node b in the equation `M q̈ + C q̇ + K q + f = F`) and its tangent `∂f/∂d + a1 ∂f/∂ḋ`, where
 //! `a1 = γ/(β Δt)` is Newmark's `∂v_{n+1}/∂q_{n+1}`.
 
-use super::kernels::{BALL_LANES, hertz_force, hertz_sum, turn_table};
+use super::kernels::{BALL_LANES, hertz_force, hertz_sum};
 use crate::model::elements::Coeffs2;
 use crate::model::{BoltedJoint, HertzBearing};
 
 /// The directions of a Hertz bearing's balls at the current cage angle, for [`hertz_sum`]:
 /// ball i sits at `cage + i·2π/Nb`. Padded to a multiple of [`BALL_LANES`] with balls that
-/// never touch (zero direction, infinite clearance). Empty for other elements. Set once per
-/// time step ([`BallDirs::set_cage`]), read by every Newton evaluation of that step.
+/// never touch (zero direction, infinite clearance). Empty for other elements. The cage angle
+/// is set once per time step ([`BallDirs::set_cage`]); each Newton evaluation of that step
+/// turns the pitch directions by it as it sums over the balls.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct BallDirs {
     cos_pitch: Vec<f64>,
     sin_pitch: Vec<f64>,
     clear: Vec<f64>,
-    c: Vec<f64>,
-    s: Vec<f64>,
+    /// `(sin, cos)` of the cage angle.
+    cage: (f64, f64),
 }
 
 impl BallDirs {
@@ -41,22 +42,13 @@ impl BallDirs {
             cos_pitch,
             sin_pitch,
             clear,
-            c: vec![0.0; len],
-            s: vec![0.0; len],
+            cage: (0.0, 1.0),
         }
     }
 
     /// Turns the table to the cage angle whose sine and cosine are `cage_sc`.
     pub fn set_cage(&mut self, cage_sc: (f64, f64)) {
-        let (sc, cc) = cage_sc;
-        turn_table(
-            sc,
-            cc,
-            &self.cos_pitch,
-            &self.sin_pitch,
-            &mut self.c,
-            &mut self.s,
-        );
+        self.cage = cage_sc;
     }
 }
 
@@ -149,8 +141,15 @@ impl NlElement {
     pub fn eval(&self, d: [f64; 2], dd: [f64; 2], balls: &BallDirs, a1: f64) -> NlEval {
         match &self.kind {
             NlKind::Hertz { bearing, c, .. } => {
-                let [fx, fy, kxx, kxy, kyy] =
-                    hertz_sum(d[0], d[1], bearing.kc, &balls.c, &balls.s, &balls.clear);
+                let [fx, fy, kxx, kxy, kyy] = hertz_sum(
+                    d[0],
+                    d[1],
+                    bearing.kc,
+                    balls.cage,
+                    &balls.cos_pitch,
+                    &balls.sin_pitch,
+                    &balls.clear,
+                );
                 NlEval {
                     f: [
                         fx + c.xx * dd[0] + c.xy * dd[1],
@@ -185,8 +184,15 @@ impl NlElement {
     pub fn eval_force(&self, d: [f64; 2], dd: [f64; 2], balls: &BallDirs) -> [f64; 2] {
         match &self.kind {
             NlKind::Hertz { bearing, c, .. } => {
-                let [fx, fy] =
-                    hertz_force(d[0], d[1], bearing.kc, &balls.c, &balls.s, &balls.clear);
+                let [fx, fy] = hertz_force(
+                    d[0],
+                    d[1],
+                    bearing.kc,
+                    balls.cage,
+                    &balls.cos_pitch,
+                    &balls.sin_pitch,
+                    &balls.clear,
+                );
                 [
                     fx + c.xx * dd[0] + c.xy * dd[1],
                     fy + c.yx * dd[0] + c.yy * dd[1],
@@ -245,8 +251,15 @@ mod tests {
             let mut balls = BallDirs::new(&b);
             for (x, y, cage) in [(3e-6, -2e-6, 0.3), (-7e-6, 1e-6, 2.9), (0.0, 0.0, 1.0)] {
                 balls.set_cage(f64::sin_cos(cage));
-                let [fx, fy, kxx, kxy, kyy] =
-                    hertz_sum(x, y, b.kc, &balls.c, &balls.s, &balls.clear);
+                let [fx, fy, kxx, kxy, kyy] = hertz_sum(
+                    x,
+                    y,
+                    b.kc,
+                    balls.cage,
+                    &balls.cos_pitch,
+                    &balls.sin_pitch,
+                    &balls.clear,
+                );
                 let (f, k) = b.restoring_force(x, y, cage);
                 // Round-off is relative to the balls' own forces, not to their sum (which
                 // cancels at the centre of a preloaded bearing).
