@@ -247,13 +247,21 @@ pub fn newmark_correct(
 /// sizes are compiled for their size (loops of known length). Returns false if `a` is singular.
 #[multiversion(targets("x86_64+avx2+fma"))]
 pub fn lu_factor_colmajor(a: &mut [f64], pivots: &mut [usize]) -> bool {
+    // One pivot step per `K` at the size `N`, each with its loops' bounds known at compile
+    // time, so that only the rows below the pivot are touched and every loop unrolls; the
+    // steps stop at the first singular pivot.
+    macro_rules! unrolled {
+        ($n:literal; $($k:literal)*) => {
+            true $(&& lu_pivot::<$n, $k>(a, pivots))*
+        };
+    }
     match pivots.len() {
-        2 => lu_factor_n::<2>(a, pivots),
-        4 => lu_factor_n::<4>(a, pivots),
-        6 => lu_factor_n::<6>(a, pivots),
-        8 => lu_factor_n::<8>(a, pivots),
-        10 => lu_factor_n::<10>(a, pivots),
-        12 => lu_factor_n::<12>(a, pivots),
+        2 => unrolled!(2; 0 1),
+        4 => unrolled!(4; 0 1 2 3),
+        6 => unrolled!(6; 0 1 2 3 4 5),
+        8 => unrolled!(8; 0 1 2 3 4 5 6 7),
+        10 => unrolled!(10; 0 1 2 3 4 5 6 7 8 9),
+        12 => unrolled!(12; 0 1 2 3 4 5 6 7 8 9 10 11),
         _ => lu_factor_any(a, pivots),
     }
 }
@@ -272,37 +280,12 @@ pub fn lu_solve_colmajor(a: &[f64], pivots: &[usize], b: &mut [f64]) {
     }
 }
 
-/// Unrolls `$step::<N, K>` for each `K` in the list, stopping at the first that returns false.
-macro_rules! each_pivot {
-    ($step:ident, $n:expr, $a:expr, $p:expr; $($k:literal)*) => {
-        true $(&& $step::<{ $n }, $k>($a, $p))*
-    };
-}
-
-#[inline(always)]
-fn lu_factor_n<const N: usize>(a: &mut [f64], pivots: &mut [usize]) -> bool {
-    let (a, pivots) = (&mut a[..N * N], &mut pivots[..N]);
-    // One pivot step per `K`, each with its loops' bounds known at compile time, so that
-    // only the rows below the pivot are touched and every loop unrolls.
-    match N {
-        2 => each_pivot!(lu_pivot, N, a, pivots; 0 1),
-        4 => each_pivot!(lu_pivot, N, a, pivots; 0 1 2 3),
-        6 => each_pivot!(lu_pivot, N, a, pivots; 0 1 2 3 4 5),
-        8 => each_pivot!(lu_pivot, N, a, pivots; 0 1 2 3 4 5 6 7),
-        10 => each_pivot!(lu_pivot, N, a, pivots; 0 1 2 3 4 5 6 7 8 9),
-        12 => each_pivot!(lu_pivot, N, a, pivots; 0 1 2 3 4 5 6 7 8 9 10 11),
-        _ => lu_factor_any(a, pivots),
-    }
-}
-
-/// Pivot step `K` of [`lu_factor_n`]: partial pivoting (the first row of largest magnitude at
-/// or below `K`), the multipliers below the pivot, the update of the columns to its right.
+/// Pivot step `K` of [`lu_factor_colmajor`] for `N` unknowns: partial pivoting (the first row
+/// of largest magnitude at or below `K`), the multipliers below the pivot, the update of the
+/// columns to its right.
 #[inline(always)]
 fn lu_pivot<const N: usize, const K: usize>(a: &mut [f64], pivots: &mut [usize]) -> bool {
-    if K >= N {
-        return true;
-    }
-    let a = &mut a[..N * N];
+    let (a, pivots) = (&mut a[..N * N], &mut pivots[..N]);
     let mut piv = K;
     let mut best = a[K * N + K].abs();
     for i in K + 1..N {
@@ -472,28 +455,46 @@ fn jacobian_sized(t: &[f64], evals: &[NlEval], jac: &mut [f64], nr: usize) {
 /// Lanes of [`hertz_sum`]: ball tables are padded to a multiple of this.
 pub const BALL_LANES: usize = 4;
 
+/// A Hertz bearing's balls, for [`hertz_sum`] and [`hertz_force`]: ball `i`'s direction is its
+/// pitch direction `(cos_pitch[i], sin_pitch[i])` turned by the cage angle θ,
+/// `cᵢ = cos θ·cpᵢ − sin θ·spᵢ`, `sᵢ = sin θ·cpᵢ + cos θ·spᵢ`. The tables are padded to a
+/// multiple of [`BALL_LANES`] with balls that never touch (zero direction, clearance `+∞`).
+#[derive(Debug, Clone, Copy)]
+pub struct BallTable<'a> {
+    /// `(sin θ, cos θ)` of the cage angle.
+    pub cage: (f64, f64),
+    /// Cosines of the balls' pitch angles.
+    pub cos_pitch: &'a [f64],
+    /// Sines of the balls' pitch angles.
+    pub sin_pitch: &'a [f64],
+    /// The balls' radial clearances, m.
+    pub clear: &'a [f64],
+}
+
+impl<'a> BallTable<'a> {
+    /// The balls [`BALL_LANES`] at a time: `(cos_pitch, sin_pitch, clear)` of each group.
+    #[inline(always)]
+    pub fn groups(self) -> impl Iterator<Item = (&'a [f64], &'a [f64], &'a [f64])> {
+        self.cos_pitch
+            .chunks_exact(BALL_LANES)
+            .zip(self.sin_pitch.chunks_exact(BALL_LANES))
+            .zip(self.clear.chunks_exact(BALL_LANES))
+            .map(|((cp, sp), g)| (cp, sp, g))
+    }
+}
+
 /// Sum over the balls of a Hertz bearing at relative displacement `(x, y)` (m): with
 /// `δi = x cᵢ + y sᵢ − γᵢ` and `fi = kc δi^1.5` for `δi > 0`, returns
 /// `[Σ fi cᵢ, Σ fi sᵢ, Σ ki cᵢ², Σ ki cᵢ sᵢ, Σ ki sᵢ²]` (N, N/m) with `ki = 1.5 kc δi^0.5`.
-/// The balls' directions are their pitch angles turned by the cage: `cᵢ = cos θ·cpᵢ − sin θ·spᵢ`,
-/// `sᵢ = sin θ·cpᵢ + cos θ·spᵢ` with `cage = (sin θ, cos θ)` and `cos_pitch`, `sin_pitch` the
-/// pitch angles' cosines and sines; `clear` are their clearances (m); padding lanes carry a zero
-/// pitch direction and `γ = +∞`. Branch-free, four balls at a time.
+/// The balls' directions `(cᵢ, sᵢ)` are their pitch directions turned by the cage
+/// ([`BallTable`]). Branch-free, four balls at a time.
 #[multiversion(targets("x86_64+avx2+fma"))]
-pub fn hertz_sum(
-    x: f64,
-    y: f64,
-    kc: f64,
-    cage: (f64, f64),
-    cos_pitch: &[f64],
-    sin_pitch: &[f64],
-    clear: &[f64],
-) -> [f64; 5] {
+pub fn hertz_sum(x: f64, y: f64, kc: f64, balls: BallTable<'_>) -> [f64; 5] {
     // The compiler packs the loop below across the five sums, with a scalar square root per
     // ball; the AVX2 version takes the balls in lanes (`solver::lanes`).
     match_target! {
-        "x86_64+avx2+fma" => super::lanes::hertz_sum(x, y, kc, cage, cos_pitch, sin_pitch, clear),
-        _ => hertz_sum_portable(x, y, kc, cage, cos_pitch, sin_pitch, clear),
+        "x86_64+avx2+fma" => super::lanes::hertz_sum(x, y, kc, balls),
+        _ => hertz_sum_portable(x, y, kc, balls),
     }
 }
 
@@ -506,24 +507,12 @@ fn turned(cage: (f64, f64), cp: f64, sp: f64) -> (f64, f64) {
 
 /// [`hertz_sum`] in portable code: the reference of the lanes' version.
 #[inline(always)]
-fn hertz_sum_portable(
-    x: f64,
-    y: f64,
-    kc: f64,
-    cage: (f64, f64),
-    cos_pitch: &[f64],
-    sin_pitch: &[f64],
-    clear: &[f64],
-) -> [f64; 5] {
+fn hertz_sum_portable(x: f64, y: f64, kc: f64, balls: BallTable<'_>) -> [f64; 5] {
     let mut acc = [[0.0; BALL_LANES]; 5];
     let kt = 1.5 * kc;
-    for ((cp4, sp4), g4) in cos_pitch
-        .chunks_exact(BALL_LANES)
-        .zip(sin_pitch.chunks_exact(BALL_LANES))
-        .zip(clear.chunks_exact(BALL_LANES))
-    {
+    for (cp4, sp4, g4) in balls.groups() {
         for l in 0..BALL_LANES {
-            let (c, s) = turned(cage, cp4[l], sp4[l]);
+            let (c, s) = turned(balls.cage, cp4[l], sp4[l]);
             let delta = x.mul_add(c, y * s) - g4[l];
             let dp = if delta > 0.0 { delta } else { 0.0 };
             let root = dp.sqrt();
@@ -546,40 +535,20 @@ fn hertz_sum_portable(
 /// one generic body: sharing the body through an inlined helper made `hertz_sum` 35% longer
 /// (callgrind), for the same bits.
 #[multiversion(targets("x86_64+avx2+fma"))]
-pub fn hertz_force(
-    x: f64,
-    y: f64,
-    kc: f64,
-    cage: (f64, f64),
-    cos_pitch: &[f64],
-    sin_pitch: &[f64],
-    clear: &[f64],
-) -> [f64; 2] {
+pub fn hertz_force(x: f64, y: f64, kc: f64, balls: BallTable<'_>) -> [f64; 2] {
     match_target! {
-        "x86_64+avx2+fma" => super::lanes::hertz_force(x, y, kc, cage, cos_pitch, sin_pitch, clear),
-        _ => hertz_force_portable(x, y, kc, cage, cos_pitch, sin_pitch, clear),
+        "x86_64+avx2+fma" => super::lanes::hertz_force(x, y, kc, balls),
+        _ => hertz_force_portable(x, y, kc, balls),
     }
 }
 
 /// [`hertz_force`] in portable code: the reference of the lanes' version.
 #[inline(always)]
-fn hertz_force_portable(
-    x: f64,
-    y: f64,
-    kc: f64,
-    cage: (f64, f64),
-    cos_pitch: &[f64],
-    sin_pitch: &[f64],
-    clear: &[f64],
-) -> [f64; 2] {
+fn hertz_force_portable(x: f64, y: f64, kc: f64, balls: BallTable<'_>) -> [f64; 2] {
     let mut acc = [[0.0; BALL_LANES]; 2];
-    for ((cp4, sp4), g4) in cos_pitch
-        .chunks_exact(BALL_LANES)
-        .zip(sin_pitch.chunks_exact(BALL_LANES))
-        .zip(clear.chunks_exact(BALL_LANES))
-    {
+    for (cp4, sp4, g4) in balls.groups() {
         for l in 0..BALL_LANES {
-            let (c, s) = turned(cage, cp4[l], sp4[l]);
+            let (c, s) = turned(balls.cage, cp4[l], sp4[l]);
             let delta = x.mul_add(c, y * s) - g4[l];
             let dp = if delta > 0.0 { delta } else { 0.0 };
             let fi = kc * dp * dp.sqrt();
@@ -759,8 +728,14 @@ mod tests {
         let mut clear = vec![1e-6; n];
         clear[9..].fill(f64::INFINITY);
         for (x, y) in [(3e-6, -1e-6), (0.0, 0.0), (-2.5e-6, 4e-6), (1e-7, 1e-7)] {
-            let full = hertz_sum(x, y, 5e8, (0.3, 0.7), &c, &s, &clear);
-            let f = hertz_force(x, y, 5e8, (0.3, 0.7), &c, &s, &clear);
+            let balls = BallTable {
+                cage: (0.3, 0.7),
+                cos_pitch: &c,
+                sin_pitch: &s,
+                clear: &clear,
+            };
+            let full = hertz_sum(x, y, 5e8, balls);
+            let f = hertz_force(x, y, 5e8, balls);
             assert_eq!(f[0].to_bits(), full[0].to_bits(), "({x:e}, {y:e})");
             assert_eq!(f[1].to_bits(), full[1].to_bits(), "({x:e}, {y:e})");
         }
@@ -772,26 +747,18 @@ mod tests {
         // leave every ball free, some in contact, all in contact, and a NaN (no contact).
         for n in [4, 8, 12] {
             let nb = n - 1;
-            let c: Vec<f64> = (0..n)
-                .map(|i| {
-                    if i < nb {
-                        (i as f64 * 0.83 + 0.1).cos()
-                    } else {
-                        0.0
-                    }
-                })
-                .collect();
-            let s: Vec<f64> = (0..n)
-                .map(|i| {
-                    if i < nb {
-                        (i as f64 * 0.83 + 0.1).sin()
-                    } else {
-                        0.0
-                    }
-                })
-                .collect();
+            let (mut c, mut s) = (vec![0.0; n], vec![0.0; n]);
+            for i in 0..nb {
+                (s[i], c[i]) = (i as f64 * 0.83 + 0.1).sin_cos();
+            }
             let mut clear = vec![2e-6; n];
             clear[nb..].fill(f64::INFINITY);
+            let balls = BallTable {
+                cage: (0.8f64.sin(), 0.8f64.cos()),
+                cos_pitch: &c,
+                sin_pitch: &s,
+                clear: &clear,
+            };
             for (x, y) in [
                 (1e-6, -1e-6),
                 (3e-6, -1e-6),
@@ -800,14 +767,10 @@ mod tests {
                 (0.0, 0.0),
                 (f64::NAN, 1e-6),
             ] {
-                let cage = (0.8f64.sin(), 0.8f64.cos());
-                let (full, force) = (
-                    hertz_sum(x, y, 5e8, cage, &c, &s, &clear),
-                    hertz_force(x, y, 5e8, cage, &c, &s, &clear),
-                );
+                let (full, force) = (hertz_sum(x, y, 5e8, balls), hertz_force(x, y, 5e8, balls));
                 let (full0, force0) = (
-                    hertz_sum_portable(x, y, 5e8, cage, &c, &s, &clear),
-                    hertz_force_portable(x, y, 5e8, cage, &c, &s, &clear),
+                    hertz_sum_portable(x, y, 5e8, balls),
+                    hertz_force_portable(x, y, 5e8, balls),
                 );
                 assert_eq!(
                     full.map(f64::to_bits),

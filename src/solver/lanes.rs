@@ -7,7 +7,7 @@
 //! These are safe functions enabled for AVX2 and FMA: `kernels` calls them only from its
 //! AVX2 versions, picked at run time by `multiversion` (no `unsafe` here).
 
-use super::kernels::BALL_LANES;
+use super::kernels::{BALL_LANES, BallTable};
 use core::arch::x86_64::{
     __m256d, _CMP_GT_OQ, _mm_add_sd, _mm_cvtsd_f64, _mm_hadd_pd, _mm_unpackhi_pd, _mm256_add_pd,
     _mm256_and_pd, _mm256_castpd256_pd128, _mm256_cmp_pd, _mm256_extractf128_pd, _mm256_fmadd_pd,
@@ -59,24 +59,12 @@ fn turned(cage: (__m256d, __m256d), cp: __m256d, sp: __m256d) -> (__m256d, __m25
 
 /// [`super::kernels::hertz_sum`] four balls at a time.
 #[target_feature(enable = "avx2,fma")]
-pub fn hertz_sum(
-    x: f64,
-    y: f64,
-    kc: f64,
-    cage: (f64, f64),
-    cos_pitch: &[f64],
-    sin_pitch: &[f64],
-    clear: &[f64],
-) -> [f64; 5] {
+pub fn hertz_sum(x: f64, y: f64, kc: f64, balls: BallTable<'_>) -> [f64; 5] {
     let (xv, yv) = (_mm256_set1_pd(x), _mm256_set1_pd(y));
     let (kv, ktv) = (_mm256_set1_pd(kc), _mm256_set1_pd(1.5 * kc));
-    let cage = (_mm256_set1_pd(cage.0), _mm256_set1_pd(cage.1));
+    let cage = (_mm256_set1_pd(balls.cage.0), _mm256_set1_pd(balls.cage.1));
     let mut acc = [_mm256_setzero_pd(); 5];
-    for ((cp4, sp4), g4) in cos_pitch
-        .chunks_exact(BALL_LANES)
-        .zip(sin_pitch.chunks_exact(BALL_LANES))
-        .zip(clear.chunks_exact(BALL_LANES))
-    {
+    for (cp4, sp4, g4) in balls.groups() {
         let (cv, sv) = turned(cage, load(cp4), load(sp4));
         let (dp, root) = contact(xv, yv, cv, sv, load(g4));
         let fi = _mm256_mul_pd(_mm256_mul_pd(kv, dp), root);
@@ -93,23 +81,11 @@ pub fn hertz_sum(
 
 /// [`super::kernels::hertz_force`] four balls at a time.
 #[target_feature(enable = "avx2,fma")]
-pub fn hertz_force(
-    x: f64,
-    y: f64,
-    kc: f64,
-    cage: (f64, f64),
-    cos_pitch: &[f64],
-    sin_pitch: &[f64],
-    clear: &[f64],
-) -> [f64; 2] {
+pub fn hertz_force(x: f64, y: f64, kc: f64, balls: BallTable<'_>) -> [f64; 2] {
     let (xv, yv, kv) = (_mm256_set1_pd(x), _mm256_set1_pd(y), _mm256_set1_pd(kc));
-    let cage = (_mm256_set1_pd(cage.0), _mm256_set1_pd(cage.1));
+    let cage = (_mm256_set1_pd(balls.cage.0), _mm256_set1_pd(balls.cage.1));
     let mut acc = [_mm256_setzero_pd(); 2];
-    for ((cp4, sp4), g4) in cos_pitch
-        .chunks_exact(BALL_LANES)
-        .zip(sin_pitch.chunks_exact(BALL_LANES))
-        .zip(clear.chunks_exact(BALL_LANES))
-    {
+    for (cp4, sp4, g4) in balls.groups() {
         let (cv, sv) = turned(cage, load(cp4), load(sp4));
         let (dp, root) = contact(xv, yv, cv, sv, load(g4));
         let fi = _mm256_mul_pd(_mm256_mul_pd(kv, dp), root);

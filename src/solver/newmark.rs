@@ -414,7 +414,7 @@ pub struct Integrator {
     step: u64,
     evals: Vec<NlEval>,
     /// The DOF of each relative coordinate `2e + r`: `(a_r, b_r)` of element `e`, `b` `None`
-    /// to ground (what [`Integrator::relative_into`] reads, as flat pairs for the step).
+    /// to ground (what [`Integrator::relative_into`] reads).
     rel_dofs: Vec<(usize, Option<usize>)>,
     /// Stacked element forces φ (2 per element).
     phi: DVector<f64>,
@@ -739,12 +739,12 @@ impl Integrator {
         }
     }
 
-    /// `P x` for the relative coordinates: `out[2e+r] = x[a_r] − x[b_r]`.
-    fn relative_into(elements: &[NlElement], x: &DVector<f64>, out: &mut [f64]) {
-        for (e, o) in elements.iter().zip(out.chunks_exact_mut(2)) {
-            for r in 0..2 {
-                o[r] = x[e.a[r]] - e.b.map(|b| x[b[r]]).unwrap_or(0.0);
-            }
+    /// `P x` for the relative coordinates from their DOF pairs (`rel_dofs`):
+    /// `out[i] = x[a_i] − x[b_i]`, `x[a_i] − 0` to ground.
+    fn relative_into(pairs: &[(usize, Option<usize>)], x: &DVector<f64>, out: &mut [f64]) {
+        let x = x.as_slice();
+        for (o, &(a, b)) in out.iter_mut().zip(pairs) {
+            *o = x[a] - b.map(|b| x[b]).unwrap_or(0.0);
         }
     }
 
@@ -813,7 +813,7 @@ impl Integrator {
                 for (i, &x) in d.col.iter().enumerate() {
                     d.w[(i, j)] = x;
                 }
-                Self::relative_into(&self.elements, &d.col, &mut d.rel);
+                Self::relative_into(&self.rel_dofs, &d.col, &mut d.rel);
                 for (i, &x) in d.rel.iter().enumerate() {
                     self.t_mat[j * nr + i] = x;
                 }
@@ -973,13 +973,11 @@ impl Integrator {
             self.iterations = 0;
             return Ok(());
         }
-        // `P q_lin`, and the relative velocity's known part: ḋ = a1 d − P z2.
-        let (qlin, z2) = (self.qlin.as_slice(), self.z2.as_slice());
-        for ((dl, vr), &(a, b)) in self.dlin.iter_mut().zip(&mut self.vrel).zip(&self.rel_dofs) {
-            // The same differences as `relative_into`'s (`− 0` to ground).
-            let (qb, zb) = b.map(|b| (qlin[b], z2[b])).unwrap_or((0.0, 0.0));
-            *dl = qlin[a] - qb;
-            *vr = -(z2[a] - zb);
+        Self::relative_into(&self.rel_dofs, &self.qlin, &mut self.dlin);
+        // Relative velocity: ḋ = a1 d − P z2.
+        Self::relative_into(&self.rel_dofs, &self.z2, &mut self.vrel);
+        for v in &mut self.vrel {
+            *v = -*v;
         }
         self.newton(t1)?;
         self.q_new.copy_from(&self.qlin);
@@ -1347,8 +1345,8 @@ impl Integrator {
             self.update_tables(self.profile.omega(self.t));
         }
         self.set_cages(self.profile.theta(self.t));
-        Self::relative_into(&self.elements, &self.q, &mut self.d);
-        Self::relative_into(&self.elements, &self.v, &mut self.vrel);
+        Self::relative_into(&self.rel_dofs, &self.q, &mut self.d);
+        Self::relative_into(&self.rel_dofs, &self.v, &mut self.vrel);
         // With a1 = 0 the element rate is the velocity itself.
         self.evaluate(0.0, true);
         self.acceleration_from_forces()?;
@@ -1460,9 +1458,9 @@ impl Integrator {
         modal.set_angles(|r| (r * theta).sin_cos());
         modal.start(&self.q, &self.v, self.phi.as_slice());
         let [rd, rv, ra] = &mut self.rel;
-        Self::relative_into(&self.elements, &self.q, rd);
-        Self::relative_into(&self.elements, &self.v, rv);
-        Self::relative_into(&self.elements, &self.a, ra);
+        Self::relative_into(&self.rel_dofs, &self.q, rd);
+        Self::relative_into(&self.rel_dofs, &self.v, rv);
+        Self::relative_into(&self.rel_dofs, &self.a, ra);
         true
     }
 

@@ -8,7 +8,7 @@
 //! node b in the equation `M q̈ + C q̇ + K q + f = F`) and its tangent `∂f/∂d + a1 ∂f/∂ḋ`, where
 //! `a1 = γ/(β Δt)` is Newmark's `∂v_{n+1}/∂q_{n+1}`.
 
-use super::kernels::{BALL_LANES, hertz_force, hertz_sum};
+use super::kernels::{BALL_LANES, BallTable, hertz_force, hertz_sum};
 use crate::model::elements::Coeffs2;
 use crate::model::{BoltedJoint, HertzBearing};
 
@@ -49,6 +49,16 @@ impl BallDirs {
     /// Turns the table to the cage angle whose sine and cosine are `cage_sc`.
     pub fn set_cage(&mut self, cage_sc: (f64, f64)) {
         self.cage = cage_sc;
+    }
+
+    /// The balls at the cage angle, as the ball sums read them.
+    pub fn table(&self) -> BallTable<'_> {
+        BallTable {
+            cage: self.cage,
+            cos_pitch: &self.cos_pitch,
+            sin_pitch: &self.sin_pitch,
+            clear: &self.clear,
+        }
     }
 }
 
@@ -141,15 +151,7 @@ impl NlElement {
     pub fn eval(&self, d: [f64; 2], dd: [f64; 2], balls: &BallDirs, a1: f64) -> NlEval {
         match &self.kind {
             NlKind::Hertz { bearing, c, .. } => {
-                let [fx, fy, kxx, kxy, kyy] = hertz_sum(
-                    d[0],
-                    d[1],
-                    bearing.kc,
-                    balls.cage,
-                    &balls.cos_pitch,
-                    &balls.sin_pitch,
-                    &balls.clear,
-                );
+                let [fx, fy, kxx, kxy, kyy] = hertz_sum(d[0], d[1], bearing.kc, balls.table());
                 NlEval {
                     f: [
                         fx + c.xx * dd[0] + c.xy * dd[1],
@@ -184,15 +186,7 @@ impl NlElement {
     pub fn eval_force(&self, d: [f64; 2], dd: [f64; 2], balls: &BallDirs) -> [f64; 2] {
         match &self.kind {
             NlKind::Hertz { bearing, c, .. } => {
-                let [fx, fy] = hertz_force(
-                    d[0],
-                    d[1],
-                    bearing.kc,
-                    balls.cage,
-                    &balls.cos_pitch,
-                    &balls.sin_pitch,
-                    &balls.clear,
-                );
+                let [fx, fy] = hertz_force(d[0], d[1], bearing.kc, balls.table());
                 [
                     fx + c.xx * dd[0] + c.xy * dd[1],
                     fy + c.yx * dd[0] + c.yy * dd[1],
@@ -251,15 +245,7 @@ mod tests {
             let mut balls = BallDirs::new(&b);
             for (x, y, cage) in [(3e-6, -2e-6, 0.3), (-7e-6, 1e-6, 2.9), (0.0, 0.0, 1.0)] {
                 balls.set_cage(f64::sin_cos(cage));
-                let [fx, fy, kxx, kxy, kyy] = hertz_sum(
-                    x,
-                    y,
-                    b.kc,
-                    balls.cage,
-                    &balls.cos_pitch,
-                    &balls.sin_pitch,
-                    &balls.clear,
-                );
+                let [fx, fy, kxx, kxy, kyy] = hertz_sum(x, y, b.kc, balls.table());
                 let (f, k) = b.restoring_force(x, y, cage);
                 // Round-off is relative to the balls' own forces, not to their sum (which
                 // cancels at the centre of a preloaded bearing).
